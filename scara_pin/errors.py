@@ -1,0 +1,74 @@
+"""Exceptions of scara-pin.
+
+Every error the library raises on bad input is a :class:`ScaraPinError`; the command line
+turns each into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ModelError",
+    "OverrideError",
+    "ScaraPinError",
+    "ScenarioError",
+    "ShapeError",
+    "SimulationDiverged",
+    "SolverError",
+    "StepSizeError",
+    "URDFError",
+]
+
+
+class ScaraPinError(Exception):
+    """Base class of every error raised by scara-pin on bad input or failed work."""
+
+
+class URDFError(ScaraPinError, ValueError):
+    """A URDF that cannot be read: missing file, malformed XML, or a model Pinocchio rejects."""
+
+
+class ModelError(ScaraPinError, ValueError):
+    """A robot description that is readable but physically invalid (mass, inertia)."""
+
+
+class OverrideError(ScaraPinError, KeyError):
+    """A parameter override that names an unknown link, joint or field, or a bad value."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class ShapeError(ScaraPinError, ValueError):
+    """An array argument of the wrong shape or with non-finite entries."""
+
+
+class StepSizeError(ScaraPinError, ValueError):
+    """A time step or control period that is refused (unstable, inaccurate, or not a multiple)."""
+
+
+class SolverError(ScaraPinError, RuntimeError):
+    """The set-valued solver did not reach its optimality conditions."""
+
+
+class ScenarioError(ScaraPinError, ValueError):
+    """A scenario file or value that does not validate."""
+
+
+class SimulationDiverged(ScaraPinError, RuntimeError):
+    """The simulated state became non-finite or left the joint limits by far.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time at which the divergence was detected.
+    joint : str
+        Name of the first offending joint.
+    result : SimResult or None
+        The partial result up to and including the last finite state.
+    """
+
+    def __init__(self, message: str, *, time: float, joint: str, result=None) -> None:
+        super().__init__(message)
+        self.time = time
+        self.joint = joint
+        self.result = result

@@ -1,0 +1,786 @@
+"""Robot model: a URDF loaded by Pinocchio, with parameter overrides applied through yourdfpy.
+
+:class:`RobotModel` wraps one immutable ``pinocchio.Model`` and its own ``pinocchio.Data``
+workspace (Pinocchio's Model/Data split).  Vectors follow the model's joint order
+(:attr:`RobotModel.joint_names`).  Public methods check shapes; the ``_``-prefixed twins
+skip the checks and are what the integrator and the controllers call in their hot loops.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+from lxml import etree
+
+from .errors import ModelError, OverrideError, ShapeError, URDFError
+
+__all__ = [
+    "STANDARD_GRAVITY",
+    "RobotModel",
+    "example_robot_data_dir",
+    "scara_urdf_path",
+]
+
+#: Standard gravity [m/s^2], the value of Table I of the paper (and of ISO 80000-3).
+STANDARD_GRAVITY = 9.80665
+
+# Robots of example-robot-data that this library knows by a short name: URDF path
+# relative to the ``robots`` folder of the package.
+_EXAMPLE_ROBOTS: dict[str, str] = {
+    "ur3": "ur_description/urdf/ur3_robot.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "panda": "panda_description/urdf/panda.urdf",
+    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
+    "so100": "so_arm_description/urdf/so100.urdf",
+}
+
+_INERTIA_FIELDS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+_INERTIA_INDEX = {
+    "ixx": (0, 0),
+    "ixy": (0, 1),
+    "ixz": (0, 2),
+    "iyy": (1, 1),
+    "iyz": (1, 2),
+    "izz": (2, 2),
+}
+_LINK_FIELDS = ("mass", "com", "com_rpy", *(f"inertia.{f}" for f in _INERTIA_FIELDS))
+_JOINT_FIELDS = (
+    "origin.xyz",
+    "origin.rpy",
+    "axis",
+    "limit.lower",
+    "limit.upper",
+    "limit.effort",
+    "limit.velocity",
+    "dynamics.damping",
+    "dynamics.friction",
+)
+
+
+def scara_urdf_path() -> Path:
+    """Return the path of the packaged SCARA URDF (Table I of the paper).
+
+    Returns
+    -------
+    pathlib.Path
+        ``scara_pin/urdf/scara.urdf`` in an installed wheel, ``urdf/scara.urdf`` of the
+        source tree in an editable install.
+    """
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "urdf" / "scara.urdf", here.parent / "urdf" / "scara.urdf"):
+        if candidate.is_file():
+            return candidate
+    raise URDFError(
+        f"the packaged SCARA URDF was not found (looked in {here / 'urdf'} and "
+        f"{here.parent / 'urdf'}); reinstall scara-pin"
+    )
+
+
+def example_robot_data_dir() -> Path:
+    """Return the folder that holds example-robot-data's ``robots`` directory.
+
+    Version 6 of the ``example-robot-data`` wheel ships no Python loader, only the data
+    under ``<site-packages>/cmeel.prefix/share/example-robot-data``.  The folder returned
+    is the one to give as a package directory, since the URDFs refer to meshes as
+    ``package://example-robot-data/robots/...``.
+
+    Returns
+    -------
+    pathlib.Path
+        The ``share`` folder containing ``example-robot-data/robots``.
+    """
+    import sysconfig
+
+    roots = []
+    env = os.environ.get("EXAMPLE_ROBOT_DATA_DIR")
+    if env:
+        roots.append(Path(env))
+    for key in ("purelib", "platlib"):
+        roots.append(Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share")
+    try:  # an older wheel with a Python module
+        import example_robot_data  # type: ignore[import-not-found]
+
+        roots.append(Path(example_robot_data.getModelPath("ur_description")).parent.parent)
+    except Exception:  # noqa: BLE001 - any failure just means "not this way"
+        pass
+    for root in roots:
+        if (root / "example-robot-data" / "robots").is_dir():
+            return root
+    raise URDFError(
+        "example-robot-data was not found (looked in "
+        + ", ".join(str(r) for r in roots)
+        + "); install it with 'pip install example-robot-data' or set EXAMPLE_ROBOT_DATA_DIR"
+    )
+
+
+def _read_urdf_bytes(path_or_xml: str | os.PathLike[str] | bytes) -> tuple[bytes, Path | None]:
+    """Return the URDF text and its file path (None for a string)."""
+    if isinstance(path_or_xml, bytes):
+        return path_or_xml, None
+    if isinstance(path_or_xml, str) and "<" in path_or_xml:
+        return path_or_xml.encode(), None
+    path = Path(path_or_xml)
+    if not path.is_file():
+        raise URDFError(f"URDF file '{path}' does not exist (expected a path or URDF XML text)")
+    return path.read_bytes(), path
+
+
+def _strict_parse(xml: bytes, source: str) -> None:
+    """Parse ``xml`` strictly: yourdfpy silently 'recovers' broken XML, we refuse it."""
+    try:
+        root = etree.fromstring(xml, parser=etree.XMLParser(remove_blank_text=True))
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from None
+    if root.tag != "robot":
+        raise URDFError(f"URDF {source}: the root element is <{root.tag}>, expected <robot>")
+
+
+def _as_vector(value: Any, size: int, key: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise OverrideError(f"override '{key}': expected {size} numbers, got {value!r}") from None
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+        raise OverrideError(f"override '{key}': expected {size} finite numbers, got {value!r}")
+    return arr
+
+
+def _as_scalar(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise OverrideError(f"override '{key}': expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise OverrideError(f"override '{key}': expected a finite number, got {value!r}")
+    return x
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])))
+
+
+def _split_key(key: str, links: Mapping[str, Any], joints: Mapping[str, Any]) -> tuple:
+    """Split a dotted key into (kind, element name, field); names may contain dots."""
+    if not isinstance(key, str) or "." not in key:
+        raise OverrideError(
+            f"override key {key!r}: expected '<link or joint name>.<field>', e.g. 'link1.mass'"
+        )
+    parts = key.split(".")
+    matches = []
+    for i in range(1, len(parts)):
+        name, field = ".".join(parts[:i]), ".".join(parts[i:])
+        if name in links:
+            matches.append(("link", name, field))
+        if name in joints:
+            matches.append(("joint", name, field))
+    if not matches:
+        raise OverrideError(
+            f"override '{key}': no link or joint named '{parts[0]}'; links are "
+            f"{sorted(links)}, joints are {sorted(joints)}"
+        )
+    if len(matches) > 1:
+        raise OverrideError(
+            f"override '{key}' is ambiguous: it can name "
+            + " or ".join(f"{kind} '{name}'" for kind, name, _ in matches)
+        )
+    return matches[0]
+
+
+def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
+    links, joints = urdf.link_map, urdf.joint_map
+    kind, name, field = _split_key(key, links, joints)
+    if kind == "link":
+        link = links[name]
+        if field not in _LINK_FIELDS:
+            raise OverrideError(
+                f"override '{key}': link '{name}' has no field '{field}'; fields are "
+                f"{list(_LINK_FIELDS)}"
+            )
+        if link.inertial is None:
+            link.inertial = yourdfpy.Inertial(origin=np.eye(4), mass=0.0, inertia=np.zeros((3, 3)))
+        inertial = link.inertial
+        if inertial.origin is None:
+            inertial.origin = np.eye(4)
+        if inertial.inertia is None:
+            inertial.inertia = np.zeros((3, 3))
+        if field == "mass":
+            inertial.mass = _as_scalar(value, key)
+        elif field == "com":
+            origin = np.array(inertial.origin, dtype=float)
+            origin[:3, 3] = _as_vector(value, 3, key)
+            inertial.origin = origin
+        elif field == "com_rpy":
+            origin = np.array(inertial.origin, dtype=float)
+            origin[:3, :3] = _rpy_matrix(_as_vector(value, 3, key))
+            inertial.origin = origin
+        else:
+            i, j = _INERTIA_INDEX[field.split(".", 1)[1]]
+            inertia = np.array(inertial.inertia, dtype=float)
+            inertia[i, j] = inertia[j, i] = _as_scalar(value, key)
+            inertial.inertia = inertia
+        return
+    joint = joints[name]
+    if field not in _JOINT_FIELDS:
+        raise OverrideError(
+            f"override '{key}': joint '{name}' has no field '{field}'; fields are "
+            f"{list(_JOINT_FIELDS)}"
+        )
+    if field.startswith("origin."):
+        origin = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
+        vec = _as_vector(value, 3, key)
+        if field == "origin.xyz":
+            origin[:3, 3] = vec
+        else:
+            origin[:3, :3] = _rpy_matrix(vec)
+        joint.origin = origin
+    elif field == "axis":
+        axis = _as_vector(value, 3, key)
+        norm = float(np.linalg.norm(axis))
+        if norm == 0.0:
+            raise OverrideError(f"override '{key}': the joint axis must be a non-zero vector")
+        joint.axis = axis / norm
+    elif field.startswith("limit."):
+        if joint.limit is None:
+            joint.limit = yourdfpy.Limit()
+        setattr(joint.limit, field.split(".", 1)[1], _as_scalar(value, key))
+    else:
+        if joint.dynamics is None:
+            joint.dynamics = yourdfpy.Dynamics()
+        setattr(joint.dynamics, field.split(".", 1)[1], _as_scalar(value, key))
+
+
+def _check_inertial(name: str, mass: float | None, inertia: np.ndarray | None) -> None:
+    """Raise ModelError unless (mass, inertia) is a physically valid rigid-body inertia."""
+    m = 0.0 if mass is None else float(mass)
+    inertia_mat = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
+    if not math.isfinite(m) or m < 0.0:
+        raise ModelError(f"link '{name}': mass {mass!r} is invalid; expected a finite value >= 0")
+    if not np.all(np.isfinite(inertia_mat)):
+        raise ModelError(f"link '{name}': the inertia has non-finite entries; expected finite")
+    if not np.allclose(inertia_mat, inertia_mat.T, rtol=0.0, atol=1e-15):
+        raise ModelError(f"link '{name}': the inertia matrix is not symmetric")
+    scale = max(float(np.max(np.abs(inertia_mat))), 1e-300)
+    eig = np.linalg.eigvalsh(inertia_mat)
+    tol = 1e-9 * scale
+    if eig[0] < -tol:
+        raise ModelError(
+            f"link '{name}': the inertia is not positive semi-definite (principal moments "
+            f"{eig.tolist()}); expected all >= 0"
+        )
+    a, b, c = eig
+    if a + b < c - tol:
+        raise ModelError(
+            f"link '{name}': the principal moments {eig.tolist()} break the triangle "
+            f"inequality (the two smaller must sum to at least the largest)"
+        )
+    if m == 0.0 and scale > 1e-300 and np.any(inertia_mat != 0.0):
+        raise ModelError(
+            f"link '{name}': mass 0 with a non-zero inertia; a massless link must have zero "
+            f"inertia"
+        )
+
+
+def _check_shape(name: str, x: Any, size: int) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != (size,):
+        raise ShapeError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ShapeError(f"{name}[{bad}] is {arr[bad]}; expected finite values")
+    return arr
+
+
+class RobotModel:
+    """A robot's rigid-body dynamics, by Pinocchio, built from a URDF.
+
+    Use the constructors :meth:`from_urdf`, :meth:`scara` and
+    :meth:`from_example_robot_data`.
+
+    Parameters
+    ----------
+    urdf_xml : str
+        The URDF text actually used (after overrides).
+    name : str, optional
+        A name for messages and results.
+    gravity : float, optional
+        Magnitude of gravity along -z [m/s^2]; default the standard gravity of Table I.
+    package_dirs : sequence of path, optional
+        Folders that ``package://`` mesh paths are resolved against (for visualisation).
+    base_dir : path, optional
+        Folder of the URDF file, against which relative mesh paths are resolved.
+    overrides : mapping, optional
+        The overrides that were applied (kept for :attr:`overrides`).
+    """
+
+    def __init__(
+        self,
+        urdf_xml: str,
+        *,
+        name: str | None = None,
+        gravity: float = STANDARD_GRAVITY,
+        package_dirs: Iterable[str | os.PathLike[str]] = (),
+        base_dir: str | os.PathLike[str] | None = None,
+        overrides: Mapping[str, Any] | None = None,
+    ) -> None:
+        g = float(gravity)
+        if not math.isfinite(g):
+            raise ModelError(f"gravity {gravity!r} is invalid; expected a finite number")
+        try:
+            model = pin.buildModelFromXML(urdf_xml)
+        except Exception as exc:  # noqa: BLE001 - Pinocchio raises plain RuntimeError/ValueError
+            raise URDFError(f"Pinocchio could not build a model from the URDF: {exc}") from None
+        if model.nv == 0:
+            raise URDFError("the URDF has no movable joint; expected at least one")
+        model.gravity.linear = np.array([0.0, 0.0, -g])
+        self._model = model
+        self._data = model.createData()
+        self._urdf_xml = urdf_xml
+        self._gravity = g
+        self.name = name or model.name or "robot"
+        self.package_dirs = tuple(str(p) for p in package_dirs)
+        self.base_dir = None if base_dir is None else str(base_dir)
+        self.overrides = dict(overrides or {})
+        self._zero_v = np.zeros(model.nv)
+        names = list(model.names)[1:]
+        self._joint_names = tuple(names)
+        self._index = {n: int(model.joints[i + 1].idx_v) for i, n in enumerate(names)}
+        self._nv_of = {n: int(model.joints[i + 1].nv) for i, n in enumerate(names)}
+        # Pinocchio's CRBA fills only the upper triangle in some versions: check once.
+        probe = pin.crba(model, self._data, pin.neutral(model))
+        self._crba_full = bool(np.array_equal(probe, probe.T))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_urdf(
+        cls,
+        path_or_xml: str | os.PathLike[str] | bytes,
+        overrides: Mapping[str, Any] | None = None,
+        *,
+        gravity: float = STANDARD_GRAVITY,
+        package_dirs: Iterable[str | os.PathLike[str]] = (),
+        name: str | None = None,
+    ) -> RobotModel:
+        """Load a URDF file or URDF text, apply parameter overrides, build the model.
+
+        Parameters
+        ----------
+        path_or_xml : str, path or bytes
+            A URDF file path, or the URDF XML itself.
+        overrides : mapping of str to value, optional
+            Parameter overrides with dotted keys ``<link or joint>.<field>``.  Link fields:
+            ``mass``, ``com`` (xyz of the inertial frame), ``com_rpy``,
+            ``inertia.ixx`` ... ``inertia.izz``.  Joint fields: ``origin.xyz``,
+            ``origin.rpy``, ``axis``, ``limit.lower|upper|effort|velocity``,
+            ``dynamics.damping|friction``.  Applied with yourdfpy.
+        gravity : float, optional
+            Magnitude of gravity along -z [m/s^2] (default 9.80665).
+        package_dirs : sequence of path, optional
+            Folders for ``package://`` mesh paths.
+        name : str, optional
+            Name of the model (default: the URDF's robot name).
+
+        Returns
+        -------
+        RobotModel
+
+        Raises
+        ------
+        URDFError
+            Missing file, malformed XML, or a URDF that Pinocchio rejects.
+        OverrideError
+            An override naming an unknown link, joint or field, or with a bad value.
+        ModelError
+            A negative or non-finite mass, or an inertia that is not physically valid.
+        """
+        xml, path = _read_urdf_bytes(path_or_xml)
+        source = f"'{path}'" if path is not None else "text"
+        _strict_parse(xml, source)
+        try:
+            urdf = yourdfpy.URDF.load(
+                io.BytesIO(xml),
+                build_scene_graph=False,
+                load_meshes=False,
+                filename_handler=yourdfpy.filename_handler_null,
+            )
+        except Exception as exc:  # noqa: BLE001 - yourdfpy raises many kinds
+            raise URDFError(f"URDF {source} could not be read: {exc}") from None
+        overrides = dict(overrides or {})
+        for key, value in overrides.items():
+            _apply_override(urdf, key, value)
+        for link in urdf.robot.links:
+            if link.inertial is not None:
+                _check_inertial(link.name, link.inertial.mass, link.inertial.inertia)
+        text = etree.tostring(
+            urdf.write_xml(), pretty_print=True, xml_declaration=True, encoding="utf-8"
+        ).decode()
+        return cls(
+            text,
+            name=name,
+            gravity=gravity,
+            package_dirs=package_dirs,
+            base_dir=None if path is None else path.parent,
+            overrides=overrides,
+        )
+
+    @classmethod
+    def scara(
+        cls, overrides: Mapping[str, Any] | None = None, *, gravity: float = STANDARD_GRAVITY
+    ) -> RobotModel:
+        """The paper's 4-DOF SCARA (Table I), joints ``q1, q2, q3, d1``.
+
+        Parameters
+        ----------
+        overrides : mapping, optional
+            Parameter overrides, as in :meth:`from_urdf` (links ``link1``, ``link2``,
+            ``link3_rot``, ``link3``; joints ``q1``, ``q2``, ``q3``, ``d1``).
+        gravity : float, optional
+            Gravity [m/s^2]; Table I's 9.80665 by default.
+
+        Returns
+        -------
+        RobotModel
+        """
+        return cls.from_urdf(scara_urdf_path(), overrides, gravity=gravity, name="scara")
+
+    @classmethod
+    def from_example_robot_data(
+        cls,
+        name: str,
+        overrides: Mapping[str, Any] | None = None,
+        *,
+        gravity: float = STANDARD_GRAVITY,
+    ) -> RobotModel:
+        """A robot shipped by example-robot-data, e.g. ``"ur5"`` or ``"panda"``.
+
+        Parameters
+        ----------
+        name : str
+            A short name (see :func:`example_robot_names`) or a URDF path relative to
+            example-robot-data's ``robots`` folder.
+        overrides : mapping, optional
+            Parameter overrides, as in :meth:`from_urdf`.
+        gravity : float, optional
+            Gravity [m/s^2].
+
+        Returns
+        -------
+        RobotModel
+        """
+        share = example_robot_data_dir()
+        robots = share / "example-robot-data" / "robots"
+        rel = _EXAMPLE_ROBOTS.get(name, name)
+        path = robots / rel
+        if not path.is_file() or not str(rel).endswith(".urdf"):
+            raise URDFError(
+                f"example-robot-data has no robot '{name}'; known names are "
+                f"{sorted(_EXAMPLE_ROBOTS)} (or give a path like "
+                f"'ur_description/urdf/ur5_robot.urdf')"
+            )
+        return cls.from_urdf(
+            path, overrides, gravity=gravity, package_dirs=(share,), name=name
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def pin_model(self) -> pin.Model:
+        """The underlying ``pinocchio.Model`` (treat as read-only)."""
+        return self._model
+
+    @property
+    def pin_data(self) -> pin.Data:
+        """This model's own ``pinocchio.Data`` workspace."""
+        return self._data
+
+    @property
+    def nq(self) -> int:
+        """Size of the configuration vector."""
+        return self._model.nq
+
+    @property
+    def nv(self) -> int:
+        """Size of the velocity (and torque) vector."""
+        return self._model.nv
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the movable joints, in the order of the vectors."""
+        return self._joint_names
+
+    @property
+    def gravity_magnitude(self) -> float:
+        """Magnitude of gravity along -z [m/s^2]."""
+        return self._gravity
+
+    @property
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper configuration limits (each of shape (nq,))."""
+        return (
+            np.array(self._model.lowerPositionLimit, dtype=float),
+            np.array(self._model.upperPositionLimit, dtype=float),
+        )
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """Velocity limits (shape (nv,))."""
+        return np.array(self._model.velocityLimit, dtype=float)
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Effort (torque or force) limits (shape (nv,))."""
+        return np.array(self._model.effortLimit, dtype=float)
+
+    def joint_index(self, name: str) -> int:
+        """Index of a joint in the velocity (and torque) vector.
+
+        Parameters
+        ----------
+        name : str
+            A joint name from :attr:`joint_names`.
+
+        Returns
+        -------
+        int
+        """
+        try:
+            return self._index[name]
+        except (KeyError, TypeError):
+            raise ModelError(
+                f"{self.name} has no joint {name!r}; joints are {list(self._joint_names)}"
+            ) from None
+
+    def joint_indices(self, names: Iterable[str] | None) -> np.ndarray:
+        """Indices of several single-DOF joints (all joints when ``names`` is None).
+
+        Parameters
+        ----------
+        names : iterable of str or None
+            Joint names.
+
+        Returns
+        -------
+        numpy.ndarray of int
+        """
+        if names is None:
+            return np.arange(self.nv)
+        if isinstance(names, str):
+            names = [names]
+        names = list(names)
+        if len(set(names)) != len(names):
+            raise ModelError(f"joint names {names} repeat a joint; expected distinct names")
+        out = []
+        for n in names:
+            idx = self.joint_index(n)
+            if self._nv_of[n] != 1:
+                raise ModelError(
+                    f"joint {n!r} has {self._nv_of[n]} degrees of freedom; expected a "
+                    "single-DOF joint (revolute, prismatic or continuous)"
+                )
+            out.append(idx)
+        return np.array(out, dtype=int)
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration (zeros for revolute and prismatic joints)."""
+        return np.array(pin.neutral(self._model))
+
+    def to_urdf(self) -> str:
+        """The URDF text actually used, overrides applied.
+
+        Returns
+        -------
+        str
+        """
+        return self._urdf_xml
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> RobotModel:
+        """A new model with further overrides applied on top of this one's URDF.
+
+        Parameters
+        ----------
+        overrides : mapping
+            As in :meth:`from_urdf`.
+
+        Returns
+        -------
+        RobotModel
+        """
+        new = RobotModel.from_urdf(
+            self._urdf_xml.encode(),
+            overrides,
+            gravity=self._gravity,
+            package_dirs=self.package_dirs,
+            name=self.name,
+        )
+        new.base_dir = self.base_dir
+        new.overrides = {**self.overrides, **dict(overrides)}
+        return new
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.name!r}, joints={list(self._joint_names)})"
+
+    # ------------------------------------------------------------------ dynamics
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """Joint-space inertia matrix M(q) by CRBA, symmetric.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv, nv)
+        """
+        return self._mass_matrix(_check_shape("q", q, self.nq))
+
+    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M = pin.crba(self._model, self._data, q)
+        if self._crba_full:
+            return M.copy()
+        M = np.triu(M)
+        return M + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:
+        """C(q, v) v + g(q) by RNEA.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+        v : array_like, shape (nv,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        return self._nle(_check_shape("q", q, self.nq), _check_shape("v", v, self.nv))
+
+    def _nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return pin.rnea(self._model, self._data, q, v, self._zero_v).copy()
+
+    def coriolis(self, q: Any, v: Any) -> np.ndarray:
+        """Coriolis and centrifugal torques C(q, v) v.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+        v : array_like, shape (nv,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        q = _check_shape("q", q, self.nq)
+        v = _check_shape("v", v, self.nv)
+        return self._nle(q, v) - self._gravity_vec(q)
+
+    def coriolis_matrix(self, q: Any, v: Any) -> np.ndarray:
+        """The Coriolis matrix C(q, v) of Pinocchio (Christoffel symbols, Mdot - 2C skew).
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+        v : array_like, shape (nv,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv, nv)
+        """
+        q = _check_shape("q", q, self.nq)
+        v = _check_shape("v", v, self.nv)
+        return np.array(pin.computeCoriolisMatrix(self._model, self._data, q, v))
+
+    def gravity(self, q: Any) -> np.ndarray:
+        """Generalized gravity g(q), the torque that holds the robot still.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        return self._gravity_vec(_check_shape("q", q, self.nq))
+
+    def _gravity_vec(self, q: np.ndarray) -> np.ndarray:
+        return pin.computeGeneralizedGravity(self._model, self._data, q).copy()
+
+    def inverse_dynamics(self, q: Any, v: Any, a: Any) -> np.ndarray:
+        """tau = M(q) a + C(q, v) v + g(q) by RNEA.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+        v : array_like, shape (nv,)
+        a : array_like, shape (nv,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        return self._rnea(
+            _check_shape("q", q, self.nq),
+            _check_shape("v", v, self.nv),
+            _check_shape("a", a, self.nv),
+        )
+
+    def _rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return pin.rnea(self._model, self._data, q, v, a).copy()
+
+    def forward_dynamics(self, q: Any, v: Any, tau: Any) -> np.ndarray:
+        """Joint accelerations a = M(q)^-1 (tau - C(q, v) v - g(q)) by ABA.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+        v : array_like, shape (nv,)
+        tau : array_like, shape (nv,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        return self._aba(
+            _check_shape("q", q, self.nq),
+            _check_shape("v", v, self.nv),
+            _check_shape("tau", tau, self.nv),
+        )
+
+    def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return pin.aba(self._model, self._data, q, v, tau).copy()
+
+    def integrate(self, q: Any, v: Any, dt: float) -> np.ndarray:
+        """Advance a configuration: ``pinocchio.integrate(model, q, v * dt)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+        v : array_like, shape (nv,)
+        dt : float
+
+        Returns
+        -------
+        numpy.ndarray, shape (nq,)
+        """
+        q = _check_shape("q", q, self.nq)
+        v = _check_shape("v", v, self.nv)
+        if not math.isfinite(dt):
+            raise ShapeError(f"dt is {dt}; expected a finite number")
+        return pin.integrate(self._model, q, v * dt)
+
+
+def example_robot_names() -> list[str]:
+    """Short names accepted by :meth:`RobotModel.from_example_robot_data`.
+
+    Returns
+    -------
+    list of str
+    """
+    return sorted(_EXAMPLE_ROBOTS)
