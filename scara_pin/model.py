@@ -111,7 +111,7 @@ def example_robot_data_dir() -> Path:
         import example_robot_data  # type: ignore[import-not-found]
 
         roots.append(Path(example_robot_data.getModelPath("ur_description")).parent.parent)
-    except Exception:  # noqa: BLE001 - any failure just means "not this way"
+    except Exception:
         pass
     for root in roots:
         if (root / "example-robot-data" / "robots").is_dir():
@@ -336,7 +336,7 @@ class RobotModel:
             raise ModelError(f"gravity {gravity!r} is invalid; expected a finite number")
         try:
             model = pin.buildModelFromXML(urdf_xml)
-        except Exception as exc:  # noqa: BLE001 - Pinocchio raises plain RuntimeError/ValueError
+        except Exception as exc:
             raise URDFError(f"Pinocchio could not build a model from the URDF: {exc}") from None
         if model.nv == 0:
             raise URDFError("the URDF has no movable joint; expected at least one")
@@ -411,7 +411,7 @@ class RobotModel:
                 load_meshes=False,
                 filename_handler=yourdfpy.filename_handler_null,
             )
-        except Exception as exc:  # noqa: BLE001 - yourdfpy raises many kinds
+        except Exception as exc:
             raise URDFError(f"URDF {source} could not be read: {exc}") from None
         overrides = dict(overrides or {})
         for key, value in overrides.items():

@@ -142,7 +142,7 @@ class SimResult:
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
-        except Exception as exc:  # noqa: BLE001 - zip/format errors of many kinds
+        except Exception as exc:
             raise ScaraPinError(f"'{path}' is not a scara-pin result file: {exc}") from None
         if _META_KEY not in arrays:
             raise ScaraPinError(f"'{path}' is not a scara-pin result file (no metadata)")

@@ -1,0 +1,303 @@
+r"""The small set-valued problems of the project, solved exactly.
+
+Both the integrator (Coulomb friction) and the implicit controllers (the switching term of
+sliding-mode control) lead to one inclusion: find ``x`` and ``xi`` with
+
+.. math::  M x + C \xi = b, \qquad \xi \in \partial\phi(x),
+
+where ``M`` is symmetric positive definite, ``C = diag(c)`` with ``c >= 0`` and ``phi`` a
+norm.  For ``phi = ||.||_1`` (componentwise ``Sgn``) it is the optimality condition of the
+strongly convex problem ``min 1/2 x'Mx - b'x + sum_i c_i |x_i|``; for ``phi = ||.||_2``
+(the unit-vector switching of eq. 9) the multi-dimensional ``s/||s||``.
+
+:func:`solve_sgn` is a block principal pivoting method (Judice & Pires, 1989) on the
+partition of the components into "moving" (``x_i != 0``, ``xi_i = sign x_i``) and "stuck"
+(``x_i == 0``, ``|xi_i| <= 1``); with Murty's single-pivot rule as a safeguard it ends in
+finitely many steps, and stuck components are exactly zero (stiction is exact).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import SolverError
+
+__all__ = ["solve_norm", "solve_sgn", "solve_sgn_1d", "solve_sgn_dual"]
+
+_XI_TOL = 1e-12
+
+try:  # the pivoting kernel is compiled when numba is there, plain Python otherwise
+    import numba
+
+    _jit = numba.njit(cache=True, nogil=True)
+except ImportError:  # pragma: no cover - numba is a dependency; this keeps it optional
+
+    def _jit(fn):
+        return fn
+
+
+def solve_sgn_1d(m: float, b: float, c: float) -> tuple[float, float]:
+    """Closed form of the scalar case ``m x + c xi = b``, ``xi in Sgn(x)``.
+
+    Parameters
+    ----------
+    m : float
+        Positive "mass".
+    b : float
+        Right-hand side.
+    c : float
+        Non-negative set-valued gain.
+
+    Returns
+    -------
+    x, xi : float
+        ``x = sign(b) max(|b| - c, 0) / m`` and the multiplier (0 when ``c == 0``).
+    """
+    if c == 0.0:
+        return b / m, 0.0
+    if abs(b) <= c:
+        return 0.0, b / c
+    s = 1.0 if b > 0.0 else -1.0
+    return s * (abs(b) - c) / m, s
+
+
+def solve_sgn(
+    M: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    *,
+    guess: np.ndarray | None = None,
+    Minv: np.ndarray | None = None,
+    max_iter: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Solve ``M x + diag(c) xi = b`` with ``xi_i in Sgn(x_i)`` exactly.
+
+    Equivalently ``x = argmin 1/2 x'Mx - b'x + sum c_i |x_i|``.
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (n, n)
+        Symmetric positive definite matrix (may be None when ``Minv`` is given).
+    b : numpy.ndarray, shape (n,)
+        Right-hand side.
+    c : numpy.ndarray, shape (n,)
+        Non-negative weights of the set-valued terms; components with ``c_i == 0`` are
+        plain linear unknowns.
+    guess : numpy.ndarray, shape (n,), optional
+        A previous ``xi``: components with ``|guess_i| < 1`` start stuck, the others moving
+        with that sign.  A good guess makes the solve a single pass.
+    Minv : numpy.ndarray, shape (n, n), optional
+        ``M^-1`` if known (Pinocchio's ``computeMinverse`` is cheaper than inverting).
+    max_iter : int, optional
+        Pivoting limit (default ``10 n + 20``).
+
+    Returns
+    -------
+    x : numpy.ndarray, shape (n,)
+        The solution; stuck components are exactly ``0.0``.
+    xi : numpy.ndarray, shape (n,)
+        The multipliers, ``xi_i = sign(x_i)`` where ``x_i != 0`` and ``|xi_i| <= 1``
+        otherwise (``0`` where ``c_i == 0``).
+
+    Raises
+    ------
+    SolverError
+        If the pivoting limit is reached (not expected for positive definite ``M``).
+    """
+    if Minv is None:
+        Minv = np.linalg.inv(M)
+    return solve_sgn_dual(Minv @ b, Minv * c, c > 0.0, guess=guess, max_iter=max_iter)
+
+
+def solve_sgn_dual(
+    u: np.ndarray,
+    W: np.ndarray,
+    active: np.ndarray,
+    *,
+    guess: np.ndarray | None = None,
+    max_iter: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""The same inclusion in velocity form: ``x = u - W xi``, ``xi in Sgn(x)``.
+
+    With ``u = M^-1 b`` (the motion without the set-valued term) and ``W = M^-1 diag(c)``.
+    A partition into moving components F (``xi_F = sign``) and stuck ones Z (``x_Z = 0``)
+    gives ``W_ZZ xi_Z = u_Z - W_ZF xi_F``: a system of the size of the stuck set only,
+    usually 0 or 1.
+
+    Parameters
+    ----------
+    u : numpy.ndarray, shape (n,)
+    W : numpy.ndarray, shape (n, n)
+    active : numpy.ndarray of bool, shape (n,)
+        Components with a set-valued term (``c_i > 0``).
+    guess : numpy.ndarray, shape (n,), optional
+        A previous ``xi`` (warm start); default: the diagonal estimate.
+    max_iter : int, optional
+        Pivoting limit (default ``10 n + 20``).
+
+    Returns
+    -------
+    x, xi : numpy.ndarray
+        As :func:`solve_sgn`.
+    """
+    u = np.ascontiguousarray(u, dtype=float)
+    W = np.ascontiguousarray(W, dtype=float)
+    active = np.ascontiguousarray(active, dtype=np.bool_)
+    n = u.shape[0]
+    if guess is None:
+        d = np.diagonal(W)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            g = np.where(active, u / np.where(active, d, 1.0), 0.0)
+        status = np.where(np.abs(g) > 1.0, np.sign(g), 0.0)
+    else:
+        g = np.asarray(guess, dtype=float)
+        status = np.where(np.abs(g) >= 1.0, np.sign(g), 0.0)
+    x = np.empty(n)
+    xi = np.empty(n)
+    limit = max_iter if max_iter is not None else 10 * n + 20
+    if _pivot(u, W, active, status, x, xi, limit) < 0:
+        raise SolverError(
+            f"set-valued solver did not converge in {limit} pivots (n={n}); "
+            "expected a symmetric positive definite matrix"
+        )
+    return x, xi
+
+
+@_jit
+def _pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - compiled
+    """Block principal pivoting on (moving, stuck); writes x, xi; returns pivots or -1.
+
+    ``status[i]`` is +1/-1 (moving with that sign) or 0 (stuck) on entry (the warm
+    start) and on exit (the solution's partition).
+    """
+    n = u.shape[0]
+    best = n + 1
+    fails = 0
+    stuck = np.empty(n, np.int64)
+    bound = 1.0 + _XI_TOL
+    for it in range(max_iter):
+        nz = 0
+        for i in range(n):
+            if active[i]:
+                xi[i] = status[i]
+                if status[i] == 0.0:
+                    stuck[nz] = i
+                    nz += 1
+            else:
+                xi[i] = 0.0
+        if nz > 0:
+            A = np.empty((nz, nz))
+            r = np.empty(nz)
+            for a in range(nz):
+                i = stuck[a]
+                acc = u[i]
+                for j in range(n):
+                    acc -= W[i, j] * xi[j]
+                r[a] = acc
+                for b in range(nz):
+                    A[a, b] = W[i, stuck[b]]
+            if nz == 1:
+                xi[stuck[0]] = r[0] / A[0, 0]
+            else:
+                sol = np.linalg.solve(A, r)
+                for a in range(nz):
+                    xi[stuck[a]] = sol[a]
+        for i in range(n):
+            acc = u[i]
+            for j in range(n):
+                acc -= W[i, j] * xi[j]
+            x[i] = acc
+        for a in range(nz):
+            x[stuck[a]] = 0.0
+        count = 0
+        last = -1
+        for i in range(n):
+            if active[i]:
+                if status[i] != 0.0:
+                    if xi[i] * x[i] < 0.0:
+                        count += 1
+                        last = i
+                elif abs(xi[i]) > bound:
+                    count += 1
+                    last = i
+        if count == 0:
+            for a in range(nz):
+                i = stuck[a]
+                xi[i] = min(1.0, max(-1.0, xi[i]))
+            return it
+        if count < best:
+            best = count
+            fails = 0
+        else:
+            fails += 1
+        for i in range(n):
+            if not active[i] or (fails >= 3 and i != last):
+                continue  # Murty's rule after three non-improving block pivots
+            if status[i] != 0.0:
+                if xi[i] * x[i] < 0.0:
+                    status[i] = 0.0
+            elif abs(xi[i]) > bound:
+                status[i] = 1.0 if xi[i] > 0.0 else -1.0
+    return -1
+
+
+def solve_norm(
+    M: np.ndarray, b: np.ndarray, c: np.ndarray, *, tol: float = 1e-14, max_iter: int = 100
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Solve ``M x + diag(c) xi = b`` with ``xi in d||x||_2`` (``x/||x||``, or the unit ball).
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (n, n)
+        Symmetric positive definite matrix.
+    b : numpy.ndarray, shape (n,)
+        Right-hand side.
+    c : numpy.ndarray, shape (n,)
+        Positive weights.
+    tol : float, optional
+        Relative tolerance on ``||x||``.
+    max_iter : int, optional
+        Iteration limit of the safeguarded Newton method.
+
+    Returns
+    -------
+    x : numpy.ndarray, shape (n,)
+        Exactly zero when ``||b / c|| <= 1``.
+    xi : numpy.ndarray, shape (n,)
+        ``x / ||x||``, or ``b / c`` (inside the unit ball) when ``x == 0``.
+
+    Notes
+    -----
+    For ``x != 0`` write ``r = ||x||``: then ``x(r) = (M + diag(c)/r)^-1 b`` and ``r`` is a
+    root of ``||x(r)|| - r``, which is positive near 0 when ``||b/c|| > 1`` and negative
+    for ``r >= ||b|| / lambda_min(M)``; a Newton iteration safeguarded by bisection finds it.
+    """
+    if np.any(c <= 0.0):
+        raise SolverError("solve_norm needs positive weights c; use solve_sgn for zeros")
+    w = b / c
+    if float(w @ w) <= 1.0:
+        return np.zeros_like(b), w.copy()
+    lo = 0.0
+    hi = float(np.linalg.norm(b)) / float(np.linalg.eigvalsh(M)[0])
+    r = min(float(np.linalg.norm(np.linalg.solve(M, b))), hi)
+    C = np.diag(c)
+    for _ in range(max_iter):
+        A = M + C / r
+        x = np.linalg.solve(A, b)
+        nx = math.sqrt(float(x @ x))
+        phi = nx - r
+        if abs(phi) <= tol * r:
+            return x, x / nx
+        if phi > 0.0:
+            lo = r
+        else:
+            hi = r
+        dx = np.linalg.solve(A, (c / (r * r)) * x)
+        dphi = float(x @ dx) / nx - 1.0
+        r_new = r - phi / dphi if dphi != 0.0 else 0.5 * (lo + hi)
+        if not (lo < r_new < hi):
+            r_new = 0.5 * (lo + hi)
+        r = r_new
+    raise SolverError(f"unit-vector solver did not converge in {max_iter} iterations")
