@@ -1,0 +1,28 @@
+"""Control laws for any :class:`scara_pin.RobotModel`.
+
+They know the model interface (M(q), C(q, v) v + g(q) by RNEA), never the integrator.
+"""
+
+from __future__ import annotations
+
+from .conditions import Check, SlidingReport, check_sliding_conditions
+from .sliding import (
+    SWITCHINGS,
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Stack,
+)
+from .trajectory import Trajectory
+
+__all__ = [
+    "SWITCHINGS",
+    "Check",
+    "ComputedTorquePD",
+    "IntegralSlidingModeForce",
+    "SlidingModeTracker",
+    "SlidingReport",
+    "Stack",
+    "Trajectory",
+    "check_sliding_conditions",
+]

@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import SolverError
 
-__all__ = ["solve_norm", "solve_sgn", "solve_sgn_1d", "solve_sgn_dual"]
+__all__ = ["solve_norm", "solve_sgn", "solve_sgn_1d", "solve_sgn_dual", "solve_sgn_fast"]
 
 _XI_TOL = 1e-12
 
@@ -109,6 +109,47 @@ def solve_sgn(
     if Minv is None:
         Minv = np.linalg.inv(M)
     return solve_sgn_dual(Minv @ b, Minv * c, c > 0.0, guess=guess, max_iter=max_iter)
+
+
+def solve_sgn_fast(
+    M: np.ndarray, b: np.ndarray, c: np.ndarray, status: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_sgn` for hot loops: compiled, warm-started from ``status`` in place.
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (n, n)
+        Symmetric positive definite, C-contiguous float64.
+    b, c : numpy.ndarray, shape (n,)
+        float64 arrays, ``c >= 0``.
+    status : numpy.ndarray, shape (n,)
+        The partition (+1/-1 moving, 0 stuck) to start from; overwritten with the
+        solution's.
+
+    Returns
+    -------
+    x, xi : numpy.ndarray
+    """
+    n = b.shape[0]
+    x = np.empty(n)
+    xi = np.empty(n)
+    if _sgn_kernel(M, b, c, status, x, xi, 10 * n + 20) < 0:
+        raise SolverError(f"set-valued solver did not converge (n={n})")
+    return x, xi
+
+
+@_jit
+def _sgn_kernel(M, b, c, status, x, xi, max_iter):  # pragma: no cover - compiled
+    Minv = np.linalg.inv(M)
+    n = b.shape[0]
+    u = Minv @ b
+    W = np.empty((n, n))
+    active = np.empty(n, np.bool_)
+    for i in range(n):
+        active[i] = c[i] > 0.0
+        for j in range(n):
+            W[i, j] = Minv[i, j] * c[j]
+    return _pivot(u, W, active, status, x, xi, max_iter)
 
 
 def solve_sgn_dual(
@@ -276,28 +317,53 @@ def solve_norm(
     """
     if np.any(c <= 0.0):
         raise SolverError("solve_norm needs positive weights c; use solve_sgn for zeros")
-    w = b / c
-    if float(w @ w) <= 1.0:
-        return np.zeros_like(b), w.copy()
+    M = np.ascontiguousarray(M, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    c = np.ascontiguousarray(c, dtype=float)
+    x = np.empty(b.shape[0])
+    xi = np.empty(b.shape[0])
+    if _norm_kernel(M, b, c, x, xi, tol, max_iter) < 0:
+        raise SolverError(f"unit-vector solver did not converge in {max_iter} iterations")
+    return x, xi
+
+
+@_jit
+def _norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
+    n = b.shape[0]
+    w2 = 0.0
+    for i in range(n):
+        w2 += (b[i] / c[i]) ** 2
+    if w2 <= 1.0:
+        for i in range(n):
+            x[i] = 0.0
+            xi[i] = b[i] / c[i]
+        return 0
     lo = 0.0
-    hi = float(np.linalg.norm(b)) / float(np.linalg.eigvalsh(M)[0])
-    r = min(float(np.linalg.norm(np.linalg.solve(M, b))), hi)
-    C = np.diag(c)
-    for _ in range(max_iter):
-        A = M + C / r
-        x = np.linalg.solve(A, b)
-        nx = math.sqrt(float(x @ x))
+    hi = math.sqrt(float(b @ b)) / np.linalg.eigvalsh(M)[0]
+    x0 = np.linalg.solve(M, b)
+    r = min(math.sqrt(float(x0 @ x0)), hi)
+    A = np.empty((n, n))
+    for it in range(max_iter):
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = M[i, j]
+            A[i, i] += c[i] / r
+        xr = np.linalg.solve(A, b)
+        nx = math.sqrt(float(xr @ xr))
         phi = nx - r
         if abs(phi) <= tol * r:
-            return x, x / nx
+            for i in range(n):
+                x[i] = xr[i]
+                xi[i] = xr[i] / nx
+            return it
         if phi > 0.0:
             lo = r
         else:
             hi = r
-        dx = np.linalg.solve(A, (c / (r * r)) * x)
-        dphi = float(x @ dx) / nx - 1.0
+        dx = np.linalg.solve(A, (c / (r * r)) * xr)
+        dphi = float(xr @ dx) / nx - 1.0
         r_new = r - phi / dphi if dphi != 0.0 else 0.5 * (lo + hi)
         if not (lo < r_new < hi):
             r_new = 0.5 * (lo + hi)
         r = r_new
-    raise SolverError(f"unit-vector solver did not converge in {max_iter} iterations")
+    return -1

@@ -1,0 +1,223 @@
+r"""Sliding conditions of the paper's Section III, and a sharper one, checked for gains.
+
+For the tracker on joints J with ``|w_i| <= A_i`` and Coulomb levels ``alpha_i <= B_i``:
+
+* **paper (Section III-B)**: ``lambda_min(M^-1) lambda_min(beta) >
+  lambda_max(M^-1) sum_i (A_i + B_i)``, evaluated along the desired trajectory.  It is
+  very conservative: for the SCARA, M's eigenvalues span four decades (I3 is tiny).
+* **equivalent control**: in sliding, ``beta xi_eq = p`` must hold for the perturbation
+  ``p = w - F``, so the switching set must contain every admissible ``p``: for the unit
+  vector ``sqrt(sum ((A_i+B_i)/beta_i)^2) <= 1``; for the sign law
+  ``max (A_i+B_i)/beta_i <= 1``.  This is necessary and sufficient for the ideal sliding
+  mode to persist, independently of M.
+* **force (Section III-C)**: ``beta_4 > A_4 + B_4``.
+* **reaching time (13)**: ``t_f = sqrt(V(0)) / (lambda_min(M^-1) lambda_min(beta)
+  - lambda_max(M^-1) sum (A_i+B_i))`` from the initial state; infinite (no bound) when the
+  denominator is not positive.  The paper's sums run over i = 1, 2 in (12)-(13) but over
+  1..3 above them; all tracked joints are used here (erratum).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from scara_pin.errors import ModelError
+from scara_pin.model import RobotModel
+
+from .sliding import IntegralSlidingModeForce, SlidingModeTracker, Stack
+
+__all__ = ["Check", "SlidingReport", "check_sliding_conditions"]
+
+
+@dataclass
+class Check:
+    """One condition: whether it holds and by how much.
+
+    Attributes
+    ----------
+    name : str
+    holds : bool
+    margin : float
+        Positive when it holds (same units as the condition's left-hand side).
+    detail : str
+        The numbers compared.
+    """
+
+    name: str
+    holds: bool
+    margin: float
+    detail: str
+
+
+@dataclass
+class SlidingReport:
+    """All checks for a controller, plus the reaching-time bound.
+
+    Attributes
+    ----------
+    checks : list of Check
+    reaching_time_bound : float
+        Bound (13) on the reaching time of the tracker [s] (inf when it gives none).
+    """
+
+    checks: list[Check] = field(default_factory=list)
+    reaching_time_bound: float = math.inf
+
+    @property
+    def all_hold(self) -> bool:
+        """True if every check holds."""
+        return all(c.holds for c in self.checks)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form (inf as None).
+
+        Returns
+        -------
+        dict
+        """
+        rtb = self.reaching_time_bound
+        return {
+            "checks": [
+                {**asdict(c), "margin": c.margin if math.isfinite(c.margin) else None}
+                for c in self.checks
+            ],
+            "reaching_time_bound": rtb if math.isfinite(rtb) else None,
+        }
+
+    def table(self) -> str:
+        """A short text table, one line per check.
+
+        Returns
+        -------
+        str
+        """
+        lines = []
+        for c in self.checks:
+            flag = "holds" if c.holds else "FAILS"
+            lines.append(f"{c.name:<34} {flag:<6} margin {c.margin:+.4g}   {c.detail}")
+        lines.append(f"{'reaching-time bound (13)':<34} {self.reaching_time_bound:.4g} s")
+        return "\n".join(lines)
+
+
+def _bounds(model: RobotModel, values: Any, name: str) -> np.ndarray:
+    out = np.zeros(model.nv)
+    if values is None:
+        return out
+    if isinstance(values, Mapping):
+        for joint, val in values.items():
+            out[model.joint_index(joint)] = float(val)
+        return out
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 0:
+        return np.full(model.nv, float(arr))
+    if arr.shape != (model.nv,):
+        raise ModelError(
+            f"bounds[{name!r}]: expected a number, {model.nv} values or a {{joint: value}} "
+            f"mapping; got shape {arr.shape}"
+        )
+    return arr
+
+
+def check_sliding_conditions(
+    model: RobotModel,
+    controller: Any,
+    bounds: Mapping[str, Any],
+    trajectory: Any = None,
+    *,
+    q0: Sequence[float] | None = None,
+    v0: Sequence[float] | None = None,
+    t0: float = 0.0,
+    horizon: float = 2 * math.pi,
+    samples: int = 64,
+) -> SlidingReport:
+    """Check the paper's sliding conditions and the equivalent-control condition.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model the conditions are evaluated with (M(q) along the trajectory).
+    controller : SlidingModeTracker, IntegralSlidingModeForce or Stack
+        The laws and their gains.
+    bounds : mapping
+        ``{"disturbance": A, "friction": B}``, each per joint (a sequence of nv values or a
+        {joint: value} mapping): ``|w_i| <= A_i``, Coulomb level ``alpha_i <= B_i``.
+    trajectory : Trajectory, optional
+        Where to evaluate M(q) (default: the tracker's own trajectory).
+    q0, v0 : sequence of float, optional
+        Initial state for the reaching-time bound (default: on the trajectory at ``t0``).
+    t0 : float, optional
+        Initial time.
+    horizon : float, optional
+        Time span sampled along the trajectory [s].
+    samples : int, optional
+        Number of samples along it.
+
+    Returns
+    -------
+    SlidingReport
+    """
+    A = _bounds(model, bounds.get("disturbance"), "disturbance")
+    B = _bounds(model, bounds.get("friction"), "friction")
+    laws = controller.controllers if isinstance(controller, Stack) else (controller,)
+    report = SlidingReport()
+    reach = []
+    for law in laws:
+        if isinstance(law, SlidingModeTracker):
+            reach.append(_check_tracker(model, law, A, B, trajectory or law.trajectory, q0,
+                                        v0, t0, horizon, samples, report))
+        elif isinstance(law, IntegralSlidingModeForce):
+            j = law.joint_idx[0]
+            beta, need = float(law.beta[0]), A[j] + B[j]
+            report.checks.append(Check(
+                f"force beta > A+B ({law.joint})", beta > need, beta - need,
+                f"beta={beta:.4g}, A+B={need:.4g}",
+            ))
+    report.reaching_time_bound = max(reach) if reach else math.inf
+    return report
+
+
+def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, report) -> float:
+    idx = law.joint_idx
+    names = ",".join(law.joint_names)
+    beta = law.beta
+    need = A[idx] + B[idx]
+    # the paper's eigenvalue condition, worst case along the trajectory
+    q = model.neutral() if q0 is None else np.asarray(q0, dtype=float).copy()
+    worst = math.inf
+    lam_min_all, lam_max_all = math.inf, 0.0
+    for t in np.linspace(t0, t0 + horizon, samples):
+        qd, _, _ = trajectory(float(t))
+        q[idx] = qd
+        Minv = np.linalg.inv(model.mass_matrix(q)[np.ix_(idx, idx)])
+        eig = np.linalg.eigvalsh(0.5 * (Minv + Minv.T))
+        lam_min_all, lam_max_all = min(lam_min_all, eig[0]), max(lam_max_all, eig[-1])
+        worst = min(worst, eig[0] * beta.min() - eig[-1] * need.sum())
+    report.checks.append(Check(
+        f"paper eigenvalue condition ({names})", worst > 0, worst,
+        f"lambda(M^-1) in [{lam_min_all:.3g}, {lam_max_all:.3g}], min beta={beta.min():.3g}, "
+        f"sum(A+B)={need.sum():.3g}",
+    ))
+    ratio = need / beta
+    if law.switching == "unit_vector":
+        val = float(np.sqrt(np.sum(ratio**2)))
+        label = "||(A+B)/beta||_2"
+    else:
+        val = float(np.max(ratio))
+        label = "max (A+B)/beta"
+    report.checks.append(Check(
+        f"equivalent control ({law.switching}, {names})", val <= 1.0, 1.0 - val,
+        f"{label} = {val:.4g} (must be <= 1)",
+    ))
+    # reaching-time bound (13) from the initial state
+    qi = q.copy() if q0 is None else np.asarray(q0, dtype=float)
+    vi = np.zeros(model.nv) if v0 is None else np.asarray(v0, dtype=float)
+    if q0 is None:
+        qd, vd, _ = trajectory(t0)
+        qi[idx], vi[idx] = qd, vd
+    s0 = law.sliding_variable(t0, qi, vi)
+    return math.sqrt(float(s0 @ s0)) / worst if worst > 0 else math.inf
