@@ -82,7 +82,7 @@ def test_reaching_within_bound_13_and_exponential_error(scara):
     e = res.q[:, :3] - res["q_des"][:, :3]
     k1 = reached + 50
     for i, mu in enumerate(MU):
-        k2 = k1 + int(round(0.5 / (mu * dt)))  # half a time constant later
+        k2 = k1 + round(0.5 / (mu * dt))  # half a time constant later
         ratio = e[k2, i] / e[k1, i]
         assert ratio == pytest.approx(math.exp(-mu * (res.t[k2] - res.t[k1])), rel=1e-3)
 
@@ -102,7 +102,7 @@ def test_explicit_sign_stays_in_order_dt_band(scara):
         s = res["s"][res.t >= 1.0, :3]
         # one sample moves s by at most dt |M^-1| (beta + A + B): switch + perturbation
         step = np.max([np.abs(np.linalg.inv(scara.mass_matrix(q))[:3, :3])
-                       @ (np.array(BETA) + [0.5, 0.5, 0.5]) for q in res.q[::250]], axis=0)
+                       @ ([*np.array(BETA), 0.5, 0.5, 0.5]) for q in res.q[::250]], axis=0)
         width = np.max(np.abs(s), axis=0)
         assert np.all(width <= 2 * dt * step), (width, 2 * dt * step)
         widths.append(width)
@@ -177,7 +177,8 @@ def test_switchings_explicit():
     q, v = np.array([0.1, 0.2, 0.3, 0.0]), np.zeros(4)
     traj = Trajectory.constant([0.0, 0.0, 0.0])
     outs = {}
-    for sw, extra in (("unit_vector", {}), ("sign", {}), ("boundary_layer", {"boundary_layer": 10.0})):
+    cases = (("unit_vector", {}), ("sign", {}), ("boundary_layer", {"boundary_layer": 10.0}))
+    for sw, extra in cases:
         law = SlidingModeTracker(model, traj, joints=["q1", "q2", "q3"], mu=1.0, lam=1.0,
                                  beta=1.0, switching=sw, **extra)
         law(0.0, q, v)
@@ -230,7 +231,7 @@ def test_pd_baseline_tracks(scara):
 
 def test_waypoint_trajectory_smooth():
     traj = Trajectory.waypoints([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, -1.0], [0.0, 0.5]])
-    qd, vd, ad = traj(1.0)
+    qd, _vd, _ad = traj(1.0)
     assert np.allclose(qd, [1.0, -1.0])
     assert np.allclose(traj(0.0)[1], 0.0) and np.allclose(traj(2.0)[1], 0.0)  # clamped
     h = 1e-6
