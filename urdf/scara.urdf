@@ -94,7 +94,7 @@
       <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.06" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.04"/></geometry>
       <material name="dark"/>
     </visual>

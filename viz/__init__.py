@@ -1,20 +1,14 @@
 """Visualisation of finished results: matplotlib figures and meshcat replays.
 
 ``viz`` reads :class:`scara_pin.SimResult` and :class:`scara_pin.RobotModel`; it never
-simulates.  Submodules are imported lazily so that ``import viz`` stays cheap.
+simulates.  ``viz.replay`` is the replay function (its module is ``viz.replay`` too; the
+function is bound over the module's name here, as the design asks for
+``viz.replay(result, model, ...)``).
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from .figures import summary_table, write_figures
+from .replay import ReplayInfo, replay, replay_main
 
-__all__ = ["replay", "write_figures"]
-
-_LAZY = {"replay": "viz.replay", "write_figures": "viz.figures"}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'viz' has no attribute {name!r}")
+__all__ = ["ReplayInfo", "replay", "replay_main", "summary_table", "write_figures"]

@@ -1,0 +1,248 @@
+"""Run a scenario end to end: simulate, summarise, write the result folder atomically."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ScaraPinError
+from .io import atomic_write_text
+from .metrics import summarize
+from .plant import Plant
+from .results import SimResult
+from .scenario import Built, Scenario, build
+from .simulate import simulate
+
+__all__ = ["PAPER_FIGURES", "RunOutput", "bounds_of", "run_scenario", "simulate_scenario"]
+
+#: File names of the paper's Figures 3-7 for the SCARA's joints.
+PAPER_FIGURES = {"q1": "fig3_q1.png", "q2": "fig4_q2.png", "q3": "fig5_q3.png",
+                 "d1": "fig6_d1.png", "force": "fig7_force.png"}
+
+
+@dataclass
+class RunOutput:
+    """What a run produced.
+
+    Attributes
+    ----------
+    folder : pathlib.Path or None
+        The result folder (None when nothing was written).
+    summary : dict
+    result : SimResult
+    files : list of pathlib.Path
+    compare : SimResult or None
+        The other discretisation's result with ``--compare``.
+    """
+
+    folder: Path | None
+    summary: dict[str, Any]
+    result: SimResult
+    files: list[Path] = field(default_factory=list)
+    compare: SimResult | None = None
+
+
+def bounds_of(scenario: Scenario, plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+    """The designer's bounds A (disturbance) and B (friction) per joint.
+
+    Defaults: the plant's own disturbance bounds and friction levels.
+
+    Returns
+    -------
+    A, B : numpy.ndarray, shape (nv,)
+    """
+    from .plant import _per_joint
+
+    model = plant.model
+    spec = scenario.bounds
+    A = (_per_joint(model, spec.disturbance, "bounds.disturbance")
+         if spec.disturbance is not None else np.nan_to_num(plant.disturbance_bounds(),
+                                                             posinf=0.0))
+    B = (_per_joint(model, spec.friction, "bounds.friction")
+         if spec.friction is not None else plant.alpha.copy())
+    return A, B
+
+
+def _conditions(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
+    from controllers import check_sliding_conditions
+
+    return check_sliding_conditions(
+        built.controller_model, built.controller, {"disturbance": A, "friction": B},
+        q0=built.q0, v0=built.v0,
+    )
+
+
+def simulate_scenario(
+    scenario: Scenario,
+    base_dir: Path | None = None,
+    *,
+    discretization: str | None = None,
+    progress: bool | None = None,
+) -> tuple[SimResult, dict[str, Any], Built]:
+    """Build and simulate a scenario; return the result, its summary and what was built.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    base_dir : path, optional
+        Folder of the scenario file (relative URDF paths).
+    discretization : str, optional
+        Overrides the scenario's controller discretisation.
+    progress : bool, optional
+        Progress bar (default: on a terminal).
+
+    Returns
+    -------
+    result : SimResult
+    summary : dict
+    built : Built
+    """
+    built = build(scenario, base_dir, discretization=discretization)
+    disc = discretization or scenario.controller.discretization
+    A, B = bounds_of(scenario, built.plant)
+    report = _conditions(built, A, B)
+    start = time.perf_counter()
+    result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
+                      dt=scenario.dt, control_period=built.control_period, progress=progress)
+    wall = time.perf_counter() - start
+    result.metadata.update(
+        scenario=scenario.to_dict(),
+        scenario_name=scenario.name,
+        discretization=disc,
+        seed=scenario.seed,
+        controller=[law.describe() for law in built.laws],
+        controller_overrides=scenario.controller.overrides,
+        plant_overrides=scenario.plant.overrides,
+    )
+    summary = summarize(
+        result, scenario=scenario.name, discretization=disc,
+        control_period=built.control_period, seed=scenario.seed, wall_time_s=wall,
+        laws=built.laws, model=built.controller_model, bounds_a=A, bounds_b=B,
+        sliding_conditions=report.to_dict(),
+    )
+    diff = _mismatch(scenario)
+    if diff:
+        summary["model_mismatch"] = diff
+    return result, summary, built
+
+
+def _mismatch(scenario: Scenario) -> dict[str, Any]:
+    """Which parameters differ between the plant's and the controller's models."""
+    p, c = scenario.plant.overrides, scenario.controller.overrides
+    out = {}
+    for key in sorted(set(p) | set(c)):
+        if p.get(key) != c.get(key):
+            out[key] = {"plant": p.get(key, "urdf"), "controller": c.get(key, "urdf")}
+    return out
+
+
+def _default_folder(name: str) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{name}-{stamp}"
+    folder, i = base, 1
+    while folder.exists():
+        i += 1
+        folder = base.with_name(f"{base.name}-{i}")
+    return folder
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def run_scenario(
+    scenario: Scenario,
+    base_dir: Path | None = None,
+    *,
+    out: str | os.PathLike[str] | None = None,
+    discretization: str | None = None,
+    compare: bool = False,
+    figures: bool = True,
+    replay: bool = True,
+    progress: bool | None = None,
+) -> RunOutput:
+    """Run a scenario and write its folder: result.npz, summary.json, figures, replay.html.
+
+    Everything is written into a temporary folder beside the target, which is renamed into
+    place at the end: an interrupted or failed run leaves no folder that looks whole.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    base_dir : path, optional
+        Folder of the scenario file.
+    out : path, optional
+        Result folder (default ``runs/<scenario>-<timestamp>``); must not exist yet.
+    discretization : str, optional
+        Overrides the scenario's.
+    compare : bool, optional
+        Also run the other discretisation and overlay it on the figures.
+    figures, replay : bool, optional
+        Write the PNG figures / the meshcat HTML replay.
+    progress : bool, optional
+        Progress bars.
+
+    Returns
+    -------
+    RunOutput
+    """
+    folder = Path(out) if out is not None else _default_folder(scenario.name)
+    if folder.exists():
+        raise ScaraPinError(
+            f"output folder '{folder}' already exists; choose another --out or remove it"
+        )
+    result, summary, built = simulate_scenario(
+        scenario, base_dir, discretization=discretization, progress=progress)
+    other = None
+    if compare:
+        disc = summary["discretization"]
+        alt = "explicit" if disc == "implicit" else "implicit"
+        other, other_summary, _ = simulate_scenario(
+            scenario, base_dir, discretization=alt, progress=progress)
+        summary["compare"] = {k: other_summary[k] for k in (
+            "discretization", "tracking_rmse", "steady_max_abs_error", "reaching_time",
+            "final_force", "control_total_variation_per_s",
+            "steady_control_total_variation_per_s", "wall_time_s") if k in other_summary}
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
+    files: list[str] = []
+    try:
+        result.save(tmp / "result.npz")
+        files.append("result.npz")
+        if other is not None:
+            other.save(tmp / f"result_{other.metadata['discretization']}.npz")
+            files.append(f"result_{other.metadata['discretization']}.npz")
+        if figures:
+            from viz.figures import write_figures
+
+            names = PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"} else None
+            for p in write_figures(result, tmp, names=names, compare=other):
+                files.append(Path(p).name)
+        if replay:
+            from viz.replay import replay as make_replay
+
+            make_replay(result, built.plant_model, html=tmp / "replay.html")
+            files.append("replay.html")
+        summary["files"] = files
+        atomic_write_text(tmp / "summary.json",
+                          json.dumps(summary, indent=2, default=_json_default) + "\n")
+        os.rename(tmp, folder)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            shutil.rmtree(tmp)
+        raise
+    return RunOutput(folder, summary, result, [folder / f for f in files], other)
