@@ -207,24 +207,45 @@ class _SlidingLaw:
         self._prev = (si, m, xi)
         return np.array([xi])
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[Any, np.ndarray]:
+        """The law without its RNEA: the acceleration it asks for and the added torque.
+
+        ``tau_J = [RNEA(q, v, a)]_J + extra`` with ``a_J = a_ref``; :class:`Stack` gathers
+        the ``a_ref`` of all its laws into one RNEA.
+
+        Parameters
+        ----------
+        t : float
+        q, v : numpy.ndarray
+
+        Returns
+        -------
+        a_ref : numpy.ndarray or float
+            Desired acceleration of this law's joints.
+        extra : numpy.ndarray
+            Feed-forward minus the switching term, ``f_ff - beta xi``.
+        """
         s, a_ref, tau_ff, log = self._surface(t, q, v)
         if self.discretization == "explicit":
             xi = self._switch_explicit(s)
         else:
             xi = self._switch_implicit(t, q, s)
+        extra = -self.beta * xi
+        if tau_ff is not None:
+            extra += tau_ff
+        log["s"] = s
+        log["xi"] = xi
+        self._write_log(log)
+        return a_ref, extra
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        a_ref, extra = self.command(t, q, v)
         sel = self._sel
         a = self._a
         a[sel] = a_ref
         rnea = pin.rnea(*self._rnea_args, q, v, a)
         tau = np.zeros(self.model.nv)
-        u = rnea[sel] - self.beta * xi
-        if tau_ff is not None:
-            u += tau_ff
-        tau[sel] = u
-        log["s"] = s
-        log["xi"] = xi
-        self._write_log(log)
+        tau[sel] = rnea[sel] + extra
         return tau
 
     def _write_log(self, log: dict[str, np.ndarray]) -> None:
@@ -504,15 +525,33 @@ class ComputedTorquePD:
         """Nothing to forget."""
         self.last_log = {}
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
+        """The acceleration this law asks for (see :meth:`SlidingModeTracker.command`).
+
+        Parameters
+        ----------
+        t : float
+        q, v : numpy.ndarray
+
+        Returns
+        -------
+        a_ref : numpy.ndarray
+        extra : float
+            0 (no torque besides the RNEA).
+        """
         qd, vd, ad = self.trajectory(t)
         sel = self._sel
+        self.last_log = _full_size({"q_des": qd, "v_des": vd}, self.joint_idx, self.model.nv)
+        return ad - self.kp * (q[sel] - qd) - self.kd * (v[sel] - vd), 0.0
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        a_ref, _ = self.command(t, q, v)
+        sel = self._sel
         a = self._a
-        a[sel] = ad - self.kp * (q[sel] - qd) - self.kd * (v[sel] - vd)
+        a[sel] = a_ref
         rnea = pin.rnea(self.model.pin_model, self.model.pin_data, q, v, a)
         tau = np.zeros(self.model.nv)
         tau[sel] = rnea[sel]
-        self.last_log = _full_size({"q_des": qd, "v_des": vd}, self.joint_idx, self.model.nv)
         return tau
 
     def describe(self) -> dict[str, Any]:
@@ -530,14 +569,18 @@ class ComputedTorquePD:
 class Stack:
     """Several controllers on disjoint joint groups, as one controller.
 
-    Torques add up (each law writes only its joints).  Logs of per-joint quantities
+    The laws' desired accelerations are gathered into one acceleration vector and one
+    RNEA gives ``M a + C q̇ + g`` for all joints at once, so the inertial coupling between
+    the groups (``M_JR a_R``) is compensated too; each law then adds its own switching
+    and feed-forward terms on its joints.  Logs of per-joint quantities
     (``s``, ``xi``, ``q_des``, ``v_des``) are gathered into arrays over all joints, NaN
     where no law provides them; ``f_des`` is concatenated over the force laws.
 
     Parameters
     ----------
     controllers : sequence
-        Controllers with ``joint_idx``, ``reset()`` and ``__call__(t, q, v)``.
+        Laws of this package (with ``joint_idx``, ``reset()`` and ``command(t, q, v)``),
+        all on the same model.
     """
 
     PER_JOINT = PER_JOINT_LOGS
@@ -548,8 +591,8 @@ class Stack:
         model = controllers[0].model
         seen: dict[int, str] = {}
         for c in controllers:
-            if c.model.nv != model.nv:
-                raise ModelError("Stack: the controllers' models differ in size")
+            if c.model is not model:
+                raise ModelError("Stack: the controllers must share one RobotModel")
             for i, name in zip(c.joint_idx, c.joint_names, strict=True):
                 if int(i) in seen:
                     raise ModelError(
@@ -563,6 +606,7 @@ class Stack:
         self.joint_idx = np.array(sorted(seen), dtype=int)
         self.joint_names = tuple(model.joint_names[i] for i in self.joint_idx)
         self._sels = [_selector(np.asarray(c.joint_idx)) for c in self.controllers]
+        self._a = np.zeros(model.nv)
         self.last_log: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
@@ -572,9 +616,15 @@ class Stack:
         self.last_log = {}
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        tau = self.controllers[0](t, q, v)
-        for c in self.controllers[1:]:
-            tau = tau + c(t, q, v)
+        a = self._a
+        extras = []
+        for c, sel in zip(self.controllers, self._sels, strict=True):
+            a_ref, extra = c.command(t, q, v)
+            a[sel] = a_ref
+            extras.append(extra)
+        tau = pin.rnea(self.model.pin_model, self.model.pin_data, q, v, a).copy()
+        for sel, extra in zip(self._sels, extras, strict=True):
+            tau[sel] += extra
         log = self.last_log
         forces = []
         for c, sel in zip(self.controllers, self._sels, strict=True):

@@ -102,7 +102,7 @@ def test_explicit_sign_stays_in_order_dt_band(scara):
         s = res["s"][res.t >= 1.0, :3]
         # one sample moves s by at most dt |M^-1| (beta + A + B): switch + perturbation
         step = np.max([np.abs(np.linalg.inv(scara.mass_matrix(q))[:3, :3])
-                       @ ([*np.array(BETA), 0.5, 0.5, 0.5]) for q in res.q[::250]], axis=0)
+                       @ (np.array(BETA) + 0.5) for q in res.q[::250]], axis=0)
         width = np.max(np.abs(s), axis=0)
         assert np.all(width <= 2 * dt * step), (width, 2 * dt * step)
         widths.append(width)
