@@ -145,7 +145,26 @@ def _strict_parse(xml: bytes, source: str) -> None:
         raise URDFError(f"URDF {source}: the root element is <{root.tag}>, expected <robot>")
 
 
-def _as_vector(value: Any, size: int, key: str) -> np.ndarray:
+def _scale_of(value: Any, key: str) -> float | None:
+    """``"*1.3"`` means 'the URDF's value times 1.3'; anything else is absolute (None)."""
+    if isinstance(value, str) and value.strip().startswith("*"):
+        try:
+            factor = float(value.strip()[1:])
+        except ValueError:
+            raise OverrideError(
+                f"override '{key}': {value!r} is not a scale; expected e.g. '*1.3'"
+            ) from None
+        if not math.isfinite(factor):
+            raise OverrideError(f"override '{key}': scale {value!r} must be finite")
+        return factor
+    return None
+
+
+def _as_vector(value: Any, size: int, key: str, current: Any = None) -> np.ndarray:
+    factor = _scale_of(value, key)
+    if factor is not None:
+        base = np.zeros(size) if current is None else np.asarray(current, dtype=float)
+        return factor * base
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -155,7 +174,10 @@ def _as_vector(value: Any, size: int, key: str) -> np.ndarray:
     return arr
 
 
-def _as_scalar(value: Any, key: str) -> float:
+def _as_scalar(value: Any, key: str, current: float | None = None) -> float:
+    factor = _scale_of(value, key)
+    if factor is not None:
+        return factor * (0.0 if current is None else float(current))
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise OverrideError(f"override '{key}': expected a number, got {value!r}")
     x = float(value)
@@ -197,6 +219,22 @@ def _split_key(key: str, links: Mapping[str, Any], joints: Mapping[str, Any]) ->
 
 def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
     links, joints = urdf.link_map, urdf.joint_map
+    if isinstance(key, str) and key.startswith("*."):
+        # wildcard: every link with mass (link fields) or every joint (joint fields)
+        field = key[2:]
+        if field in _LINK_FIELDS:
+            names = [n for n, link in links.items()
+                     if link.inertial is not None and (link.inertial.mass or 0.0) > 0.0]
+        elif field in _JOINT_FIELDS:
+            names = [n for n, j in joints.items() if j.type != "fixed"]
+        else:
+            raise OverrideError(
+                f"override '{key}': no field '{field}'; link fields are {list(_LINK_FIELDS)}, "
+                f"joint fields are {list(_JOINT_FIELDS)}"
+            )
+        for name in names:
+            _apply_override(urdf, f"{name}.{field}", value)
+        return
     kind, name, field = _split_key(key, links, joints)
     if kind == "link":
         link = links[name]
@@ -213,10 +251,10 @@ def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
         if inertial.inertia is None:
             inertial.inertia = np.zeros((3, 3))
         if field == "mass":
-            inertial.mass = _as_scalar(value, key)
+            inertial.mass = _as_scalar(value, key, inertial.mass)
         elif field == "com":
             origin = np.array(inertial.origin, dtype=float)
-            origin[:3, 3] = _as_vector(value, 3, key)
+            origin[:3, 3] = _as_vector(value, 3, key, origin[:3, 3])
             inertial.origin = origin
         elif field == "com_rpy":
             origin = np.array(inertial.origin, dtype=float)
@@ -225,7 +263,7 @@ def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
         else:
             i, j = _INERTIA_INDEX[field.split(".", 1)[1]]
             inertia = np.array(inertial.inertia, dtype=float)
-            inertia[i, j] = inertia[j, i] = _as_scalar(value, key)
+            inertia[i, j] = inertia[j, i] = _as_scalar(value, key, inertia[i, j])
             inertial.inertia = inertia
         return
     joint = joints[name]
@@ -236,11 +274,10 @@ def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
         )
     if field.startswith("origin."):
         origin = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
-        vec = _as_vector(value, 3, key)
         if field == "origin.xyz":
-            origin[:3, 3] = vec
+            origin[:3, 3] = _as_vector(value, 3, key, origin[:3, 3])
         else:
-            origin[:3, :3] = _rpy_matrix(vec)
+            origin[:3, :3] = _rpy_matrix(_as_vector(value, 3, key))
         joint.origin = origin
     elif field == "axis":
         axis = _as_vector(value, 3, key)
@@ -251,11 +288,13 @@ def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
     elif field.startswith("limit."):
         if joint.limit is None:
             joint.limit = yourdfpy.Limit()
-        setattr(joint.limit, field.split(".", 1)[1], _as_scalar(value, key))
+        attr = field.split(".", 1)[1]
+        setattr(joint.limit, attr, _as_scalar(value, key, getattr(joint.limit, attr)))
     else:
         if joint.dynamics is None:
             joint.dynamics = yourdfpy.Dynamics()
-        setattr(joint.dynamics, field.split(".", 1)[1], _as_scalar(value, key))
+        attr = field.split(".", 1)[1]
+        setattr(joint.dynamics, attr, _as_scalar(value, key, getattr(joint.dynamics, attr)))
 
 
 def _check_inertial(name: str, mass: float | None, inertia: np.ndarray | None) -> None:
@@ -380,7 +419,10 @@ class RobotModel:
             ``mass``, ``com`` (xyz of the inertial frame), ``com_rpy``,
             ``inertia.ixx`` ... ``inertia.izz``.  Joint fields: ``origin.xyz``,
             ``origin.rpy``, ``axis``, ``limit.lower|upper|effort|velocity``,
-            ``dynamics.damping|friction``.  Applied with yourdfpy.
+            ``dynamics.damping|friction``.  Applied with yourdfpy.  A value ``"*1.3"``
+            scales the URDF's value (``{"link3.mass": "*1.3"}``: 30 % heavier); the name
+            ``*`` stands for every link with mass or every movable joint
+            (``{"*.mass": "*1.3"}``).
         gravity : float, optional
             Magnitude of gravity along -z [m/s^2] (default 9.80665).
         package_dirs : sequence of path, optional

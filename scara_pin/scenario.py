@@ -203,7 +203,19 @@ class PDSpec(_Strict):
     kd: Gain
 
 
-LawSpec = Annotated[SlidingModeSpec | IntegralForceSpec | PDSpec, Field(discriminator="type")]
+class HoldSpec(_Strict):
+    """Hold joints at their initial position with a computed-torque PD (default: every
+    joint no other law controls)."""
+
+    type: Literal["hold"]
+    joints: list[str] | None = None
+    kp: Gain = 100.0
+    kd: Gain = 20.0
+
+
+LawSpec = Annotated[
+    SlidingModeSpec | IntegralForceSpec | PDSpec | HoldSpec, Field(discriminator="type")
+]
 
 
 class ControllerSpec(_Strict):
@@ -494,7 +506,13 @@ def build(
     -------
     Built
     """
-    from controllers import ComputedTorquePD, IntegralSlidingModeForce, SlidingModeTracker, Stack
+    from controllers import (
+        ComputedTorquePD,
+        IntegralSlidingModeForce,
+        SlidingModeTracker,
+        Stack,
+        Trajectory,
+    )
 
     from .plant import BoundedNoise, Constant, CoulombFriction, Plant, Sinusoid, UnilateralSpring
     from .simulate import control_ratio
@@ -526,9 +544,26 @@ def build(
         estimation = implicit
     common = dict(discretization=disc, sample_time=period if implicit else None,
                   disturbance_estimation=bool(estimation and implicit))
+    q0 = _joint_vector(plant_model, scenario.initial.q, "initial.q", plant_model.neutral())
+    v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
+    claimed: set[str] = set()
+    for law in scenario.controller.laws:
+        if law.type in ("sliding_mode", "pd"):
+            claimed.update(law.joints or ctrl_model.joint_names)
+        elif law.type == "integral_force":
+            claimed.add(law.joint)
     laws = []
     for i, law in enumerate(scenario.controller.laws):
         try:
+            if law.type == "hold":
+                joints = law.joints or [n for n in ctrl_model.joint_names if n not in claimed]
+                if not joints:
+                    raise ScenarioError("a 'hold' law has no joint left to hold")
+                idx = ctrl_model.joint_indices(joints)
+                laws.append(ComputedTorquePD(
+                    ctrl_model, Trajectory.constant(q0[idx]), joints=joints, kp=law.kp,
+                    kd=law.kd))
+                continue
             if law.type == "sliding_mode":
                 laws.append(SlidingModeTracker(
                     ctrl_model, _trajectory(law.trajectory), joints=law.joints, mu=law.mu,
@@ -546,6 +581,4 @@ def build(
         except (ScaraPinError, ValueError) as exc:
             raise ScenarioError(f"controller.laws.{i} ({law.type}): {exc}") from None
     controller = laws[0] if len(laws) == 1 else Stack(laws)
-    q0 = _joint_vector(plant_model, scenario.initial.q, "initial.q", plant_model.neutral())
-    v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
     return Built(scenario, plant_model, ctrl_model, plant, controller, laws, q0, v0, period)

@@ -332,3 +332,17 @@ def test_wrong_shapes(scara, method, args, pattern):
 def test_unknown_example_robot():
     with pytest.raises(URDFError, match=r"no robot 'r2d2'.*'panda'"):
         RobotModel.from_example_robot_data("r2d2")
+
+
+def test_relative_and_wildcard_overrides():
+    base = RobotModel.scara()
+    heavy = RobotModel.scara({"link3.mass": "*1.3", "q2.origin.xyz": "*1.05"})
+    assert heavy.pin_model.inertias[4].mass == pytest.approx(0.25 * 1.3, rel=1e-15)
+    assert heavy.pin_model.jointPlacements[2].translation[0] == pytest.approx(0.297 * 1.05)
+    every = base.with_overrides({"*.mass": "*1.3"})
+    for a, b in zip(base.pin_model.inertias, every.pin_model.inertias, strict=True):
+        assert b.mass == pytest.approx(1.3 * a.mass, rel=1e-15)
+    with pytest.raises(OverrideError, match=r"'\*1,3' is not a scale"):
+        RobotModel.scara({"link1.mass": "*1,3"})
+    with pytest.raises(OverrideError, match=r"override '\*.colour': no field 'colour'"):
+        RobotModel.scara({"*.colour": 1})
