@@ -198,7 +198,7 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
         lam_min_all, lam_max_all = min(lam_min_all, eig[0]), max(lam_max_all, eig[-1])
         worst = min(worst, eig[0] * beta.min() - eig[-1] * need.sum())
     report.checks.append(Check(
-        f"paper eigenvalue condition ({names})", worst > 0, worst,
+        f"paper eigenvalue condition ({names})", bool(worst > 0), float(worst),
         f"lambda(M^-1) in [{lam_min_all:.3g}, {lam_max_all:.3g}], min beta={beta.min():.3g}, "
         f"sum(A+B)={need.sum():.3g}",
     ))
@@ -210,7 +210,7 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
         val = float(np.max(ratio))
         label = "max (A+B)/beta"
     report.checks.append(Check(
-        f"equivalent control ({law.switching}, {names})", val <= 1.0, 1.0 - val,
+        f"equivalent control ({law.switching}, {names})", bool(val <= 1.0), 1.0 - val,
         f"{label} = {val:.4g} (must be <= 1)",
     ))
     # reaching-time bound (13) from the initial state
