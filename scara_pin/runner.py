@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScaraPinError
-from .io import atomic_write_text
+from .io import atomic_write_text, default_mode
 from .metrics import summarize
 from .plant import Plant
 from .results import SimResult
@@ -219,6 +219,7 @@ def run_scenario(
             "steady_control_total_variation_per_s", "wall_time_s") if k in other_summary}
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
+    os.chmod(tmp, default_mode(directory=True))
     files: list[str] = []
     try:
         result.save(tmp / "result.npz")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import importlib
 import io
 import os
 import re
@@ -25,9 +26,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import viz.replay as R
 from scara_pin import RobotModel, ScaraPinError
 from scara_pin.results import SimResult
+
+# the module itself: the package binds the name viz.replay to the replay() function
+R = importlib.import_module("viz.replay")
 
 umsgpack = pytest.importorskip("umsgpack")  # ships with meshcat
 

@@ -900,12 +900,7 @@ def _with_orbit_target(html: str, target: np.ndarray) -> str:
 
 
 def _write_html(path: str | os.PathLike[str], text: str) -> Path:
-    out = atomic_write_text(path, text)
-    umask = os.umask(0)
-    os.umask(umask)
-    with contextlib.suppress(OSError):  # mkstemp made it private; an HTML page is for sharing
-        os.chmod(out, 0o666 & ~umask)
-    return out
+    return atomic_write_text(path, text)  # with the umask's permissions, ready to share
 
 
 # ---------------------------------------------------------------------------- public API
