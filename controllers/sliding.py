@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from scara_pin.errors import ModelError, ScaraPinError
 from scara_pin.model import RobotModel
-from scara_pin.setvalued import solve_norm, solve_sgn_1d, solve_sgn_fast
+from scara_pin.setvalued import implicit_switch, solve_sgn_1d
 
 from .trajectory import Trajectory
 
@@ -63,7 +63,7 @@ def _gain(value: Any, n: int, name: str, *, positive: bool = True) -> np.ndarray
     return arr
 
 
-PER_JOINT_LOGS = ("q_des", "v_des", "s", "xi")
+PER_JOINT_LOGS = ("q_des", "s", "xi")
 
 
 def _selector(idx: np.ndarray) -> slice | np.ndarray:
@@ -71,19 +71,6 @@ def _selector(idx: np.ndarray) -> slice | np.ndarray:
     if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
         return slice(int(idx[0]), int(idx[0]) + len(idx))
     return idx
-
-
-def _full_size(log: dict[str, np.ndarray], idx: np.ndarray, nv: int) -> dict[str, np.ndarray]:
-    """Per-joint logs as arrays over all joints, NaN where this law has no value."""
-    out = {}
-    for key, val in log.items():
-        if key in PER_JOINT_LOGS:
-            full = np.full(nv, np.nan)
-            full[idx] = val
-            out[key] = full
-        else:
-            out[key] = val
-    return out
 
 
 class _SlidingLaw:
@@ -156,7 +143,7 @@ class _SlidingLaw:
         self._p_hat = np.zeros(self.n)
         self._t_last: float | None = None
         self._status = np.zeros(self.n)
-        self.last_log = {}
+        self.last_log.clear()
 
     def _switch_explicit(self, s: np.ndarray) -> np.ndarray:
         if self.switching == "unit_vector":
@@ -176,19 +163,12 @@ class _SlidingLaw:
         self._t_last = t
         if self.n == 1:
             return self._switch_implicit_scalar(q, s)
-        M = self.model._mass_matrix(q)
-        sel = self._sel
-        M = M[sel, sel] if isinstance(sel, slice) else M[np.ix_(sel, sel)]
-        M = np.ascontiguousarray(M)
-        if self.disturbance_estimation and self._prev is not None:
-            s_prev, M_prev, xi_prev = self._prev
-            # residual of the model over the last sample (Acary, Brogliato & Orlov 2012)
-            self._p_hat = M_prev @ (s - self._one_minus_Tlam * s_prev) / T + self.beta * xi_prev
-        b = M @ (self._one_minus_Tlam * s) + T * self._p_hat
-        if self.switching == "sign":
-            _, xi = solve_sgn_fast(M, b, self._Tbeta, self._status)
-        else:
-            _, xi = solve_norm(M, b, self._Tbeta)
+        # prediction, estimate (last sample's residual, Acary, Brogliato & Orlov 2012) and
+        # the exact set-valued solve, in one compiled call
+        xi, M = implicit_switch(
+            pin.crba(*self._rnea_args, q), self.joint_idx, s,
+            self._prev if self.disturbance_estimation else None, self._one_minus_Tlam,
+            self.beta, T, self.switching == "unit_vector", self._status, self._p_hat)
         self._prev = (s, M, xi)
         return xi
 
@@ -249,15 +229,19 @@ class _SlidingLaw:
         return tau
 
     def _write_log(self, log: dict[str, np.ndarray]) -> None:
-        """Keep ``last_log`` as full-size arrays updated in place (NaN off this law)."""
+        """Keep ``last_log`` as full-size arrays updated in place (NaN off this law).
+
+        A :class:`Stack` hands its laws one shared dict, so each writes its own slice of
+        the same arrays and nothing has to be merged afterwards.
+        """
         last = self.last_log
-        if not last:
-            last.update(_full_size(log, self.joint_idx, self.model.nv))
-            return
         sel = self._sel
         for key, val in log.items():
             if key in PER_JOINT_LOGS:
-                last[key][sel] = val
+                arr = last.get(key)
+                if arr is None:
+                    arr = last[key] = np.full(self.model.nv, np.nan)
+                arr[sel] = val
             else:
                 last[key] = val
 
@@ -365,7 +349,7 @@ class SlidingModeTracker(_SlidingLaw):
         de = v[sel] - vd
         s = self.mu * (q[sel] - qd) + de
         a_ref = ad - self.mu * de - self.lam * s
-        return s, a_ref, None, {"q_des": qd, "v_des": vd}
+        return s, a_ref, None, {"q_des": qd}
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "mu": self.mu.tolist(),
@@ -442,8 +426,8 @@ class IntegralSlidingModeForce(_SlidingLaw):
         self._iv = int(self.joint_idx[0])
         self.d_desired = self.d0 + self.f_desired / self.k
         self._lam0 = float(self.lam[0])
-        self._log_const = {"q_des": np.array([self.d_desired]),
-                           "f_des": np.array([self.f_desired])}
+        self.f_des_log = np.array([self.f_desired])
+        self._log_const = {"q_des": np.array([self.d_desired]), "f_des": self.f_des_log}
 
     def reset(self) -> None:
         super().reset()
@@ -522,8 +506,8 @@ class ComputedTorquePD:
         self.last_log: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
-        """Nothing to forget."""
-        self.last_log = {}
+        """Nothing to forget (clears the log)."""
+        self.last_log.clear()
 
     def command(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
         """The acceleration this law asks for (see :meth:`SlidingModeTracker.command`).
@@ -541,7 +525,11 @@ class ComputedTorquePD:
         """
         qd, vd, ad = self.trajectory(t)
         sel = self._sel
-        self.last_log = _full_size({"q_des": qd, "v_des": vd}, self.joint_idx, self.model.nv)
+        last = self.last_log
+        arr = last.get("q_des")
+        if arr is None:
+            arr = last["q_des"] = np.full(self.model.nv, np.nan)
+        arr[sel] = qd
         return ad - self.kp * (q[sel] - qd) - self.kd * (v[sel] - vd), 0.0
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -573,7 +561,7 @@ class Stack:
     RNEA gives ``M a + C q̇ + g`` for all joints at once, so the inertial coupling between
     the groups (``M_JR a_R``) is compensated too; each law then adds its own switching
     and feed-forward terms on its joints.  Logs of per-joint quantities
-    (``s``, ``xi``, ``q_des``, ``v_des``) are gathered into arrays over all joints, NaN
+    (``s``, ``xi``, ``q_des``) are gathered into arrays over all joints, NaN
     where no law provides them; ``f_des`` is concatenated over the force laws.
 
     Parameters
@@ -607,38 +595,33 @@ class Stack:
         self.joint_names = tuple(model.joint_names[i] for i in self.joint_idx)
         self._sels = [_selector(np.asarray(c.joint_idx)) for c in self.controllers]
         self._a = np.zeros(model.nv)
+        self._pin = (model.pin_model, model.pin_data)
+        self._commands = [(c.command, sel) for c, sel in zip(self.controllers, self._sels,
+                                                              strict=True)]
         self.last_log: dict[str, np.ndarray] = {}
+        for c in self.controllers:  # one dict, written in place by every law
+            c.last_log = self.last_log
+        forces = [c for c in self.controllers if isinstance(c, IntegralSlidingModeForce)]
+        self._force_laws = forces if len(forces) > 1 else []
 
     def reset(self) -> None:
         """Reset every controller."""
         for c in self.controllers:
             c.reset()
-        self.last_log = {}
+        self.last_log.clear()
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         a = self._a
         extras = []
-        for c, sel in zip(self.controllers, self._sels, strict=True):
-            a_ref, extra = c.command(t, q, v)
+        for command, sel in self._commands:
+            a_ref, extra = command(t, q, v)
             a[sel] = a_ref
-            extras.append(extra)
-        tau = pin.rnea(self.model.pin_model, self.model.pin_data, q, v, a).copy()
-        for sel, extra in zip(self._sels, extras, strict=True):
+            extras.append((sel, extra))
+        tau = pin.rnea(*self._pin, q, v, a).copy()
+        for sel, extra in extras:
             tau[sel] += extra
-        log = self.last_log
-        forces = []
-        for c, sel in zip(self.controllers, self._sels, strict=True):
-            sub = getattr(c, "last_log", None) or {}
-            for key in self.PER_JOINT:
-                if key in sub:
-                    arr = log.get(key)
-                    if arr is None:
-                        arr = log[key] = np.full(self.nv, np.nan)
-                    arr[sel] = sub[key][sel]
-            if "f_des" in sub:
-                forces.append(sub["f_des"])
-        if forces:
-            log["f_des"] = forces[0] if len(forces) == 1 else np.concatenate(forces)
+        if self._force_laws:  # the laws share last_log; forces are concatenated
+            self.last_log["f_des"] = np.concatenate([c.f_des_log for c in self._force_laws])
         return tau
 
     def describe(self) -> list[dict[str, Any]]:

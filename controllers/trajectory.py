@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+
+from scara_pin.setvalued import _jit
 
 __all__ = ["Trajectory"]
 
@@ -95,11 +98,12 @@ class Trajectory:
         p = np.broadcast_to(np.asarray(phase, dtype=float), a.shape).copy()
         o = np.broadcast_to(np.asarray(offset, dtype=float), a.shape).copy()
         aw, aw2 = a * w, -a * w * w
+        n = a.shape[0]
 
         def evaluate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            arg = w * t + p
-            s = np.sin(arg)
-            return a * s + o, aw * np.cos(arg), aw2 * s
+            out = np.empty((3, n))
+            _sinusoids_kernel(a, w, p, o, float(t), out)  # one compiled call, not six ufuncs
+            return out[0], out[1], out[2]
 
         return cls(
             lambda t: a * np.sin(w * t + p) + o,
@@ -184,3 +188,13 @@ class Trajectory:
 
         return cls(pos, vel, acc, description={"type": "waypoints", "times": tt.tolist(),
                                                "positions": pp.tolist()})
+
+
+@_jit
+def _sinusoids_kernel(a, w, p, o, t, out):  # pragma: no cover - compiled
+    for i in range(a.shape[0]):
+        arg = w[i] * t + p[i]
+        sn = math.sin(arg)
+        out[0, i] = a[i] * sn + o[i]
+        out[1, i] = a[i] * w[i] * math.cos(arg)
+        out[2, i] = -a[i] * w[i] * w[i] * sn

@@ -27,7 +27,7 @@ import pinocchio as pin
 
 from .errors import ModelError, ScaraPinError, SolverError
 from .model import RobotModel
-from .setvalued import _pivot
+from .setvalued import _jit, _pivot
 
 __all__ = [
     "BoundedNoise",
@@ -310,6 +310,8 @@ class Plant:
             )
         self._coulomb_idx = tuple(int(i) for i in np.flatnonzero(self._coulomb))
         self._status = np.zeros(model.nv)  # partition of the last step (warm start)
+        self._nv = model.nv
+        self._pin = (model.pin_model, model.pin_data)
         self._max_pivots = 10 * model.nv + 20
         probe = pin.computeMinverse(pm, model.pin_data, model.neutral())
         self._minv_full = bool(np.array_equal(probe, probe.T))
@@ -364,7 +366,7 @@ class Plant:
                     f"disturbance(t) returned shape {w.shape}; expected ({self.nv},)"
                 )
             return w
-        w = [0.0] * self.nv
+        w = [0.0] * self._nv
         for i, sig in self._disturbance_signals:
             w[i] += sig(t)
         return np.array(w)
@@ -444,13 +446,15 @@ class Plant:
         w : numpy.ndarray, shape (nv,)
             Disturbance applied.
         """
-        model = self.model
-        pm, pd = model.pin_model, model.pin_data
+        pm, pd = self._pin
         w = self.disturbance(t)
         ext = tau + w
-        contact = self.contact_force(q) if self._contact_idx else _EMPTY
-        for i, (_, iv, _, _) in enumerate(self._contact_idx):
-            ext[iv] -= contact[i]
+        if self._contact_idx:
+            contact = self.contact_force(q)
+            for i, (_, iv, _, _) in enumerate(self._contact_idx):
+                ext[iv] -= contact[i]
+        else:
+            contact = _EMPTY
         if self._has_viscous:
             visc = self.viscous * v
             ext -= visc
@@ -458,7 +462,7 @@ class Plant:
             visc = None
         if not self._has_coulomb:
             v_next = v + h * pin.aba(pm, pd, q, v, ext)
-            fric = visc if visc is not None else np.zeros(self.nv)
+            fric = visc if visc is not None else np.zeros(self._nv)
         else:
             v_next, coulomb = self._friction_step(q, v, ext, h)
             fric = coulomb if visc is None else coulomb + visc
@@ -469,24 +473,41 @@ class Plant:
         self, q: np.ndarray, v: np.ndarray, ext: np.ndarray, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """Velocity update with exact set-valued Coulomb friction."""
-        pm, pd = self.model.pin_model, self.model.pin_data
-        alpha = self.alpha
+        pm, pd = self._pin
         # The strongly convex problem of the module docstring, solved exactly in velocity form:
-        # v_next = u - W xi with u the motion without friction, W = h M^-1 diag(alpha);
-        # both from Pinocchio's O(n) recursions (ABA, computeMinverse).  The partition of
-        # the previous step is the warm start: usually the solve is a single pass.
-        u = v + h * pin.aba(pm, pd, q, v, ext)
+        # v_next = u - W xi with u = v + h ABA(q, v, ext) the motion without friction and
+        # W = h M^-1 diag(alpha) (Pinocchio's O(n) computeMinverse).  The partition of the
+        # previous step is the warm start: usually the solve is a single pass.
+        a = pin.aba(pm, pd, q, v, ext)
         Minv = pin.computeMinverse(pm, pd, q)
         if not self._minv_full:
             Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        v_next = np.empty(self.nv)
-        xi = np.empty(self.nv)
-        if _pivot(u, Minv * (h * alpha), self._coulomb, self._status, v_next, xi,
-                  self._max_pivots) < 0:
+        v_next = np.empty(self._nv)
+        fric = np.empty(self._nv)
+        if _friction_kernel(v, a, Minv, self.alpha, float(h), self._coulomb, self._status,
+                            v_next, fric, self._max_pivots) < 0:
             raise SolverError(
                 f"friction solver did not converge in {self._max_pivots} pivots at q={q}"
             )
-        return v_next, alpha * xi
+        return v_next, fric
+
+
+@_jit
+def _friction_kernel(v, a, Minv, alpha, h, active, status, v_next, fric,
+                     max_iter):  # pragma: no cover - compiled
+    """u = v + h a, W = h Minv diag(alpha); solve; friction torque alpha * xi."""
+    n = v.shape[0]
+    u = np.empty(n)
+    W = np.empty((n, n))
+    for i in range(n):
+        u[i] = v[i] + h * a[i]
+        for j in range(n):
+            W[i, j] = Minv[i, j] * (h * alpha[j])
+    xi = np.empty(n)
+    it = _pivot(u, W, active, status, v_next, xi, max_iter)
+    for i in range(n):
+        fric[i] = alpha[i] * xi[i]
+    return it
 
 
 _EMPTY = np.zeros(0)

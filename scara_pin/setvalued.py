@@ -367,3 +367,90 @@ def _norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
             r_new = 0.5 * (lo + hi)
         r = r_new
     return -1
+
+
+def implicit_switch(
+    M_full: np.ndarray,
+    idx: np.ndarray,
+    s: np.ndarray,
+    prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    one_minus_Tlam: np.ndarray,
+    beta: np.ndarray,
+    T: float,
+    unit_vector: bool,
+    status: np.ndarray,
+    p_hat: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""One sample of the implicit switching law (see :mod:`controllers.sliding`).
+
+    Predicts ``M s+ + T beta xi = M (1 - T lam) s + T p_hat`` with ``xi`` in the switching
+    set of ``s+`` and solves it exactly; with ``prev = (s_prev, M_prev, xi_prev)`` the
+    perturbation estimate ``p_hat = M_prev (s - (1 - T lam) s_prev) / T + beta xi_prev``
+    (the last sample's residual) is updated first, in place.
+
+    Parameters
+    ----------
+    M_full : numpy.ndarray, shape (nv, nv)
+        The mass matrix; the law's block is ``M_full[idx][:, idx]``.
+    idx : numpy.ndarray of int
+        The law's joints.
+    s : numpy.ndarray
+        Sliding variable now.
+    prev : tuple or None
+        Last sample's ``(s, M block, xi)``; None: no estimate (``p_hat`` kept).
+    one_minus_Tlam, beta : numpy.ndarray
+    T : float
+        Sample time.
+    unit_vector : bool
+        ``xi in d||s+||`` instead of ``Sgn(s+)``.
+    status : numpy.ndarray
+        Warm start of the sign solver (updated in place).
+    p_hat : numpy.ndarray
+        The perturbation estimate (updated in place).
+
+    Returns
+    -------
+    xi : numpy.ndarray
+    M : numpy.ndarray
+        The law's block of the mass matrix (to pass back as ``prev``).
+    """
+    n = s.shape[0]
+    M = np.empty((n, n))
+    xi = np.empty(n)
+    if prev is None:
+        s_prev, M_prev, xi_prev, use_prev = s, M, xi, False
+    else:
+        (s_prev, M_prev, xi_prev), use_prev = prev, True
+    code = _implicit_kernel(np.ascontiguousarray(M_full), idx, s, s_prev, M_prev, xi_prev,
+                            one_minus_Tlam, beta, float(T), use_prev, bool(unit_vector),
+                            status, p_hat, M, xi)
+    if code < 0:
+        raise SolverError(f"implicit switching solve did not converge (n={n})")
+    return xi, M
+
+
+@_jit
+def _implicit_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_prev, unit,
+                     status, p_hat, M, xi):  # pragma: no cover - compiled
+    n = s.shape[0]
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = M_full[idx[i], idx[j]]
+    if use_prev:
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += M_prev[i, j] * (s[j] - a[j] * s_prev[j])
+            p_hat[i] = acc / T + beta[i] * xi_prev[i]
+    b = np.empty(n)
+    c = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += M[i, j] * a[j] * s[j]
+        b[i] = acc + T * p_hat[i]
+        c[i] = T * beta[i]
+    x = np.empty(n)
+    if unit:
+        return _norm_kernel(M, b, c, x, xi, 1e-14, 100)
+    return _sgn_kernel(M, b, c, status, x, xi, 10 * n + 20)

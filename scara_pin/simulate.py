@@ -190,7 +190,7 @@ def simulate(
     FR = np.empty((N, nv))
     W = np.empty((N, nv))
     logs: dict[str, np.ndarray] = {}
-    log_items: list[tuple[np.ndarray, np.ndarray]] = []
+    log_items: list[tuple[str, np.ndarray]] = []
 
     plant.reset()
     controller.reset()
@@ -213,15 +213,15 @@ def simulate(
                         for key, val in last.items():
                             val = np.asarray(val, dtype=float)
                             logs[key] = np.full((N, *val.shape), np.nan)
-                        log_items = [(logs[key], last[key]) for key in logs]
-                        log_keys = list(logs)
-                    else:
-                        log_items = [(logs[key], last[key]) for key in log_keys]
+                        log_items = list(logs.items())
+                    for key, arr in log_items:
+                        arr[k] = last[key]
             Q[k] = q
             V[k] = v
             TAU[k] = tau
-            for arr, val in log_items:
-                arr[k] = val
+            if log_items and k % ratio:
+                for _, arr in log_items:  # zero-order hold of the logs too
+                    arr[k] = arr[k - 1]
             if callback is not None:
                 callback(k, t, q, v)
             if k == n_steps:
