@@ -57,6 +57,13 @@ class ScenarioError(ScaraPinError, ValueError):
 class SimulationDiverged(ScaraPinError, RuntimeError):
     """The simulated state became non-finite or left the joint limits by far.
 
+    Parameters
+    ----------
+    message : str
+        What happened, naming the time and the joint.
+    time, joint, result
+        Stored as the attributes below.
+
     Attributes
     ----------
     time : float

@@ -43,6 +43,19 @@ def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: fl
     ``T sum_j |M^-1_ij| (beta_j + A_j + B_j)``, maximised along the run: a law in
     sliding mode keeps ``|s_i|`` within it whatever the discretisation.
 
+    Parameters
+    ----------
+    result : SimResult
+        The run (its configurations).
+    model : RobotModel
+        The model M(q) is evaluated with.
+    laws : list
+        The control laws (their ``beta`` and joints).
+    bounds_a, bounds_b : numpy.ndarray
+        Disturbance and friction bounds per joint.
+    period : float
+        Control period T.
+
     Returns
     -------
     numpy.ndarray, shape (nv,)
@@ -84,6 +97,25 @@ def summarize(
 
     Arrays follow the joint order (``joint_names``); tracking metrics cover the joints
     with a desired trajectory from a tracking law (``tracked_joints``).
+
+    Parameters
+    ----------
+    result : SimResult
+    scenario : str
+        Scenario name.
+    discretization : str
+    control_period : float
+    seed : int
+    wall_time_s : float
+        Wall time of the simulation.
+    laws : list
+        The control laws.
+    model : RobotModel
+        The controller's model.
+    bounds_a, bounds_b : numpy.ndarray
+        Disturbance and friction bounds.
+    sliding_conditions : dict
+        :meth:`SlidingReport.to_dict` of the gains.
 
     Returns
     -------

@@ -57,6 +57,13 @@ def bounds_of(scenario: Scenario, plant: Plant) -> tuple[np.ndarray, np.ndarray]
 
     Defaults: the plant's own disturbance bounds and friction levels.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``bounds`` table, if given.
+    plant : Plant
+        The plant built from it.
+
     Returns
     -------
     A, B : numpy.ndarray, shape (nv,)

@@ -27,6 +27,7 @@ class Controller(Protocol):
     """
 
     def reset(self) -> None:  # pragma: no cover - protocol
+        """Clear the controller's state before a run."""
         ...
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # pragma: no cover

@@ -37,7 +37,17 @@ _DIST = re.compile(r"^\s*(uniform|normal|choice|linspace)\s*\((.*)\)\s*$")
 @dataclass(frozen=True)
 class Distribution:
     """How one scenario key varies: ``uniform(a,b)``, ``normal(m,s)``, ``choice(a,b,...)``
-    or the grid ``linspace(a,b,n)``."""
+    or the grid ``linspace(a,b,n)``.
+
+    Attributes
+    ----------
+    key : str
+        The dotted scenario key.
+    kind : str
+        ``uniform``, ``normal``, ``choice`` or ``linspace``.
+    args : tuple
+        The distribution's arguments.
+    """
 
     key: str
     kind: str
@@ -131,7 +141,21 @@ def parse_vary(spec: str) -> Distribution:
 
 @dataclass(frozen=True)
 class SweepPlan:
-    """Every sample of a sweep: its index, seed and assignments."""
+    """Every sample of a sweep: its index, seed and assignments.
+
+    Attributes
+    ----------
+    scenario_path : str
+        The scenario file.
+    sets : tuple of str
+        Fixed assignments for every sample.
+    vary : tuple of Distribution
+        What varies.
+    seed : int
+        Seed of the sampling.
+    samples : tuple of dict
+        ``{"index", "seed", "values"}`` per sample.
+    """
 
     scenario_path: str
     sets: tuple[str, ...]
@@ -498,7 +522,13 @@ def _figure(plan: SweepPlan, rows: list[dict[str, Any]]) -> bytes:
 
 
 def sweep_main(args: Any) -> int:
-    """``scara-pin sweep`` (argparse namespace from the command line).
+    """``scara-pin sweep``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (scenario, samples, vary, set, workers, scheduler, out,
+        seed, quiet).
 
     Returns
     -------
