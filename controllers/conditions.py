@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel
 
 from .sliding import IntegralSlidingModeForce, SlidingModeTracker, Stack
@@ -104,25 +103,6 @@ class SlidingReport:
         return "\n".join(lines)
 
 
-def _bounds(model: RobotModel, values: Any, name: str) -> np.ndarray:
-    out = np.zeros(model.nv)
-    if values is None:
-        return out
-    if isinstance(values, Mapping):
-        for joint, val in values.items():
-            out[model.joint_index(joint)] = float(val)
-        return out
-    arr = np.asarray(values, dtype=float)
-    if arr.ndim == 0:
-        return np.full(model.nv, float(arr))
-    if arr.shape != (model.nv,):
-        raise ModelError(
-            f"bounds[{name!r}]: expected a number, {model.nv} values or a {{joint: value}} "
-            f"mapping; got shape {arr.shape}"
-        )
-    return arr
-
-
 def check_sliding_conditions(
     model: RobotModel,
     controller: Any,
@@ -161,8 +141,8 @@ def check_sliding_conditions(
     -------
     SlidingReport
     """
-    A = _bounds(model, bounds.get("disturbance"), "disturbance")
-    B = _bounds(model, bounds.get("friction"), "friction")
+    A = model.joint_values(bounds.get("disturbance"), "bounds['disturbance']")
+    B = model.joint_values(bounds.get("friction"), "bounds['friction']")
     laws = controller.controllers if isinstance(controller, Stack) else (controller,)
     report = SlidingReport()
     reach = []

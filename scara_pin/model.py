@@ -629,6 +629,49 @@ class RobotModel:
             out.append(idx)
         return np.array(out, dtype=int)
 
+    def joint_values(
+        self, values: Any, what: str, *, nonnegative: bool = True
+    ) -> np.ndarray:
+        """A per-joint vector (nv,) from a number, nv values or a ``{joint: value}`` mapping.
+
+        Joints a mapping does not name get 0.
+
+        Parameters
+        ----------
+        values : float, sequence, mapping or None
+            None means all zeros.
+        what : str
+            What the values are, for messages (e.g. ``"friction alpha"``).
+        nonnegative : bool, optional
+            Refuse negative values (default True).
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        out = np.zeros(self.nv)
+        if values is None:
+            return out
+        if isinstance(values, Mapping):
+            for name, val in values.items():
+                out[self.joint_index(name)] = float(val)
+        else:
+            arr = np.asarray(values, dtype=float)
+            if arr.ndim == 0:
+                out[:] = float(arr)
+            elif arr.shape == (self.nv,):
+                out[:] = arr
+            else:
+                raise ModelError(
+                    f"{what}: expected a number, {self.nv} values (one per joint "
+                    f"{list(self._joint_names)}) or a {{joint: value}} mapping; got shape "
+                    f"{arr.shape}"
+                )
+        if not np.all(np.isfinite(out)) or (nonnegative and np.any(out < 0.0)):
+            bound = ">= 0" if nonnegative else ""
+            raise ModelError(f"{what}: expected finite values {bound}, got {out.tolist()}")
+        return out
+
     def neutral(self) -> np.ndarray:
         """The neutral configuration (zeros for revolute and prismatic joints)."""
         return np.array(pin.neutral(self._model))

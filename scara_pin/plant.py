@@ -42,31 +42,6 @@ __all__ = [
 JointValues = float | Sequence[float] | Mapping[str, float] | np.ndarray
 
 
-def _per_joint(model: RobotModel, values: JointValues | None, what: str) -> np.ndarray:
-    """Resolve a scalar, a sequence in joint order, or a {joint: value} mapping to (nv,)."""
-    out = np.zeros(model.nv)
-    if values is None:
-        return out
-    if isinstance(values, Mapping):
-        for name, val in values.items():
-            out[model.joint_index(name)] = float(val)
-    else:
-        arr = np.asarray(values, dtype=float)
-        if arr.ndim == 0:
-            out[:] = float(arr)
-        elif arr.shape == (model.nv,):
-            out[:] = arr
-        else:
-            raise ModelError(
-                f"{what}: expected a number, {model.nv} values (one per joint "
-                f"{list(model.joint_names)}) or a {{joint: value}} mapping; got shape "
-                f"{arr.shape}"
-            )
-    if not np.all(np.isfinite(out)) or np.any(out < 0.0):
-        raise ModelError(f"{what}: expected finite values >= 0, got {out.tolist()}")
-    return out
-
-
 # ---------------------------------------------------------------------- friction
 @dataclass(frozen=True)
 class CoulombFriction:
@@ -270,9 +245,9 @@ class Plant:
     ) -> None:
         self.model = model
         self.friction = friction
-        self.alpha = _per_joint(model, friction.alpha if friction else None, "friction alpha")
-        self.viscous = _per_joint(
-            model, friction.viscous if friction else None, "friction viscous"
+        self.alpha = model.joint_values(friction.alpha if friction else None, "friction alpha")
+        self.viscous = model.joint_values(
+            friction.viscous if friction else None, "friction viscous"
         )
         self._has_coulomb = bool(np.any(self.alpha > 0.0))
         self._coulomb = self.alpha > 0.0

@@ -68,14 +68,12 @@ def bounds_of(scenario: Scenario, plant: Plant) -> tuple[np.ndarray, np.ndarray]
     -------
     A, B : numpy.ndarray, shape (nv,)
     """
-    from .plant import _per_joint
-
     model = plant.model
     spec = scenario.bounds
-    A = (_per_joint(model, spec.disturbance, "bounds.disturbance")
+    A = (model.joint_values(spec.disturbance, "bounds.disturbance")
          if spec.disturbance is not None else np.nan_to_num(plant.disturbance_bounds(),
                                                              posinf=0.0))
-    B = (_per_joint(model, spec.friction, "bounds.friction")
+    B = (model.joint_values(spec.friction, "bounds.friction")
          if spec.friction is not None else plant.alpha.copy())
     return A, B
 

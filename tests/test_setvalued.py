@@ -93,7 +93,10 @@ def test_warm_start_from_any_guess(seed, n):
 def test_closed_form_1d(m, b, c):
     x, xi = solve_sgn(np.array([[m]]), np.array([b]), np.array([c]))
     x1, xi1 = solve_sgn_1d(m, b, c)
-    assert x[0] == pytest.approx(x1, rel=1e-13, abs=1e-300)
+    # the velocity form computes b/m - c/m: rounding is relative to the inputs' scale
+    # (|b| + c) / m, not to x, which cancels when |b| ~ c
+    scale = (abs(b) + c) / m
+    assert x[0] == pytest.approx(x1, rel=1e-13, abs=4 * np.finfo(float).eps * scale)
     if abs(b) <= c:
         assert x[0] == 0.0  # exactly: stiction is exact
     if x1 != 0.0:
