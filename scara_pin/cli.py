@@ -118,8 +118,35 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
     if not args.quiet:
         from viz.figures import summary_table
 
-        print(summary_table(out.summary))
+        print(summary_table(_display(out.summary)))
+        failing = [c["name"] for c in out.summary["sliding_conditions"]["checks"]
+                   if not c["holds"]]
+        if failing:
+            print("sliding conditions that fail: " + "; ".join(failing)
+                  + " (scara-pin check-gains explains)")
     return 0
+
+
+_SHOWN = ("discretization", "dt", "control_period", "duration", "wall_time_s",
+          "tracking_rmse", "steady_max_abs_error", "reaching_time", "reaching_time_bound",
+          "first_contact_time", "peak_contact_force", "force_settling_time", "final_force",
+          "contact_losses", "control_total_variation_per_s")
+
+
+def _display(summary: dict) -> dict:
+    """The summary's headline metrics, tracking arrays spread over all joint columns."""
+    names = summary["joint_names"]
+    tracked = summary.get("tracked_joints", names)
+    out = {"joint_names": names}
+    for key in _SHOWN:
+        if key not in summary:
+            continue
+        val = summary[key]
+        if key in ("tracking_rmse", "steady_max_abs_error") and len(val) == len(tracked):
+            by = dict(zip(tracked, val, strict=True))
+            val = [by.get(n) for n in names]
+        out[key] = val
+    return out
 
 
 def _do_check_gains(args: argparse.Namespace) -> int:

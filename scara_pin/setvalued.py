@@ -218,6 +218,11 @@ def _pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - compile
     fails = 0
     stuck = np.empty(n, np.int64)
     bound = 1.0 + _XI_TOL
+    # a set-valued term so small that W_ii underflows to 0 is no term at all
+    act = np.empty(n, np.bool_)
+    for i in range(n):
+        act[i] = active[i] and W[i, i] > 0.0
+    active = act
     for it in range(max_iter):
         nz = 0
         for i in range(n):

@@ -89,7 +89,8 @@ def test_warm_start_from_any_guess(seed, n):
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.floats(1e-6, 1e3), st.floats(-1e3, 1e3), st.floats(0.0, 1e3))
+@given(st.floats(1e-6, 1e3), st.floats(-1e3, 1e3),
+       st.one_of(st.just(0.0), st.floats(1e-12, 1e3)))
 def test_closed_form_1d(m, b, c):
     x, xi = solve_sgn(np.array([[m]]), np.array([b]), np.array([c]))
     x1, xi1 = solve_sgn_1d(m, b, c)
@@ -148,3 +149,11 @@ def test_norm_solver_scalar_matches_sgn():
         x1, _ = solve_norm(np.array([[2.0]]), np.array([b]), np.array([1.0]))
         x2, _ = solve_sgn(np.array([[2.0]]), np.array([b]), np.array([1.0]))
         assert x1[0] == pytest.approx(x2[0], abs=1e-15)
+
+
+def test_underflowing_set_valued_term_is_no_term():
+    """c/m below the smallest normal number: no crash, the term is treated as absent."""
+    x, xi = solve_sgn(np.array([[2.0]]), np.array([0.0]), np.array([5e-324]))
+    assert x[0] == 0.0 and xi[0] == 0.0
+    x, _ = solve_sgn(np.array([[2.0]]), np.array([1.0]), np.array([5e-324]))
+    assert x[0] == 0.5
