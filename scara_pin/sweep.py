@@ -28,6 +28,7 @@ import numpy as np
 
 from .errors import ScaraPinError, ScenarioError
 from .io import atomic_write_bytes, atomic_write_text
+from .scenario import _parse_value
 
 __all__ = ["Distribution", "SweepPlan", "parse_vary", "plan_sweep", "run_sweep", "sweep_main"]
 
@@ -89,16 +90,6 @@ class Distribution:
         return f"{self.kind}({', '.join(str(a) for a in self.args)})"
 
 
-def _literal(text: str) -> Any:
-    import tomllib
-
-    text = text.strip()
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
 def parse_vary(spec: str) -> Distribution:
     """Parse ``KEY=DIST``.
 
@@ -122,7 +113,7 @@ def parse_vary(spec: str) -> Distribution:
             "choice(a,b,...), linspace(a,b,n)"
         )
     kind, body = m.group(1), m.group(2)
-    args = tuple(_literal(a) for a in body.split(",")) if body.strip() else ()
+    args = tuple(_parse_value(a.strip()) for a in body.split(",")) if body.strip() else ()
     if kind in ("uniform", "normal", "linspace"):
         need = 3 if kind == "linspace" else 2
         if len(args) != need or not all(isinstance(a, int | float) for a in args):
