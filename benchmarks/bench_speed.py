@@ -70,7 +70,7 @@ from controllers import (
     Trajectory,
 )
 from scara_pin import RobotModel, simulate
-from scara_pin.setvalued import _norm_kernel, _pivot, solve_norm, solve_sgn_fast
+from scara_pin.setvalued import _norm_kernel, _pivot, implicit_switch, solve_norm
 
 T_FINAL = 20.0
 #: Targets from the issues [µs or s].
@@ -366,7 +366,9 @@ def breakdown(res) -> dict[str, float]:
         "solve_norm (3x3, reaching: Newton)": lambda: solve_norm(M3, b3, c3),
         "_norm_kernel alone (sliding)": lambda: _norm_kernel(M3, b_in, c3, x3, xi3, 1e-14, 100),
         "np.any(c <= 0) (check in solve_norm)": lambda: np.any(c3 <= 0.0),
-        "solve_sgn_fast (3x3)": lambda: solve_sgn_fast(M3, b3, c3, st3),
+        "implicit_switch (3x3 sign, estimate + solve)": lambda: implicit_switch(
+            model._mass_matrix(q), np.arange(3), b3, None, 1.0 - 1e-3 * np.full(3, 40.0),
+            np.array([0.6, 0.6, 0.7]), 1e-3, False, st3, np.zeros(3)),
         "Trajectory.sinusoids evaluate": lambda: traj(t),
     }
     return {name: _per_call_us(fn) for name, fn in items.items()}

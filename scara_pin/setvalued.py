@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import SolverError
 
-__all__ = ["solve_norm", "solve_sgn", "solve_sgn_1d", "solve_sgn_dual", "solve_sgn_fast"]
+__all__ = ["solve_norm", "solve_sgn", "solve_sgn_1d", "solve_sgn_dual"]
 
 _XI_TOL = 1e-12
 
@@ -109,33 +109,6 @@ def solve_sgn(
     if Minv is None:
         Minv = np.linalg.inv(M)
     return solve_sgn_dual(Minv @ b, Minv * c, c > 0.0, guess=guess, max_iter=max_iter)
-
-
-def solve_sgn_fast(
-    M: np.ndarray, b: np.ndarray, c: np.ndarray, status: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`solve_sgn` for hot loops: compiled, warm-started from ``status`` in place.
-
-    Parameters
-    ----------
-    M : numpy.ndarray, shape (n, n)
-        Symmetric positive definite, C-contiguous float64.
-    b, c : numpy.ndarray, shape (n,)
-        float64 arrays, ``c >= 0``.
-    status : numpy.ndarray, shape (n,)
-        The partition (+1/-1 moving, 0 stuck) to start from; overwritten with the
-        solution's.
-
-    Returns
-    -------
-    x, xi : numpy.ndarray
-    """
-    n = b.shape[0]
-    x = np.empty(n)
-    xi = np.empty(n)
-    if _sgn_kernel(M, b, c, status, x, xi, 10 * n + 20) < 0:
-        raise SolverError(f"set-valued solver did not converge (n={n})")
-    return x, xi
 
 
 @_jit

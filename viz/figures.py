@@ -208,6 +208,15 @@ def _finish(ax: Axes, *, zero_line: bool = False) -> None:
         ax.legend(loc="best", fontsize=8, framealpha=0.85)
 
 
+def _zero_panel(ax: Axes, ylabel: str, title: str, has_data: bool, missing: str) -> None:
+    """Label a panel whose quantity should go to zero, or say why it is empty."""
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, loc="left", fontsize=9)
+    if not has_data:
+        _note(ax, missing)
+    _finish(ax, zero_line=has_data)
+
+
 def _curve_label(quantity: str, run: _Run, overlay: bool) -> str:
     return f"{quantity} ({run.label})" if overlay else quantity
 
@@ -252,21 +261,9 @@ def _joint_figure(name: str, runs: list[_Run], dpi: int) -> Figure:
     ax_q.set_title("(a) tracking", loc="left", fontsize=9)
     _finish(ax_q)
 
-    ax_e.set_ylabel(f"e [{pos_unit}]")
-    ax_e.set_title("(b) position error e = q − q_des", loc="left", fontsize=9)
-    if any_error:
-        _finish(ax_e, zero_line=True)
-    else:
-        _note(ax_e, "no desired trajectory")
-        _finish(ax_e)
-
-    ax_s.set_ylabel(f"s [{s_unit}]")
-    ax_s.set_title("(c) sliding surface", loc="left", fontsize=9)
-    if any_s:
-        _finish(ax_s, zero_line=True)
-    else:
-        _note(ax_s, "no sliding variable")
-        _finish(ax_s)
+    _zero_panel(ax_e, f"e [{pos_unit}]", "(b) position error e = q − q_des", any_error,
+                "no desired trajectory")
+    _zero_panel(ax_s, f"s [{s_unit}]", "(c) sliding surface", any_s, "no sliding variable")
 
     ax_u.set_ylabel(f"τ [{tau_unit}]")
     ax_u.set_title("(d) control input", loc="left", fontsize=9)
