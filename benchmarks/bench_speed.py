@@ -44,6 +44,12 @@ if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import pinocchio as pin
+from scara_pin.controllers import (
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Trajectory,
+)
 
 from benchmarks._common import (
     fmt,
@@ -62,12 +68,6 @@ from benchmarks.paper_setup import (
     paper_plant,
     paper_setup,
     paper_trajectory,
-)
-from controllers import (
-    ComputedTorquePD,
-    IntegralSlidingModeForce,
-    SlidingModeTracker,
-    Trajectory,
 )
 from scara_pin import RobotModel, simulate
 from scara_pin.setvalued import _norm_kernel, _pivot, implicit_switch, solve_norm

@@ -21,7 +21,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks._common import fmt, machine_info, machine_lines, status, table, write_json
-from scara_pin.sweep import parse_vary, plan_sweep, run_sweep
+from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 
 TARGET_SCALING = 1.8
 
@@ -30,8 +30,8 @@ def _warm(delay: float) -> int:
     """Import and compile in a worker (and hold it so every worker gets one)."""
     import os
 
-    from scara_pin.runner import simulate_scenario
-    from scara_pin.scenario import load_scenario
+    from scara_pin.app.runner import simulate_scenario
+    from scara_pin.app.scenario import load_scenario
 
     scenario, path = load_scenario("paper", ["duration=0.01"])
     simulate_scenario(scenario, path.parent, progress=False)

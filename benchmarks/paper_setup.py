@@ -1,7 +1,7 @@
 """The Section IV scenario of the paper, for the benchmarks: the packaged ``paper.toml``.
 
 Everything is built from ``scara_pin/scenarios/paper.toml`` through
-:func:`scara_pin.scenario.build`, so the benchmarks measure exactly what ``scara-pin
+:func:`scara_pin.app.scenario.build`, so the benchmarks measure exactly what ``scara-pin
 paper`` runs (one description of the scenario, not two).
 """
 
@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.app.scenario import Built, build, load_scenario
 from scara_pin.plant import Plant
-from scara_pin.scenario import Built, build, load_scenario
 
 __all__ = [
     "F_DESIRED",
@@ -54,7 +54,7 @@ def paper_built(
 
     Returns
     -------
-    scara_pin.scenario.Built
+    scara_pin.app.scenario.Built
     """
     sets = [
         f'controller.discretization="{discretization}"',

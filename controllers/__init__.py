@@ -5,6 +5,12 @@ They know the model interface (M(q), C(q, v) v + g(q) by RNEA), never the integr
 
 from __future__ import annotations
 
+if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/controllers
+    raise ImportError(
+        "scara-pin's control laws are the package 'scara_pin.controllers'; import them as "
+        "'from scara_pin.controllers import ...', not as a top-level 'controllers'"
+    )
+
 from .conditions import Check, SlidingReport, check_sliding_conditions
 from .sliding import (
     SWITCHINGS,

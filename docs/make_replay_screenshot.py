@@ -20,10 +20,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from scara_pin.viz.replay import replay
 
 from scara_pin import RobotModel
 from scara_pin.results import SimResult
-from viz.replay import replay
 
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",

@@ -13,8 +13,8 @@ import io
 from pathlib import Path
 
 import numpy as np
+from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
 
-from controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
 from scara_pin import CoulombFriction, Plant, RobotModel, simulate
 from scara_pin.io import atomic_write_bytes
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from scara_pin import SimResult
-from scara_pin.cli import main
+from scara_pin.app.cli import main
+from scara_pin.app.scenario import apply_set, build, load_scenario, packaged_scenarios
 from scara_pin.errors import ScenarioError
-from scara_pin.scenario import apply_set, build, load_scenario, packaged_scenarios
 
 SUMMARY_KEYS = {
     "scenario", "discretization", "dt", "control_period", "duration", "steps", "wall_time_s",

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from controllers import (
+from scara_pin.controllers import (
     ComputedTorquePD,
     IntegralSlidingModeForce,
     SlidingModeTracker,
@@ -15,6 +14,7 @@ from controllers import (
     Trajectory,
     check_sliding_conditions,
 )
+
 from scara_pin import (
     CoulombFriction,
     ModelError,

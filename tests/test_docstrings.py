@@ -4,16 +4,27 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import pkgutil
 
 import pytest
 
-MODULES = [
-    "scara_pin", "scara_pin.model", "scara_pin.plant", "scara_pin.simulate",
-    "scara_pin.results", "scara_pin.setvalued", "scara_pin.scenario", "scara_pin.runner",
-    "scara_pin.sweep", "scara_pin.metrics", "scara_pin.io", "controllers",
-    "controllers.sliding", "controllers.trajectory", "controllers.conditions",
-    "viz.figures", "viz.replay",
-]
+
+def _modules() -> list[str]:
+    """Every module of the installed package, the laws and the visualisation included."""
+    import scara_pin.controllers
+    import scara_pin.viz
+
+    import scara_pin
+
+    names = ["scara_pin"]
+    for pkg in (scara_pin, scara_pin.controllers, scara_pin.viz):
+        names.append(pkg.__name__)
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{pkg.__name__}."):
+            names.append(info.name)
+    return sorted(set(names))
+
+
+MODULES = _modules()
 
 
 def public_objects():

@@ -30,7 +30,7 @@ from scara_pin import RobotModel, ScaraPinError
 from scara_pin.results import SimResult
 
 # the module itself: the package binds the name viz.replay to the replay() function
-R = importlib.import_module("viz.replay")
+R = importlib.import_module("scara_pin.viz.replay")
 
 umsgpack = pytest.importorskip("umsgpack")  # ships with meshcat
 

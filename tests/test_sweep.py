@@ -7,9 +7,9 @@ import csv
 
 import pytest
 
-from scara_pin.cli import main
+from scara_pin.app.cli import main
+from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 from scara_pin.errors import ScenarioError
-from scara_pin.sweep import parse_vary, plan_sweep, run_sweep
 
 SETS = ("duration=0.3", 'controller.laws.0.switching="sign"')
 

@@ -15,9 +15,11 @@ import csv
 import io
 import itertools
 import json
+import multiprocessing as mp
 import os
 import re
 import sys
+import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
@@ -25,10 +27,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from tqdm import tqdm
 
-from .errors import ScaraPinError, ScenarioError
-from .io import atomic_write_bytes, atomic_write_text
-from .scenario import _parse_value
+from scara_pin.errors import ScaraPinError, ScenarioError
+from scara_pin.io import atomic_write_bytes, atomic_write_text
+
+from .runner import json_default, simulate_scenario
+from .scenario import apply_set, build, load_scenario, parse_value, validate_scenario
 
 __all__ = ["Distribution", "SweepPlan", "parse_vary", "plan_sweep", "run_sweep", "sweep_main"]
 
@@ -113,7 +120,7 @@ def parse_vary(spec: str) -> Distribution:
             "choice(a,b,...), linspace(a,b,n)"
         )
     kind, body = m.group(1), m.group(2)
-    args = tuple(_parse_value(a.strip()) for a in body.split(",")) if body.strip() else ()
+    args = tuple(parse_value(a.strip()) for a in body.split(",")) if body.strip() else ()
     if kind in ("uniform", "normal", "linspace"):
         need = 3 if kind == "linspace" else 2
         if len(args) != need or not all(isinstance(a, int | float) for a in args):
@@ -200,18 +207,15 @@ def plan_sweep(
     -------
     SweepPlan
     """
-    from .scenario import apply_set, load_scenario
 
     keys = [d.key for d in vary]
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"--vary names a key twice: {keys}")
     _, path = load_scenario(scenario, sets)  # the base scenario must itself be valid
-    import tomllib
 
     base = tomllib.loads(path.read_text(encoding="utf-8"))
     for a in sets:
         base = apply_set(base, a)
-    from .scenario import build, validate_scenario
 
     for d in vary:  # each key must be settable and give a valid scenario: try one value
         value = d.grid()[0] if d.is_grid else d.draw(np.random.default_rng(0))
@@ -276,8 +280,6 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
     dict
         The row: index, seed, varied values, ``ok``, ``error`` and the summary metrics.
     """
-    from .runner import simulate_scenario
-    from .scenario import load_scenario
 
     row: dict[str, Any] = {"index": sample["index"], "seed": sample["seed"]}
     row.update({f"vary.{k}": v for k, v in sample["values"].items()})
@@ -291,16 +293,15 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
         return row
     row.update(ok=bool(summary["success"]), error="" if summary["success"] else summary["message"])
     row.update(_flatten(summary))
-    from .runner import _json_default
 
-    return json.loads(json.dumps(row, default=_json_default))  # plain types only
+    return json.loads(json.dumps(row, default=json_default))  # plain types only
 
 
 # ---------------------------------------------------------------- the sweep
 def _executor(workers: int | None, scheduler: str | None) -> tuple[cf.Executor, Any]:
     if scheduler:
         try:
-            from distributed import Client
+            from distributed import Client  # optional: the dask extra
         except ImportError:
             raise ScaraPinError(
                 "--scheduler needs Dask: pip install 'scara-pin[dask]'"
@@ -310,7 +311,6 @@ def _executor(workers: int | None, scheduler: str | None) -> tuple[cf.Executor, 
         except (OSError, TimeoutError) as exc:
             raise ScaraPinError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         return client.get_executor(), client
-    import multiprocessing as mp
 
     n = workers or os.cpu_count() or 1
     if n < 1:
@@ -373,8 +373,6 @@ def run_sweep(
             executor, client = _executor(workers, scheduler)
         bar = None
         if progress or (progress is None and sys.stderr.isatty()):
-            from tqdm import tqdm
-
             bar = tqdm(total=len(plan.samples), initial=len(done), unit="run", file=sys.stderr)
         try:
             with open(log, "a", encoding="utf-8") as fh:
@@ -475,8 +473,6 @@ def sweep_report(plan: SweepPlan, rows: list[dict[str, Any]]) -> str:
 
 
 def _figure(plan: SweepPlan, rows: list[dict[str, Any]]) -> bytes:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     metrics = [k for k in _columns(rows) if k.startswith(("steady_max_abs_error.",
                                                           "final_force"))][:6]

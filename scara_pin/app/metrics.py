@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .results import SimResult
+from scara_pin.results import SimResult
 
 __all__ = ["sampling_band", "summarize", "versions"]
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -31,8 +32,24 @@ from pydantic import (
     model_validator,
 )
 
-from .errors import ScaraPinError, ScenarioError
-from .model import RobotModel, example_robot_names
+from scara_pin.controllers import (
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Stack,
+    Trajectory,
+)
+from scara_pin.errors import ScaraPinError, ScenarioError
+from scara_pin.model import RobotModel, example_robot_names
+from scara_pin.plant import (
+    BoundedNoise,
+    Constant,
+    CoulombFriction,
+    Plant,
+    Sinusoid,
+    UnilateralSpring,
+)
+from scara_pin.simulate import control_ratio
 
 __all__ = [
     "Scenario",
@@ -43,7 +60,7 @@ __all__ = [
     "packaged_scenarios",
 ]
 
-_SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+_SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
 # ---------------------------------------------------------------- numbers with pi
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
@@ -294,7 +311,17 @@ def packaged_scenario(name: str) -> Path:
     return path
 
 
-def _parse_value(text: str) -> Any:
+def parse_value(text: str) -> Any:
+    """Read one ``--set`` or ``--vary`` value as TOML; a bare word is a string.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    value
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -324,7 +351,7 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     key = key.strip()
     if not key:
         raise ScenarioError(f"--set {assignment!r}: empty key")
-    value = _parse_value(text.strip())
+    value = parse_value(text.strip())
     out = copy.deepcopy(data)
     parts = key.split(".")
     node: Any = out
@@ -458,8 +485,6 @@ def _robot(spec: RobotSpec, overrides: Mapping[str, Any], base: Path | None) -> 
 
 
 def _joint_vector(model: RobotModel, values: Any, what: str, default: Any) -> Any:
-    import numpy as np
-
     if values is None:
         return np.array(default, dtype=float)
     if isinstance(values, Mapping):
@@ -477,8 +502,6 @@ def _joint_vector(model: RobotModel, values: Any, what: str, default: Any) -> An
 
 
 def _trajectory(spec: Any) -> Any:
-    from controllers import Trajectory
-
     if spec.type == "sinusoids":
         return Trajectory.sinusoids(spec.amplitude, spec.omega, spec.phase, spec.offset)
     if spec.type == "constant":
@@ -506,17 +529,6 @@ def build(
     -------
     Built
     """
-    from controllers import (
-        ComputedTorquePD,
-        IntegralSlidingModeForce,
-        SlidingModeTracker,
-        Stack,
-        Trajectory,
-    )
-
-    from .plant import BoundedNoise, Constant, CoulombFriction, Plant, Sinusoid, UnilateralSpring
-    from .simulate import control_ratio
-
     plant_model = _robot(scenario.robot, scenario.plant.overrides, base_dir)
     ctrl_model = _robot(scenario.robot, scenario.controller.overrides, base_dir)
     ps = scenario.plant

@@ -14,7 +14,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from .errors import ScaraPinError
+from scara_pin.errors import ScaraPinError
+from scara_pin.viz import replay_main, summary_table
+
+from .runner import bounds_of, run_scenario, sliding_report
+from .scenario import build, load_scenario
+from .sweep import sweep_main
 
 __all__ = ["main"]
 
@@ -105,9 +110,6 @@ def _paper_sets(args: argparse.Namespace) -> list[str]:
 
 
 def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
-    from .runner import run_scenario
-    from .scenario import load_scenario
-
     scenario, path = load_scenario(name, sets)
     out = run_scenario(
         scenario, path.parent, out=args.out, compare=args.compare,
@@ -116,8 +118,6 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
     )
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
     if not args.quiet:
-        from viz.figures import summary_table
-
         print(summary_table(_display(out.summary)))
         failing = [c["name"] for c in out.summary["sliding_conditions"]["checks"]
                    if not c["holds"]]
@@ -150,13 +150,10 @@ def _display(summary: dict) -> dict:
 
 
 def _do_check_gains(args: argparse.Namespace) -> int:
-    from .runner import _conditions, bounds_of
-    from .scenario import build, load_scenario
-
     scenario, path = load_scenario(args.scenario, args.set)
     built = build(scenario, path.parent)
     A, B = bounds_of(scenario, built.plant)
-    report = _conditions(built, A, B)
+    report = sliding_report(built, A, B)
     print(f"sliding conditions of '{scenario.name}' (|w| <= A = {A.tolist()}, "
           f"alpha <= B = {B.tolist()}):")
     print(report.table())
@@ -164,8 +161,6 @@ def _do_check_gains(args: argparse.Namespace) -> int:
 
 
 def _do_replay(args: argparse.Namespace) -> int:
-    from viz.replay import replay_main
-
     written = replay_main(Path(args.run_dir), html=args.html, serve=args.serve)
     if written is not None:
         print(f"wrote {written}")
@@ -173,8 +168,6 @@ def _do_replay(args: argparse.Namespace) -> int:
 
 
 def _do_sweep(args: argparse.Namespace) -> int:
-    from .sweep import sweep_main
-
     return sweep_main(args)
 
 

@@ -15,15 +15,26 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScaraPinError
-from .io import atomic_write_text, default_mode
-from .metrics import summarize
-from .plant import Plant
-from .results import SimResult
-from .scenario import Built, Scenario, build
-from .simulate import simulate
+from scara_pin.controllers import check_sliding_conditions
+from scara_pin.errors import ScaraPinError
+from scara_pin.io import atomic_write_text, default_mode
+from scara_pin.plant import Plant
+from scara_pin.results import SimResult
+from scara_pin.simulate import simulate
+from scara_pin.viz import replay as make_replay
+from scara_pin.viz import write_figures
 
-__all__ = ["PAPER_FIGURES", "RunOutput", "bounds_of", "run_scenario", "simulate_scenario"]
+from .metrics import summarize
+from .scenario import Built, Scenario, build
+
+__all__ = [
+    "PAPER_FIGURES",
+    "RunOutput",
+    "bounds_of",
+    "run_scenario",
+    "simulate_scenario",
+    "sliding_report",
+]
 
 #: File names of the paper's Figures 3-7 for the SCARA's joints.
 PAPER_FIGURES = {"q1": "fig3_q1.png", "q2": "fig4_q2.png", "q3": "fig5_q3.png",
@@ -78,9 +89,19 @@ def bounds_of(scenario: Scenario, plant: Plant) -> tuple[np.ndarray, np.ndarray]
     return A, B
 
 
-def _conditions(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
-    from controllers import check_sliding_conditions
+def sliding_report(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
+    """The sliding conditions of a built scenario's gains (:func:`check_sliding_conditions`).
 
+    Parameters
+    ----------
+    built : Built
+    A, B : numpy.ndarray
+        Disturbance and friction bounds per joint (:func:`bounds_of`).
+
+    Returns
+    -------
+    SlidingReport
+    """
     return check_sliding_conditions(
         built.controller_model, built.controller, {"disturbance": A, "friction": B},
         q0=built.q0, v0=built.v0,
@@ -115,7 +136,7 @@ def simulate_scenario(
     built = build(scenario, base_dir, discretization=discretization)
     disc = discretization or scenario.controller.discretization
     A, B = bounds_of(scenario, built.plant)
-    report = _conditions(built, A, B)
+    report = sliding_report(built, A, B)
     start = time.perf_counter()
     result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
                       dt=scenario.dt, control_period=built.control_period, progress=progress)
@@ -161,7 +182,17 @@ def _default_folder(name: str) -> Path:
     return folder
 
 
-def _json_default(obj: Any) -> Any:
+def json_default(obj: Any) -> Any:
+    """``json.dumps(default=...)`` for numpy arrays and scalars.
+
+    Parameters
+    ----------
+    obj : object
+
+    Returns
+    -------
+    list or scalar
+    """
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
@@ -233,19 +264,15 @@ def run_scenario(
             other.save(tmp / f"result_{other.metadata['discretization']}.npz")
             files.append(f"result_{other.metadata['discretization']}.npz")
         if figures:
-            from viz.figures import write_figures
-
             names = PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"} else None
             for p in write_figures(result, tmp, names=names, compare=other):
                 files.append(Path(p).name)
         if replay:
-            from viz.replay import replay as make_replay
-
             make_replay(result, built.plant_model, html=tmp / "replay.html")
             files.append("replay.html")
         summary["files"] = files
         atomic_write_text(tmp / "summary.json",
-                          json.dumps(summary, indent=2, default=_json_default) + "\n")
+                          json.dumps(summary, indent=2, default=json_default) + "\n")
         os.rename(tmp, folder)
     except BaseException:
         with contextlib.suppress(OSError):
