@@ -19,6 +19,7 @@ import sys as _sys
 from pathlib import Path as _Path
 
 from .errors import (
+    MetadataError,
     ModelError,
     OverrideError,
     ScaraPinError,
@@ -45,7 +46,7 @@ from .plant import (
     Sinusoid,
     UnilateralSpring,
 )
-from .results import SimResult
+from .results import RobotInfo, RunMetadata, SimResult
 from .setvalued import solve_norm, solve_sgn, solve_sgn_1d
 from .simulate import Controller, ZeroController, control_ratio, simulate
 
@@ -57,10 +58,13 @@ __all__ = [
     "Constant",
     "Controller",
     "CoulombFriction",
+    "MetadataError",
     "ModelError",
     "OverrideError",
     "Plant",
+    "RobotInfo",
     "RobotModel",
+    "RunMetadata",
     "ScaraPinError",
     "ScenarioError",
     "ShapeError",

@@ -7,6 +7,7 @@ turns each into one line on stderr and exit status 2.
 from __future__ import annotations
 
 __all__ = [
+    "MetadataError",
     "ModelError",
     "OverrideError",
     "ScaraPinError",
@@ -52,6 +53,10 @@ class SolverError(ScaraPinError, RuntimeError):
 
 class ScenarioError(ScaraPinError, ValueError):
     """A scenario file or value that does not validate."""
+
+
+class MetadataError(ScaraPinError, ValueError):
+    """Run metadata that cannot be read: a missing or mistyped field of a result file."""
 
 
 class SimulationDiverged(ScaraPinError, RuntimeError):

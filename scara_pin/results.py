@@ -1,24 +1,269 @@
-"""Simulation results: named, time-major arrays plus status, saved as one ``.npz`` file."""
+"""Simulation results: named, time-major arrays, status and typed run metadata.
+
+:class:`SimResult` holds the arrays; :class:`RunMetadata` (with :class:`RobotInfo`) says
+how they were made.  Both are written to and read from one ``.npz`` file by the same code
+(:meth:`SimResult.save`, :meth:`SimResult.load`).
+"""
 
 from __future__ import annotations
 
 import io
 import json
+import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import ScaraPinError
+from .errors import MetadataError, ScaraPinError
 from .io import atomic_write_bytes
+from .model import STANDARD_GRAVITY, RobotModel
 
-__all__ = ["SimResult"]
+__all__ = ["RobotInfo", "RunMetadata", "SimResult"]
 
 _CORE = ("t", "q", "v", "tau", "contact_force", "friction", "disturbance")
 _META_KEY = "__metadata__"
+
+
+def _need(cond: bool, source: str, key: str, expected: str, value: Any) -> None:
+    if not cond:
+        raise MetadataError(f"{source}: metadata[{key}] is {value!r}; expected {expected}")
+
+
+def _opt_float(d: dict, key: str, source: str) -> float | None:
+    val = d.get(key)
+    if val is None:
+        return None
+    _need(not isinstance(val, bool) and isinstance(val, int | float), source, repr(key),
+          "a number", val)
+    return float(val)
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """Everything needed to rebuild the robot of a run.
+
+    Attributes
+    ----------
+    name : str
+        The model's name.
+    urdf : str
+        The URDF text actually used (overrides applied).
+    package_dirs : tuple of str
+        Folders for ``package://`` mesh paths.
+    base_dir : str or None
+        Folder of the original URDF file, against which relative mesh paths resolve.
+    gravity : float
+        Magnitude of gravity along -z [m/s^2].
+    """
+
+    name: str
+    urdf: str
+    package_dirs: tuple[str, ...] = ()
+    base_dir: str | None = None
+    gravity: float = STANDARD_GRAVITY
+
+    @classmethod
+    def from_model(cls, model: RobotModel) -> RobotInfo:
+        """The description of a model.
+
+        Parameters
+        ----------
+        model : RobotModel
+
+        Returns
+        -------
+        RobotInfo
+        """
+        return cls(name=model.name, urdf=model.to_urdf(), package_dirs=tuple(model.package_dirs),
+                   base_dir=model.base_dir, gravity=model.gravity_magnitude)
+
+    def to_model(self) -> RobotModel:
+        """Rebuild the model (same URDF text, mesh folders and gravity).
+
+        Returns
+        -------
+        RobotModel
+        """
+        return RobotModel(self.urdf, name=self.name, package_dirs=self.package_dirs,
+                          base_dir=self.base_dir, gravity=self.gravity)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form.
+
+        Returns
+        -------
+        dict
+        """
+        return {"name": self.name, "urdf": self.urdf, "package_dirs": list(self.package_dirs),
+                "base_dir": self.base_dir, "gravity": self.gravity}
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "result") -> RobotInfo:
+        """Read :meth:`to_dict`'s form, naming the field that is missing or mistyped.
+
+        Parameters
+        ----------
+        data : mapping
+        source : str
+            For messages (e.g. the file).
+
+        Returns
+        -------
+        RobotInfo
+        """
+        _need(isinstance(data, dict), source, "'robot'", "a mapping with the URDF text "
+              "('urdf'), 'name', 'package_dirs' and 'gravity'", data)
+        urdf = data.get("urdf")
+        _need(isinstance(urdf, str) and "<robot" in urdf, source, "'robot']['urdf'",
+              "the URDF text actually used", None if urdf is None else "...")
+        dirs = data.get("package_dirs") or []
+        if isinstance(dirs, str):
+            dirs = [dirs]
+        _need(isinstance(dirs, list), source, "'robot']['package_dirs'", "a list of folders",
+              dirs)
+        gravity = data.get("gravity", STANDARD_GRAVITY)
+        _need(not isinstance(gravity, bool) and isinstance(gravity, int | float)
+              and math.isfinite(gravity), source, "'robot']['gravity'", "a number", gravity)
+        base = data.get("base_dir")
+        _need(base is None or isinstance(base, str), source, "'robot']['base_dir'",
+              "a folder or null", base)
+        return cls(name=str(data.get("name") or "robot"), urdf=urdf,
+                   package_dirs=tuple(str(p) for p in dirs), base_dir=base,
+                   gravity=float(gravity))
+
+
+@dataclass(frozen=True)
+class RunMetadata:
+    """How a run was made: written by :func:`scara_pin.simulate` and the application.
+
+    Every field has a default, so a result assembled by hand needs none of them.
+
+    Attributes
+    ----------
+    dt : float or None
+        Plant step [s].
+    control_period : float or None
+        Controller sampling period [s].
+    t0, t_final : float or None
+        Start and end times [s].
+    robot : RobotInfo or None
+        The plant's robot (what the replay rebuilds).
+    contacts : tuple of dict
+        One description per contact of the plant, in the column order of
+        ``contact_force`` (a joint spring: ``{"joint", "k", "d0"}``).
+    friction : dict
+        ``{"alpha": [...], "viscous": [...]}`` per joint.
+    joint_kinds : dict of str to str
+        Joint name -> ``"revolute"`` or ``"prismatic"``.
+    controller : tuple of dict
+        Descriptions of the control laws (``describe()`` of each).
+    discretization : str or None
+        ``"explicit"`` or ``"implicit"`` (the label of a run in figures).
+    scenario_name : str or None
+    seed : int or None
+    scenario : dict or None
+        The whole scenario, as validated.
+    plant_overrides, controller_overrides : dict
+        Parameter overrides of the two models.
+    """
+
+    dt: float | None = None
+    control_period: float | None = None
+    t0: float | None = None
+    t_final: float | None = None
+    robot: RobotInfo | None = None
+    contacts: tuple[dict[str, Any], ...] = ()
+    friction: dict[str, Any] = field(default_factory=dict)
+    joint_kinds: dict[str, str] = field(default_factory=dict)
+    controller: tuple[dict[str, Any], ...] = ()
+    discretization: str | None = None
+    scenario_name: str | None = None
+    seed: int | None = None
+    scenario: dict[str, Any] | None = None
+    plant_overrides: dict[str, Any] = field(default_factory=dict)
+    controller_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def replace(self, **changes: Any) -> RunMetadata:
+        """A copy with some fields changed (``dataclasses.replace``).
+
+        Parameters
+        ----------
+        **changes
+            Field values.
+
+        Returns
+        -------
+        RunMetadata
+        """
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form (the layout of ``result.npz``'s metadata).
+
+        Returns
+        -------
+        dict
+        """
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if f.name == "robot":
+                val = None if val is None else val.to_dict()
+            elif isinstance(val, tuple):
+                val = [dict(x) for x in val]
+            out[f.name] = val
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "result") -> RunMetadata:
+        """Read :meth:`to_dict`'s form; unknown keys are refused, missing ones default.
+
+        Parameters
+        ----------
+        data : mapping
+        source : str
+            For messages (e.g. the file).
+
+        Returns
+        -------
+        RunMetadata
+        """
+        _need(isinstance(data, dict), source, "", "a mapping", type(data).__name__)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise MetadataError(
+                f"{source}: unknown metadata keys {unknown}; keys are {sorted(known)}")
+        kw: dict[str, Any] = {}
+        for key in ("dt", "control_period", "t0", "t_final"):
+            kw[key] = _opt_float(data, key, source)
+        if data.get("robot") is not None:
+            kw["robot"] = RobotInfo.from_dict(data["robot"], source)
+        for key in ("contacts", "controller"):
+            val = data.get(key) or []
+            _need(isinstance(val, list) and all(isinstance(x, dict) for x in val), source,
+                  repr(key), "a list of mappings", val)
+            kw[key] = tuple(val)
+        for key in ("friction", "joint_kinds", "plant_overrides", "controller_overrides"):
+            val = data.get(key) or {}
+            _need(isinstance(val, dict), source, repr(key), "a mapping", val)
+            kw[key] = dict(val)
+        for key in ("discretization", "scenario_name"):
+            val = data.get(key)
+            _need(val is None or isinstance(val, str), source, repr(key), "a string", val)
+            kw[key] = val
+        seed = data.get("seed")
+        _need(seed is None or (isinstance(seed, int) and not isinstance(seed, bool)), source,
+              "'seed'", "an integer", seed)
+        kw["seed"] = seed
+        scen = data.get("scenario")
+        _need(scen is None or isinstance(scen, dict), source, "'scenario'", "a mapping", scen)
+        kw["scenario"] = scen
+        return cls(**kw)
 
 
 @dataclass(eq=False)
@@ -53,8 +298,8 @@ class SimResult:
         False when the run stopped early (divergence).
     message : str
         Why the run ended.
-    metadata : dict
-        JSON-serialisable information (dt, control period, scenario, versions, ...).
+    metadata : RunMetadata
+        How the run was made (steps, robot, contacts, laws, scenario).
     """
 
     t: np.ndarray
@@ -68,7 +313,14 @@ class SimResult:
     joint_names: tuple[str, ...] = ()
     success: bool = True
     message: str = ""
-    metadata: dict[str, Any] = field(default_factory=dict)
+    metadata: RunMetadata = field(default_factory=RunMetadata)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.metadata, RunMetadata):
+            raise ScaraPinError(
+                f"SimResult.metadata is a {type(self.metadata).__name__}; expected a "
+                "RunMetadata"
+            )
 
     # ------------------------------------------------------------------ access
     @property
@@ -116,7 +368,7 @@ class SimResult:
             "success": bool(self.success),
             "message": str(self.message),
             "log_names": list(self.logs),
-            "metadata": self.metadata,
+            "metadata": self.metadata.to_dict(),
         }
         buf = io.BytesIO()
         payload = {name: np.asarray(arr) for name, arr in self.arrays.items()}
@@ -156,7 +408,7 @@ class SimResult:
             joint_names=tuple(meta.get("joint_names", ())),
             success=bool(meta.get("success", True)),
             message=str(meta.get("message", "")),
-            metadata=dict(meta.get("metadata", {})),
+            metadata=RunMetadata.from_dict(meta.get("metadata", {}), f"'{path}'"),
         )
 
     def equals(self, other: SimResult) -> bool:

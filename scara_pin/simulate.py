@@ -11,7 +11,7 @@ import numpy as np
 
 from .errors import ShapeError, SimulationDiverged, StepSizeError
 from .plant import Plant
-from .results import SimResult
+from .results import RobotInfo, RunMetadata, SimResult
 
 __all__ = ["Controller", "ZeroController", "control_ratio", "simulate"]
 
@@ -276,23 +276,18 @@ def _divergence(q, v, lo_far, hi_far, names, t) -> tuple[str, str]:
     return f"simulation diverged at t={t:.6g} s: {what}", names[j]
 
 
-def _metadata(plant: Plant, dt: float, ratio: int, t0: float, t_final: float) -> dict:
+def _metadata(plant: Plant, dt: float, ratio: int, t0: float, t_final: float) -> RunMetadata:
     model = plant.model
-    return {
-        "dt": dt,
-        "control_period": dt * ratio,
-        "t0": t0,
-        "t_final": t_final,
-        "robot": {
-            "name": model.name,
-            "urdf": model.to_urdf(),
-            "package_dirs": list(model.package_dirs),
-            "gravity": model.gravity_magnitude,
-        },
-        "contacts": [{"joint": c.joint, "k": c.k, "d0": c.d0} for c in plant.contacts],
-        "friction": {"alpha": plant.alpha.tolist(), "viscous": plant.viscous.tolist()},
-        "joint_kinds": _joint_kinds(model),
-    }
+    return RunMetadata(
+        dt=dt,
+        control_period=dt * ratio,
+        t0=t0,
+        t_final=t_final,
+        robot=RobotInfo.from_model(model),
+        contacts=tuple({"joint": c.joint, "k": c.k, "d0": c.d0} for c in plant.contacts),
+        friction={"alpha": plant.alpha.tolist(), "viscous": plant.viscous.tolist()},
+        joint_kinds=_joint_kinds(model),
+    )
 
 
 def _joint_kinds(model) -> dict[str, str]:

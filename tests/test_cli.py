@@ -88,7 +88,7 @@ def test_compare_overlays_both_laws(tmp_path):
     assert summary["compare"]["discretization"] == "explicit"
     assert (out / "result_explicit.npz").is_file()
     ex = SimResult.load(out / "result_explicit.npz")
-    assert ex.metadata["discretization"] == "explicit"
+    assert ex.metadata.discretization == "explicit"
 
 
 def test_check_gains_command(capsys):

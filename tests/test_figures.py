@@ -10,7 +10,7 @@ import pytest
 from scara_pin.viz.figures import summary_table, write_figures
 
 from scara_pin.errors import ScaraPinError
-from scara_pin.results import SimResult
+from scara_pin.results import RunMetadata, SimResult
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"  # PNG specification, section 5.2
 PAPER_NAMES = {"q1": "fig3_q1.png", "q2": "fig4_q2.png", "q3": "fig5_q3.png",
@@ -31,10 +31,8 @@ def scara_like(n: int = 400, *, discretization: str | None = "explicit",
     sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None]
     tau = -40.0 * s - chatter * sign
     f = np.clip(500.0 * (q[:, 3] - 0.5), 0.0, None)[:, None]
-    meta = {"joint_kinds": {"q1": "revolute", "q2": "revolute", "q3": "revolute",
-                            "d1": "prismatic"}}
-    if discretization is not None:
-        meta["discretization"] = discretization
+    meta = RunMetadata(joint_kinds={"q1": "revolute", "q2": "revolute", "q3": "revolute",
+                                    "d1": "prismatic"}, discretization=discretization)
     return SimResult(
         t=t, q=q, v=np.gradient(q, t, axis=0), tau=tau, contact_force=f,
         friction=np.zeros((n, 4)), disturbance=np.zeros((n, 4)),
@@ -181,7 +179,7 @@ def test_bad_names_and_kinds(tmp_path):
     with pytest.raises(ScaraPinError, match="same file"):
         write_figures(scara_like(), tmp_path, names={"q1": "a.png", "q2": "a.png"})
     result = scara_like()
-    result.metadata["joint_kinds"]["d1"] = "spherical"
+    result.metadata.joint_kinds["d1"] = "spherical"
     with pytest.raises(ScaraPinError, match=r"joint_kinds'\]\['d1'\] is 'spherical'"):
         write_figures(result, tmp_path)
     with pytest.raises(ScaraPinError, match="no samples"):

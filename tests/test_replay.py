@@ -13,6 +13,7 @@ import base64
 import contextlib
 import importlib
 import io
+import json
 import os
 import re
 import shutil
@@ -26,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from scara_pin import RobotModel, ScaraPinError
+from scara_pin import MetadataError, RobotInfo, RobotModel, RunMetadata, ScaraPinError
 from scara_pin.results import SimResult
 
 # the module itself: the package binds the name viz.replay to the replay() function
@@ -82,7 +83,7 @@ def scara_result(scara: RobotModel) -> SimResult:
     q_des[:, 3] = np.nan  # no desired d1: the actual one is used
     return make_result(
         scara, q, t, contact_force=force[:, None], logs={"q_des": q_des},
-        metadata={"contacts": [{"joint": "d1", "k": K, "d0": D0}]},
+        metadata=RunMetadata(contacts=({"joint": "d1", "k": K, "d0": D0},)),
     )
 
 
@@ -414,14 +415,11 @@ def test_single_sample_gives_a_still_scene(scara, tmp_path):
 # -------------------------------------------------------------------------- replay_main
 
 
-def _robot_meta(model: RobotModel) -> dict[str, Any]:
-    return {"urdf": model.to_urdf(), "name": model.name,
-            "package_dirs": list(model.package_dirs), "gravity": model.gravity_magnitude}
 
 
 def test_replay_main_rebuilds_the_robot_from_the_run_folder(tmp_path, scara, scara_result):
     run = tmp_path / "run"
-    meta = {**scara_result.metadata, "robot": _robot_meta(scara)}
+    meta = scara_result.metadata.replace(robot=RobotInfo.from_model(scara))
     res = make_result(scara, scara_result.q, scara_result.t,
                       contact_force=scara_result.contact_force, logs=scara_result.logs,
                       metadata=meta)
@@ -442,10 +440,15 @@ def test_replay_main_errors(tmp_path, scara, scara_result):
     scara_result.save(tmp_path / "result.npz")  # no metadata['robot']
     with pytest.raises(R.ReplayError, match=r"no metadata\['robot'\]"):
         R.replay_main(tmp_path)
-    res = make_result(scara, scara_result.q, scara_result.t,
-                      metadata={"robot": {"name": "scara"}})
+    res = make_result(scara, scara_result.q, scara_result.t)
     res.save(tmp_path / "result.npz")
-    with pytest.raises(R.ReplayError, match=r"metadata\['robot'\]\['urdf'\] is missing"):
+    raw = np.load(tmp_path / "result.npz")  # a file whose robot lacks the URDF text
+    arrays = {k: raw[k] for k in raw.files}
+    meta = json.loads(arrays["__metadata__"].tobytes())
+    meta["metadata"]["robot"] = {"name": "scara"}
+    arrays["__metadata__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    np.savez(tmp_path / "result.npz", **arrays)
+    with pytest.raises(MetadataError, match=r"metadata\['robot'\]\['urdf'\] is None"):
         R.replay_main(tmp_path)
 
 

@@ -36,7 +36,7 @@ from matplotlib.figure import Figure
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_bytes
-from scara_pin.results import SimResult
+from scara_pin.results import RunMetadata, SimResult
 
 __all__ = ["summary_table", "write_figures"]
 
@@ -108,8 +108,7 @@ def _log(role: str, result: SimResult, name: str, n: int, cols: int, text: str):
     return None if a.size == 0 or bool(np.all(np.isnan(a))) else a
 
 
-def _joint_kinds(role: str, metadata: Mapping[str, Any], names: tuple[str, ...]) -> dict:
-    raw = metadata.get("joint_kinds", {}) or {}
+def _joint_kinds(role: str, raw: Mapping[str, Any], names: tuple[str, ...]) -> dict:
     if not isinstance(raw, Mapping):
         raise ScaraPinError(
             f"{role}.metadata['joint_kinds'] is a {type(raw).__name__}; expected a dict "
@@ -155,9 +154,9 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
     cf = _as_matrix(role, "contact_force", result.contact_force, n, None, "nc")
     nc = cf.shape[1]
     f_des = _log(role, result, "f_des", n, nc, f"nc = {nc} contacts") if nc else None
-    meta = result.metadata or {}
+    meta = result.metadata
     return _Run(
-        label=str(meta.get("discretization", default_label)),
+        label=str(meta.discretization or default_label),
         t=t,
         q=q,
         tau=tau,
@@ -166,7 +165,7 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
         s=_log(role, result, "s", n, nv, nv_text),
         f_des=f_des,
         joint_names=names,
-        kinds=_joint_kinds(role, meta, names),
+        kinds=_joint_kinds(role, meta.joint_kinds, names),
         success=bool(result.success),
     )
 
@@ -406,7 +405,7 @@ def write_figures(
     if clashes:
         raise ScaraPinError(f"names maps several figures to the same file(s) {clashes}")
 
-    contact_names = _contact_names(result.metadata or {}, nc)
+    contact_names = _contact_names(result.metadata, nc)
     out = Path(out_dir)
     written = []
     for file_name, joint in jobs:
@@ -422,10 +421,10 @@ def _relabel(run: _Run, label: str) -> _Run:
     return _Run(**{**run.__dict__, "label": label})
 
 
-def _contact_names(metadata: Mapping[str, Any], nc: int) -> list[str]:
-    given = metadata.get("contact_names")
-    if isinstance(given, list | tuple) and len(given) == nc:
-        return [str(x) for x in given]
+def _contact_names(metadata: RunMetadata, nc: int) -> list[str]:
+    given = metadata.contacts
+    if len(given) == nc and all("joint" in c for c in given):
+        return [f"contact on {c['joint']}" for c in given]
     return [f"contact {c + 1}" for c in range(nc)]
 
 

@@ -65,8 +65,8 @@ import pinocchio as pin
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_text
-from scara_pin.model import STANDARD_GRAVITY, RobotModel
-from scara_pin.results import SimResult
+from scara_pin.model import RobotModel
+from scara_pin.results import RunMetadata, SimResult
 
 __all__ = [
     "MeshcatServer",
@@ -498,9 +498,9 @@ def _contact_specs(
     result: Any, model: RobotModel, contacts: Sequence[Mapping[str, Any]] | None
 ) -> list[dict[str, Any]]:
     if contacts is None:
-        meta = getattr(result, "metadata", None) or {}
-        contacts = meta.get("contacts", []) if isinstance(meta, Mapping) else []
-        source = "result.metadata['contacts']"
+        meta = getattr(result, "metadata", None)
+        contacts = list(meta.contacts) if isinstance(meta, RunMetadata) else []
+        source = "result.metadata.contacts"
     else:
         source = "contacts"
     if isinstance(contacts, Mapping):
@@ -1013,33 +1013,12 @@ def replay(
 
 
 def _robot_from_metadata(result: SimResult, source: Path) -> RobotModel:
-    robot = result.metadata.get("robot")
-    if not isinstance(robot, Mapping):
+    if result.metadata.robot is None:
         raise ReplayError(
             f"'{source}' has no metadata['robot']; expected a mapping with the URDF text "
             "('urdf'), 'name', 'package_dirs' and 'gravity'"
         )
-    urdf = robot.get("urdf")
-    if not isinstance(urdf, str) or "<robot" not in urdf:
-        raise ReplayError(
-            f"'{source}': metadata['robot']['urdf'] is missing or not URDF text; expected "
-            "the URDF actually used"
-        )
-    package_dirs = robot.get("package_dirs") or []
-    if isinstance(package_dirs, str):
-        package_dirs = [package_dirs]
-    gravity = robot.get("gravity", STANDARD_GRAVITY)
-    if isinstance(gravity, bool) or not isinstance(gravity, int | float):
-        raise ReplayError(
-            f"'{source}': metadata['robot']['gravity'] is {gravity!r}; expected a number"
-        )
-    return RobotModel(
-        urdf,
-        name=robot.get("name"),
-        package_dirs=[str(p) for p in package_dirs],
-        gravity=float(gravity),
-        base_dir=robot.get("base_dir"),
-    )
+    return result.metadata.robot.to_model()
 
 
 def replay_main(

@@ -132,7 +132,7 @@ def summarize(
     out: dict[str, Any] = {
         "scenario": scenario,
         "discretization": discretization,
-        "dt": float(result.metadata.get("dt", t[1] - t[0])),
+        "dt": float(result.metadata.dt if result.metadata.dt is not None else t[1] - t[0]),
         "control_period": float(control_period),
         "duration": duration,
         "steps": len(result) - 1,

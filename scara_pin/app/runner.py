@@ -141,14 +141,14 @@ def simulate_scenario(
     result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
                       dt=scenario.dt, control_period=built.control_period, progress=progress)
     wall = time.perf_counter() - start
-    result.metadata.update(
+    result.metadata = result.metadata.replace(
         scenario=scenario.to_dict(),
         scenario_name=scenario.name,
         discretization=disc,
         seed=scenario.seed,
-        controller=[law.describe() for law in built.laws],
-        controller_overrides=scenario.controller.overrides,
-        plant_overrides=scenario.plant.overrides,
+        controller=tuple(law.describe() for law in built.laws),
+        controller_overrides=dict(scenario.controller.overrides),
+        plant_overrides=dict(scenario.plant.overrides),
     )
     summary = summarize(
         result, scenario=scenario.name, discretization=disc,
@@ -261,8 +261,8 @@ def run_scenario(
         result.save(tmp / "result.npz")
         files.append("result.npz")
         if other is not None:
-            other.save(tmp / f"result_{other.metadata['discretization']}.npz")
-            files.append(f"result_{other.metadata['discretization']}.npz")
+            other.save(tmp / f"result_{other.metadata.discretization}.npz")
+            files.append(f"result_{other.metadata.discretization}.npz")
         if figures:
             names = PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"} else None
             for p in write_figures(result, tmp, names=names, compare=other):
