@@ -30,13 +30,7 @@ from .errors import (
     StepSizeError,
     URDFError,
 )
-from .model import (
-    STANDARD_GRAVITY,
-    RobotModel,
-    example_robot_data_dir,
-    example_robot_names,
-    scara_urdf_path,
-)
+from .model import STANDARD_GRAVITY, RobotModel
 from .plant import (
     BoundedNoise,
     Constant,
@@ -47,6 +41,7 @@ from .plant import (
     UnilateralSpring,
 )
 from .results import RobotInfo, RunMetadata, SimResult
+from .robots import example_robot_data_dir, example_robot_names, scara_urdf_path
 from .setvalued import solve_norm, solve_sgn, solve_sgn_1d
 from .simulate import Controller, ZeroController, control_ratio, simulate
 

@@ -1,331 +1,34 @@
 """Robot model: a URDF loaded by Pinocchio, with parameter overrides applied through yourdfpy.
 
-:class:`RobotModel` wraps one immutable ``pinocchio.Model`` and its own ``pinocchio.Data``
-workspace (Pinocchio's Model/Data split).  Vectors follow the model's joint order
-(:attr:`RobotModel.joint_names`).  Public methods check shapes; the ``_``-prefixed twins
-skip the checks and are what the integrator and the controllers call in their hot loops.
+The URDF files are found by :mod:`scara_pin.robots`; the overrides and the URDF checks are
+:mod:`scara_pin.urdf_overrides`.  :class:`RobotModel` wraps one immutable
+``pinocchio.Model`` and its own ``pinocchio.Data`` workspace (Pinocchio's Model/Data
+split).  Vectors follow the model's joint order (:attr:`RobotModel.joint_names`).  Public
+methods check shapes; the ``_``-prefixed twins skip the checks and are what the integrator
+and the controllers call in their hot loops.
 """
 
 from __future__ import annotations
 
-import io
 import math
 import os
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
-from lxml import etree
 
-from .errors import ModelError, OverrideError, ShapeError, URDFError
+from .errors import ModelError, ShapeError, URDFError
+from .robots import example_robot_data_dir, example_robot_urdf_path, scara_urdf_path
+from .urdf_overrides import read_urdf, urdf_with_overrides
 
 __all__ = [
     "STANDARD_GRAVITY",
     "RobotModel",
-    "example_robot_data_dir",
-    "scara_urdf_path",
 ]
 
 #: Standard gravity [m/s^2], the value of Table I of the paper (and of ISO 80000-3).
 STANDARD_GRAVITY = 9.80665
-
-# Robots of example-robot-data that this library knows by a short name: URDF path
-# relative to the ``robots`` folder of the package.
-_EXAMPLE_ROBOTS: dict[str, str] = {
-    "ur3": "ur_description/urdf/ur3_robot.urdf",
-    "ur5": "ur_description/urdf/ur5_robot.urdf",
-    "ur10": "ur_description/urdf/ur10_robot.urdf",
-    "panda": "panda_description/urdf/panda.urdf",
-    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
-    "kinova": "kinova_description/robots/kinova.urdf",
-    "so100": "so_arm_description/urdf/so100.urdf",
-}
-
-_INERTIA_FIELDS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-_INERTIA_INDEX = {
-    "ixx": (0, 0),
-    "ixy": (0, 1),
-    "ixz": (0, 2),
-    "iyy": (1, 1),
-    "iyz": (1, 2),
-    "izz": (2, 2),
-}
-_LINK_FIELDS = ("mass", "com", "com_rpy", *(f"inertia.{f}" for f in _INERTIA_FIELDS))
-_JOINT_FIELDS = (
-    "origin.xyz",
-    "origin.rpy",
-    "axis",
-    "limit.lower",
-    "limit.upper",
-    "limit.effort",
-    "limit.velocity",
-    "dynamics.damping",
-    "dynamics.friction",
-)
-
-
-def scara_urdf_path() -> Path:
-    """Return the path of the packaged SCARA URDF (Table I of the paper).
-
-    Returns
-    -------
-    pathlib.Path
-        ``scara_pin/urdf/scara.urdf`` in an installed wheel, ``urdf/scara.urdf`` of the
-        source tree in an editable install.
-    """
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "urdf" / "scara.urdf", here.parent / "urdf" / "scara.urdf"):
-        if candidate.is_file():
-            return candidate
-    raise URDFError(
-        f"the packaged SCARA URDF was not found (looked in {here / 'urdf'} and "
-        f"{here.parent / 'urdf'}); reinstall scara-pin"
-    )
-
-
-def example_robot_data_dir() -> Path:
-    """Return the folder that holds example-robot-data's ``robots`` directory.
-
-    Version 6 of the ``example-robot-data`` wheel ships no Python loader, only the data
-    under ``<site-packages>/cmeel.prefix/share/example-robot-data``.  The folder returned
-    is the one to give as a package directory, since the URDFs refer to meshes as
-    ``package://example-robot-data/robots/...``.
-
-    Returns
-    -------
-    pathlib.Path
-        The ``share`` folder containing ``example-robot-data/robots``.
-    """
-    import sysconfig
-
-    roots = []
-    env = os.environ.get("EXAMPLE_ROBOT_DATA_DIR")
-    if env:
-        roots.append(Path(env))
-    for key in ("purelib", "platlib"):
-        roots.append(Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share")
-    try:  # an older wheel with a Python module
-        import example_robot_data  # type: ignore[import-not-found]
-
-        roots.append(Path(example_robot_data.getModelPath("ur_description")).parent.parent)
-    except Exception:
-        pass
-    for root in roots:
-        if (root / "example-robot-data" / "robots").is_dir():
-            return root
-    raise URDFError(
-        "example-robot-data was not found (looked in "
-        + ", ".join(str(r) for r in roots)
-        + "); install it with 'pip install example-robot-data' or set EXAMPLE_ROBOT_DATA_DIR"
-    )
-
-
-def _read_urdf_bytes(path_or_xml: str | os.PathLike[str] | bytes) -> tuple[bytes, Path | None]:
-    """Return the URDF text and its file path (None for a string)."""
-    if isinstance(path_or_xml, bytes):
-        return path_or_xml, None
-    if isinstance(path_or_xml, str) and "<" in path_or_xml:
-        return path_or_xml.encode(), None
-    path = Path(path_or_xml)
-    if not path.is_file():
-        raise URDFError(f"URDF file '{path}' does not exist (expected a path or URDF XML text)")
-    return path.read_bytes(), path
-
-
-def _strict_parse(xml: bytes, source: str) -> None:
-    """Parse ``xml`` strictly: yourdfpy silently 'recovers' broken XML, we refuse it."""
-    try:
-        root = etree.fromstring(xml, parser=etree.XMLParser(remove_blank_text=True))
-    except etree.XMLSyntaxError as exc:
-        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from None
-    if root.tag != "robot":
-        raise URDFError(f"URDF {source}: the root element is <{root.tag}>, expected <robot>")
-
-
-def _scale_of(value: Any, key: str) -> float | None:
-    """``"*1.3"`` means 'the URDF's value times 1.3'; anything else is absolute (None)."""
-    if isinstance(value, str) and value.strip().startswith("*"):
-        try:
-            factor = float(value.strip()[1:])
-        except ValueError:
-            raise OverrideError(
-                f"override '{key}': {value!r} is not a scale; expected e.g. '*1.3'"
-            ) from None
-        if not math.isfinite(factor):
-            raise OverrideError(f"override '{key}': scale {value!r} must be finite")
-        return factor
-    return None
-
-
-def _as_vector(value: Any, size: int, key: str, current: Any = None) -> np.ndarray:
-    factor = _scale_of(value, key)
-    if factor is not None:
-        base = np.zeros(size) if current is None else np.asarray(current, dtype=float)
-        return factor * base
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise OverrideError(f"override '{key}': expected {size} numbers, got {value!r}") from None
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-        raise OverrideError(f"override '{key}': expected {size} finite numbers, got {value!r}")
-    return arr
-
-
-def _as_scalar(value: Any, key: str, current: float | None = None) -> float:
-    factor = _scale_of(value, key)
-    if factor is not None:
-        return factor * (0.0 if current is None else float(current))
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise OverrideError(f"override '{key}': expected a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise OverrideError(f"override '{key}': expected a finite number, got {value!r}")
-    return x
-
-
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])))
-
-
-def _split_key(key: str, links: Mapping[str, Any], joints: Mapping[str, Any]) -> tuple:
-    """Split a dotted key into (kind, element name, field); names may contain dots."""
-    if not isinstance(key, str) or "." not in key:
-        raise OverrideError(
-            f"override key {key!r}: expected '<link or joint name>.<field>', e.g. 'link1.mass'"
-        )
-    parts = key.split(".")
-    matches = []
-    for i in range(1, len(parts)):
-        name, field = ".".join(parts[:i]), ".".join(parts[i:])
-        if name in links:
-            matches.append(("link", name, field))
-        if name in joints:
-            matches.append(("joint", name, field))
-    if not matches:
-        raise OverrideError(
-            f"override '{key}': no link or joint named '{parts[0]}'; links are "
-            f"{sorted(links)}, joints are {sorted(joints)}"
-        )
-    if len(matches) > 1:
-        raise OverrideError(
-            f"override '{key}' is ambiguous: it can name "
-            + " or ".join(f"{kind} '{name}'" for kind, name, _ in matches)
-        )
-    return matches[0]
-
-
-def _apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
-    links, joints = urdf.link_map, urdf.joint_map
-    if isinstance(key, str) and key.startswith("*."):
-        # wildcard: every link with mass (link fields) or every joint (joint fields)
-        field = key[2:]
-        if field in _LINK_FIELDS:
-            names = [n for n, link in links.items()
-                     if link.inertial is not None and (link.inertial.mass or 0.0) > 0.0]
-        elif field in _JOINT_FIELDS:
-            names = [n for n, j in joints.items() if j.type != "fixed"]
-        else:
-            raise OverrideError(
-                f"override '{key}': no field '{field}'; link fields are {list(_LINK_FIELDS)}, "
-                f"joint fields are {list(_JOINT_FIELDS)}"
-            )
-        for name in names:
-            _apply_override(urdf, f"{name}.{field}", value)
-        return
-    kind, name, field = _split_key(key, links, joints)
-    if kind == "link":
-        link = links[name]
-        if field not in _LINK_FIELDS:
-            raise OverrideError(
-                f"override '{key}': link '{name}' has no field '{field}'; fields are "
-                f"{list(_LINK_FIELDS)}"
-            )
-        if link.inertial is None:
-            link.inertial = yourdfpy.Inertial(origin=np.eye(4), mass=0.0, inertia=np.zeros((3, 3)))
-        inertial = link.inertial
-        if inertial.origin is None:
-            inertial.origin = np.eye(4)
-        if inertial.inertia is None:
-            inertial.inertia = np.zeros((3, 3))
-        if field == "mass":
-            inertial.mass = _as_scalar(value, key, inertial.mass)
-        elif field == "com":
-            origin = np.array(inertial.origin, dtype=float)
-            origin[:3, 3] = _as_vector(value, 3, key, origin[:3, 3])
-            inertial.origin = origin
-        elif field == "com_rpy":
-            origin = np.array(inertial.origin, dtype=float)
-            origin[:3, :3] = _rpy_matrix(_as_vector(value, 3, key))
-            inertial.origin = origin
-        else:
-            i, j = _INERTIA_INDEX[field.split(".", 1)[1]]
-            inertia = np.array(inertial.inertia, dtype=float)
-            inertia[i, j] = inertia[j, i] = _as_scalar(value, key, inertia[i, j])
-            inertial.inertia = inertia
-        return
-    joint = joints[name]
-    if field not in _JOINT_FIELDS:
-        raise OverrideError(
-            f"override '{key}': joint '{name}' has no field '{field}'; fields are "
-            f"{list(_JOINT_FIELDS)}"
-        )
-    if field.startswith("origin."):
-        origin = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
-        if field == "origin.xyz":
-            origin[:3, 3] = _as_vector(value, 3, key, origin[:3, 3])
-        else:
-            origin[:3, :3] = _rpy_matrix(_as_vector(value, 3, key))
-        joint.origin = origin
-    elif field == "axis":
-        axis = _as_vector(value, 3, key)
-        norm = float(np.linalg.norm(axis))
-        if norm == 0.0:
-            raise OverrideError(f"override '{key}': the joint axis must be a non-zero vector")
-        joint.axis = axis / norm
-    elif field.startswith("limit."):
-        if joint.limit is None:
-            joint.limit = yourdfpy.Limit()
-        attr = field.split(".", 1)[1]
-        setattr(joint.limit, attr, _as_scalar(value, key, getattr(joint.limit, attr)))
-    else:
-        if joint.dynamics is None:
-            joint.dynamics = yourdfpy.Dynamics()
-        attr = field.split(".", 1)[1]
-        setattr(joint.dynamics, attr, _as_scalar(value, key, getattr(joint.dynamics, attr)))
-
-
-def _check_inertial(name: str, mass: float | None, inertia: np.ndarray | None) -> None:
-    """Raise ModelError unless (mass, inertia) is a physically valid rigid-body inertia."""
-    m = 0.0 if mass is None else float(mass)
-    inertia_mat = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
-    if not math.isfinite(m) or m < 0.0:
-        raise ModelError(f"link '{name}': mass {mass!r} is invalid; expected a finite value >= 0")
-    if not np.all(np.isfinite(inertia_mat)):
-        raise ModelError(f"link '{name}': the inertia has non-finite entries; expected finite")
-    if not np.allclose(inertia_mat, inertia_mat.T, rtol=0.0, atol=1e-15):
-        raise ModelError(f"link '{name}': the inertia matrix is not symmetric")
-    scale = max(float(np.max(np.abs(inertia_mat))), 1e-300)
-    eig = np.linalg.eigvalsh(inertia_mat)
-    tol = 1e-9 * scale
-    if eig[0] < -tol:
-        raise ModelError(
-            f"link '{name}': the inertia is not positive semi-definite (principal moments "
-            f"{eig.tolist()}); expected all >= 0"
-        )
-    a, b, c = eig
-    if a + b < c - tol:
-        raise ModelError(
-            f"link '{name}': the principal moments {eig.tolist()} break the triangle "
-            f"inequality (the two smaller must sum to at least the largest)"
-        )
-    if m == 0.0 and scale > 1e-300 and np.any(inertia_mat != 0.0):
-        raise ModelError(
-            f"link '{name}': mass 0 with a non-zero inertia; a massless link must have zero "
-            f"inertia"
-        )
 
 
 def _check_shape(name: str, x: Any, size: int) -> np.ndarray:
@@ -443,27 +146,10 @@ class RobotModel:
         ModelError
             A negative or non-finite mass, or an inertia that is not physically valid.
         """
-        xml, path = _read_urdf_bytes(path_or_xml)
+        xml, path = read_urdf(path_or_xml)
         source = f"'{path}'" if path is not None else "text"
-        _strict_parse(xml, source)
-        try:
-            urdf = yourdfpy.URDF.load(
-                io.BytesIO(xml),
-                build_scene_graph=False,
-                load_meshes=False,
-                filename_handler=yourdfpy.filename_handler_null,
-            )
-        except Exception as exc:
-            raise URDFError(f"URDF {source} could not be read: {exc}") from None
         overrides = dict(overrides or {})
-        for key, value in overrides.items():
-            _apply_override(urdf, key, value)
-        for link in urdf.robot.links:
-            if link.inertial is not None:
-                _check_inertial(link.name, link.inertial.mass, link.inertial.inertia)
-        text = etree.tostring(
-            urdf.write_xml(), pretty_print=True, xml_declaration=True, encoding="utf-8"
-        ).decode()
+        text = urdf_with_overrides(xml, overrides, source=source)
         return cls(
             text,
             name=name,
@@ -518,15 +204,7 @@ class RobotModel:
         RobotModel
         """
         share = example_robot_data_dir()
-        robots = share / "example-robot-data" / "robots"
-        rel = _EXAMPLE_ROBOTS.get(name, name)
-        path = robots / rel
-        if not path.is_file() or not str(rel).endswith(".urdf"):
-            raise URDFError(
-                f"example-robot-data has no robot '{name}'; known names are "
-                f"{sorted(_EXAMPLE_ROBOTS)} (or give a path like "
-                f"'ur_description/urdf/ur5_robot.urdf')"
-            )
+        path = example_robot_urdf_path(name)
         return cls.from_urdf(
             path, overrides, gravity=gravity, package_dirs=(share,), name=name
         )
@@ -859,13 +537,3 @@ class RobotModel:
         if not math.isfinite(dt):
             raise ShapeError(f"dt is {dt}; expected a finite number")
         return pin.integrate(self._model, q, v * dt)
-
-
-def example_robot_names() -> list[str]:
-    """Short names accepted by :meth:`RobotModel.from_example_robot_data`.
-
-    Returns
-    -------
-    list of str
-    """
-    return sorted(_EXAMPLE_ROBOTS)

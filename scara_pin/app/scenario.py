@@ -40,7 +40,7 @@ from scara_pin.controllers import (
     Trajectory,
 )
 from scara_pin.errors import ScaraPinError, ScenarioError
-from scara_pin.model import RobotModel, example_robot_names
+from scara_pin.model import RobotModel
 from scara_pin.plant import (
     BoundedNoise,
     Constant,
@@ -49,6 +49,7 @@ from scara_pin.plant import (
     Sinusoid,
     UnilateralSpring,
 )
+from scara_pin.robots import example_robot_names
 from scara_pin.simulate import control_ratio
 
 __all__ = [
