@@ -70,7 +70,7 @@ from benchmarks.paper_setup import (
     paper_trajectory,
 )
 from scara_pin import RobotModel, simulate
-from scara_pin.setvalued import _norm_kernel, _pivot, implicit_switch, solve_norm
+from scara_pin.setvalued import implicit_switch, norm_kernel, sgn_pivot, solve_norm
 
 T_FINAL = 20.0
 #: Targets from the issues [µs or s].
@@ -356,7 +356,7 @@ def breakdown(res) -> dict[str, float]:
         "pin.crba": lambda: pin.crba(pm, pd, q),
         "pin.rnea": lambda: pin.rnea(pm, pd, q, v, ext),
         "pin.integrate": lambda: pin.integrate(pm, q, v * h),
-        "setvalued._pivot (friction, warm)": lambda: _pivot(u, W, active, status_, x, xi, 60),
+        "setvalued._pivot (friction, warm)": lambda: sgn_pivot(u, W, active, status_, x, xi, 60),
         "Plant.disturbance (4 sinusoids)": lambda: plant.disturbance(t),
         "Sinusoid.__call__": lambda: sig(t),
         "Plant.contact_force": lambda: plant.contact_force(q),
@@ -364,7 +364,7 @@ def breakdown(res) -> dict[str, float]:
         "RobotModel._mass_matrix": lambda: model._mass_matrix(q),
         "solve_norm (3x3, sliding: |b/c|<=1)": lambda: solve_norm(M3, b_in, c3),
         "solve_norm (3x3, reaching: Newton)": lambda: solve_norm(M3, b3, c3),
-        "_norm_kernel alone (sliding)": lambda: _norm_kernel(M3, b_in, c3, x3, xi3, 1e-14, 100),
+        "_norm_kernel alone (sliding)": lambda: norm_kernel(M3, b_in, c3, x3, xi3, 1e-14, 100),
         "np.any(c <= 0) (check in solve_norm)": lambda: np.any(c3 <= 0.0),
         "implicit_switch (3x3 sign, estimate + solve)": lambda: implicit_switch(
             model._mass_matrix(q), np.arange(3), b3, None, 1.0 - 1e-3 * np.full(3, 40.0),

@@ -1,6 +1,8 @@
 """Control laws for any :class:`scara_pin.RobotModel`.
 
-They know the model interface (M(q), C(q, v) v + g(q) by RNEA), never the integrator.
+They follow the controller protocol of :mod:`scara_pin.control` (declared state, logs and
+period) and know the model interface (M(q), C(q, v) v + g(q) by RNEA), never the
+integrator.  They import the core only.
 """
 
 from __future__ import annotations
@@ -11,24 +13,29 @@ if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/
         "'from scara_pin.controllers import ...', not as a top-level 'controllers'"
     )
 
+from .base import JointLaw, gains, joint_torque, selector
 from .conditions import Check, SlidingReport, check_sliding_conditions
-from .sliding import (
-    SWITCHINGS,
-    ComputedTorquePD,
-    IntegralSlidingModeForce,
-    SlidingModeTracker,
-    Stack,
-)
+from .force import IntegralSlidingModeForce
+from .pd import ComputedTorquePD
+from .sliding import DISCRETIZATIONS, SWITCHINGS, SlidingLaw
+from .stack import Stack
+from .tracker import SlidingModeTracker
 from .trajectory import Trajectory
 
 __all__ = [
+    "DISCRETIZATIONS",
     "SWITCHINGS",
     "Check",
     "ComputedTorquePD",
     "IntegralSlidingModeForce",
+    "JointLaw",
+    "SlidingLaw",
     "SlidingModeTracker",
     "SlidingReport",
     "Stack",
     "Trajectory",
     "check_sliding_conditions",
+    "gains",
+    "joint_torque",
+    "selector",
 ]

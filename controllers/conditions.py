@@ -28,7 +28,9 @@ import numpy as np
 
 from scara_pin.model import RobotModel
 
-from .sliding import IntegralSlidingModeForce, SlidingModeTracker, Stack
+from .force import IntegralSlidingModeForce
+from .stack import Stack
+from .tracker import SlidingModeTracker
 
 __all__ = ["Check", "SlidingReport", "check_sliding_conditions"]
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.setvalued import _jit
+from scara_pin.compiled import jit
 
 __all__ = ["Trajectory"]
 
@@ -190,7 +190,7 @@ class Trajectory:
                                                "positions": pp.tolist()})
 
 
-@_jit
+@jit
 def _sinusoids_kernel(a, w, p, o, t, out):  # pragma: no cover - compiled
     for i in range(a.shape[0]):
         arg = w[i] * t + p[i]

@@ -18,6 +18,7 @@ import importlib.util as _util
 import sys as _sys
 from pathlib import Path as _Path
 
+from .control import Controller, Law, LawSession, LawState
 from .errors import (
     MetadataError,
     ModelError,
@@ -43,7 +44,7 @@ from .plant import (
 from .results import RobotInfo, RunMetadata, SimResult
 from .robots import example_robot_data_dir, example_robot_names, scara_urdf_path
 from .setvalued import solve_norm, solve_sgn, solve_sgn_1d
-from .simulate import Controller, ZeroController, control_ratio, simulate
+from .simulate import ZeroController, control_ratio, simulate
 
 __version__ = "0.1.0"
 
@@ -53,6 +54,9 @@ __all__ = [
     "Constant",
     "Controller",
     "CoulombFriction",
+    "Law",
+    "LawSession",
+    "LawState",
     "MetadataError",
     "ModelError",
     "OverrideError",

@@ -27,7 +27,7 @@ import pinocchio as pin
 
 from .errors import ModelError, ScaraPinError, SolverError
 from .model import RobotModel
-from .setvalued import _jit, _pivot
+from .setvalued import coulomb_step
 
 __all__ = [
     "BoundedNoise",
@@ -104,7 +104,7 @@ class UnilateralSpring:
 class Signal:
     """A scalar signal of time, the building block of disturbances.
 
-    Subclasses implement ``__call__(t) -> float`` and :attr:`bound` (sup |w|).
+    Subclasses implement ``__call__(t) -> float`` and :attr:`bound` (sup ``|w|``).
     """
 
     bound: float = math.inf
@@ -286,9 +286,9 @@ class Plant:
         self._coulomb_idx = tuple(int(i) for i in np.flatnonzero(self._coulomb))
         self._status = np.zeros(model.nv)  # partition of the last step (warm start)
         self._nv = model.nv
-        self._pin = (model.pin_model, model.pin_data)
+        self._pin = (model.pin_model, model.pin_model.createData())  # the plant's own workspace
         self._max_pivots = 10 * model.nv + 20
-        probe = pin.computeMinverse(pm, model.pin_data, model.neutral())
+        probe = pin.computeMinverse(pm, self._pin[1], model.neutral())
         self._minv_full = bool(np.array_equal(probe, probe.T))
 
     # -------------------------------------------------------------- pieces
@@ -347,7 +347,7 @@ class Plant:
         return np.array(w)
 
     def disturbance_bounds(self) -> np.ndarray:
-        """Per-joint bound sup |w_i| where the signals declare one (inf if unknown).
+        """Per-joint bound sup ``|w_i|`` where the signals declare one (inf if unknown).
 
         Returns
         -------
@@ -459,30 +459,12 @@ class Plant:
             Minv = np.triu(Minv) + np.triu(Minv, 1).T
         v_next = np.empty(self._nv)
         fric = np.empty(self._nv)
-        if _friction_kernel(v, a, Minv, self.alpha, float(h), self._coulomb, self._status,
+        if coulomb_step(v, a, Minv, self.alpha, float(h), self._coulomb, self._status,
                             v_next, fric, self._max_pivots) < 0:
             raise SolverError(
                 f"friction solver did not converge in {self._max_pivots} pivots at q={q}"
             )
         return v_next, fric
-
-
-@_jit
-def _friction_kernel(v, a, Minv, alpha, h, active, status, v_next, fric,
-                     max_iter):  # pragma: no cover - compiled
-    """u = v + h a, W = h Minv diag(alpha); solve; friction torque alpha * xi."""
-    n = v.shape[0]
-    u = np.empty(n)
-    W = np.empty((n, n))
-    for i in range(n):
-        u[i] = v[i] + h * a[i]
-        for j in range(n):
-            W[i, j] = Minv[i, j] * (h * alpha[j])
-    xi = np.empty(n)
-    it = _pivot(u, W, active, status, v_next, xi, max_iter)
-    for i in range(n):
-        fric[i] = alpha[i] * xi[i]
-    return it
 
 
 _EMPTY = np.zeros(0)

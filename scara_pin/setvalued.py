@@ -22,20 +22,22 @@ import math
 
 import numpy as np
 
+from .compiled import jit
 from .errors import SolverError
 
-__all__ = ["solve_norm", "solve_sgn", "solve_sgn_1d", "solve_sgn_dual"]
+__all__ = [
+    "coulomb_step",
+    "implicit_switch",
+    "norm_kernel",
+    "sgn_pivot",
+    "solve_norm",
+    "solve_sgn",
+    "solve_sgn_1d",
+    "solve_sgn_dual",
+]
 
 _XI_TOL = 1e-12
 
-try:  # the pivoting kernel is compiled when numba is there, plain Python otherwise
-    import numba
-
-    _jit = numba.njit(cache=True, nogil=True)
-except ImportError:  # pragma: no cover - numba is a dependency; this keeps it optional
-
-    def _jit(fn):
-        return fn
 
 
 def solve_sgn_1d(m: float, b: float, c: float) -> tuple[float, float]:
@@ -111,7 +113,7 @@ def solve_sgn(
     return solve_sgn_dual(Minv @ b, Minv * c, c > 0.0, guess=guess, max_iter=max_iter)
 
 
-@_jit
+@jit
 def _sgn_kernel(M, b, c, status, x, xi, max_iter):  # pragma: no cover - compiled
     Minv = np.linalg.inv(M)
     n = b.shape[0]
@@ -122,7 +124,7 @@ def _sgn_kernel(M, b, c, status, x, xi, max_iter):  # pragma: no cover - compile
         active[i] = c[i] > 0.0
         for j in range(n):
             W[i, j] = Minv[i, j] * c[j]
-    return _pivot(u, W, active, status, x, xi, max_iter)
+    return sgn_pivot(u, W, active, status, x, xi, max_iter)
 
 
 def solve_sgn_dual(
@@ -171,7 +173,7 @@ def solve_sgn_dual(
     x = np.empty(n)
     xi = np.empty(n)
     limit = max_iter if max_iter is not None else 10 * n + 20
-    if _pivot(u, W, active, status, x, xi, limit) < 0:
+    if sgn_pivot(u, W, active, status, x, xi, limit) < 0:
         raise SolverError(
             f"set-valued solver did not converge in {limit} pivots (n={n}); "
             "expected a symmetric positive definite matrix"
@@ -179,12 +181,30 @@ def solve_sgn_dual(
     return x, xi
 
 
-@_jit
-def _pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - compiled
-    """Block principal pivoting on (moving, stuck); writes x, xi; returns pivots or -1.
+@jit
+def sgn_pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - compiled
+    """Block principal pivoting on (moving, stuck), compiled: the kernel of :func:`solve_sgn_dual`.
 
-    ``status[i]`` is +1/-1 (moving with that sign) or 0 (stuck) on entry (the warm
-    start) and on exit (the solution's partition).
+    Parameters
+    ----------
+    u : numpy.ndarray, shape (n,)
+        Motion without the set-valued term.
+    W : numpy.ndarray, shape (n, n)
+        ``M^-1 diag(c)``.
+    active : numpy.ndarray of bool, shape (n,)
+        Components with a set-valued term.
+    status : numpy.ndarray, shape (n,)
+        +1/-1 (moving with that sign) or 0 (stuck): the warm start on entry, the
+        solution's partition on exit.
+    x, xi : numpy.ndarray, shape (n,)
+        Written: the solution and its multipliers.
+    max_iter : int
+        Pivoting limit.
+
+    Returns
+    -------
+    int
+        Pivots used, or -1 when the limit was reached.
     """
     n = u.shape[0]
     best = n + 1
@@ -300,13 +320,30 @@ def solve_norm(
     c = np.ascontiguousarray(c, dtype=float)
     x = np.empty(b.shape[0])
     xi = np.empty(b.shape[0])
-    if _norm_kernel(M, b, c, x, xi, tol, max_iter) < 0:
+    if norm_kernel(M, b, c, x, xi, tol, max_iter) < 0:
         raise SolverError(f"unit-vector solver did not converge in {max_iter} iterations")
     return x, xi
 
 
-@_jit
-def _norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
+@jit
+def norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
+    """Compiled kernel of :func:`solve_norm` (writes ``x`` and ``xi``).
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (n, n)
+    b, c : numpy.ndarray, shape (n,)
+    x, xi : numpy.ndarray, shape (n,)
+        Written: the solution and ``x/||x||`` (or ``b/c`` inside the ball).
+    tol : float
+        Relative tolerance on ``||x||``.
+    max_iter : int
+
+    Returns
+    -------
+    int
+        Iterations used, or -1 without convergence.
+    """
     n = b.shape[0]
     w2 = 0.0
     for i in range(n):
@@ -407,7 +444,7 @@ def implicit_switch(
     return xi, M
 
 
-@_jit
+@jit
 def _implicit_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_prev, unit,
                      status, p_hat, M, xi):  # pragma: no cover - compiled
     n = s.shape[0]
@@ -430,5 +467,53 @@ def _implicit_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_pr
         c[i] = T * beta[i]
     x = np.empty(n)
     if unit:
-        return _norm_kernel(M, b, c, x, xi, 1e-14, 100)
+        return norm_kernel(M, b, c, x, xi, 1e-14, 100)
     return _sgn_kernel(M, b, c, status, x, xi, 10 * n + 20)
+
+
+@jit
+def coulomb_step(v, a, Minv, alpha, h, active, status, v_next, fric,
+                 max_iter):  # pragma: no cover - compiled
+    """The velocity update of one plant step with exact Coulomb friction, compiled.
+
+    ``v_next = u - W xi``, ``xi in Sgn(v_next)`` with ``u = v + h a`` (the motion without
+    friction) and ``W = h M^-1 diag(alpha)``; the friction torque is ``alpha * xi``.
+
+    Parameters
+    ----------
+    v : numpy.ndarray, shape (n,)
+        Velocity at the start of the step.
+    a : numpy.ndarray, shape (n,)
+        Acceleration without friction (ABA).
+    Minv : numpy.ndarray, shape (n, n)
+        Symmetric inverse mass matrix.
+    alpha : numpy.ndarray, shape (n,)
+        Coulomb levels.
+    h : float
+        Step.
+    active : numpy.ndarray of bool, shape (n,)
+        Joints with friction.
+    status : numpy.ndarray, shape (n,)
+        Warm start / partition (see :func:`sgn_pivot`), updated in place.
+    v_next, fric : numpy.ndarray, shape (n,)
+        Written: the new velocity and the friction torque.
+    max_iter : int
+        Pivoting limit.
+
+    Returns
+    -------
+    int
+        Pivots used, or -1 when the limit was reached.
+    """
+    n = v.shape[0]
+    u = np.empty(n)
+    W = np.empty((n, n))
+    for i in range(n):
+        u[i] = v[i] + h * a[i]
+        for j in range(n):
+            W[i, j] = Minv[i, j] * (h * alpha[j])
+    xi = np.empty(n)
+    it = sgn_pivot(u, W, active, status, v_next, xi, max_iter)
+    for i in range(n):
+        fric[i] = alpha[i] * xi[i]
+    return it

@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
+from .control import Controller, Law, check_controller, resolve_period
 from .errors import ShapeError, SimulationDiverged, StepSizeError
 from .plant import Plant
 from .results import RobotInfo, RunMetadata, SimResult
@@ -16,26 +17,8 @@ from .results import RobotInfo, RunMetadata, SimResult
 __all__ = ["Controller", "ZeroController", "control_ratio", "simulate"]
 
 
-@runtime_checkable
-class Controller(Protocol):
-    """What :func:`simulate` needs of a controller.
-
-    ``reset()`` clears the controller's state before a run; ``__call__(t, q, v)`` returns
-    the torque vector (shape (nv,)) held until the next sample.  A controller may also have
-    ``last_log``: a dict of named arrays describing its last call (sliding variables,
-    desired values), which the result records.
-    """
-
-    def reset(self) -> None:  # pragma: no cover - protocol
-        """Clear the controller's state before a run."""
-        ...
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # pragma: no cover
-        ...
-
-
 class ZeroController:
-    """A controller that applies no torque (useful to test the plant).
+    """A controller that applies no torque (a plain callable; useful to test the plant).
 
     Parameters
     ----------
@@ -46,10 +29,18 @@ class ZeroController:
     def __init__(self, nv: int) -> None:
         self._tau = np.zeros(nv)
 
-    def reset(self) -> None:
-        """Nothing to reset."""
-
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Zero torque.
+
+        Parameters
+        ----------
+        t : float
+        q, v : numpy.ndarray
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         return self._tau
 
 
@@ -117,8 +108,9 @@ def simulate(
     ----------
     plant : Plant
         The robot with its friction, contacts and disturbances.
-    controller : Controller
-        Any object with ``reset()`` and ``__call__(t, q, v) -> tau``.
+    controller : Law or callable
+        Any callable ``(t, q, v) -> tau``, or a :class:`scara_pin.control.Law`, whose
+        declared state and logs this run owns (see :mod:`scara_pin.control`).
     q0, v0 : array_like
         Initial configuration (nq,) and velocity (nv,).
     t_final : float
@@ -126,7 +118,9 @@ def simulate(
     dt : float
         Plant step [s] (keyword-only).
     control_period : float, optional
-        Controller period [s]; default ``dt``.
+        Controller period [s], a whole multiple of ``dt``.  Default: the law's own period
+        if it was built with one, else ``dt``.  A law built for another period is refused
+        before the first step.
     t0 : float, optional
         Start time.
     progress : bool, optional
@@ -163,7 +157,9 @@ def simulate(
         raise ShapeError(f"v0 must have shape ({nv},), got {v.shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
         raise ShapeError("q0 and v0 must be finite")
-    ratio = control_ratio(dt, control_period)
+    check_controller(controller)
+    period = resolve_period(controller, control_period, dt)
+    ratio = control_ratio(dt, period)
     if not (math.isfinite(t_final) and t_final > t0):
         raise StepSizeError(f"t_final={t_final!r}; expected a finite time > t0={t0!r}")
     n_steps = round((t_final - t0) / dt)
@@ -190,11 +186,20 @@ def simulate(
     FC = np.zeros((N, nc))
     FR = np.empty((N, nv))
     W = np.empty((N, nv))
-    logs: dict[str, np.ndarray] = {}
-    log_items: list[tuple[str, np.ndarray]] = []
+    if isinstance(controller, Law):
+        # this run's memory and log rows, declared by the law (scara_pin.control)
+        state = controller.initial_state(period)
+        row = controller.new_log()
+        logs = {name: np.full((N, *np.shape(buf)), np.nan) for name, buf in row.items()}
+        log_items = [(arr, row[name]) for name, arr in logs.items()]
+        output = controller.output
+
+        def sample(t: float, q: np.ndarray, v: np.ndarray) -> Any:
+            return output(t, q, v, state, row)
+    else:
+        logs, log_items, sample = {}, [], controller
 
     plant.reset()
-    controller.reset()
     bar = _progress_bar(progress, n_steps)
     bar_every = max(1, n_steps // 200)
     tau = np.zeros(nv)
@@ -205,23 +210,16 @@ def simulate(
         for k in range(N):
             t = float(t_arr[k])
             if k % ratio == 0:
-                tau = np.array(controller(t, q, v), dtype=float)
+                tau = np.array(sample(t, q, v), dtype=float)
                 if tau.shape != (nv,):
                     raise ShapeError(f"controller returned shape {tau.shape}; expected ({nv},)")
-                last = getattr(controller, "last_log", None)
-                if last:
-                    if not log_items:
-                        for key, val in last.items():
-                            val = np.asarray(val, dtype=float)
-                            logs[key] = np.full((N, *val.shape), np.nan)
-                        log_items = list(logs.items())
-                    for key, arr in log_items:
-                        arr[k] = last[key]
+                for arr, buf in log_items:
+                    arr[k] = buf
             Q[k] = q
             V[k] = v
             TAU[k] = tau
             if log_items and k % ratio:
-                for _, arr in log_items:  # zero-order hold of the logs too
+                for arr, _ in log_items:  # zero-order hold of the logs too
                     arr[k] = arr[k - 1]
             if callback is not None:
                 callback(k, t, q, v)

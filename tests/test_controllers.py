@@ -20,7 +20,9 @@ from scara_pin import (
     ModelError,
     Plant,
     RobotModel,
+    ScaraPinError,
     Sinusoid,
+    StepSizeError,
     UnilateralSpring,
     simulate,
 )
@@ -181,8 +183,9 @@ def test_switchings_explicit():
     for sw, extra in cases:
         law = SlidingModeTracker(model, traj, joints=["q1", "q2", "q3"], mu=1.0, lam=1.0,
                                  beta=1.0, switching=sw, **extra)
-        law(0.0, q, v)
-        outs[sw] = law.last_log["xi"][:3]
+        run = law.start()  # one sample in a loop of our own
+        run(0.0, q, v)
+        outs[sw] = run.log["xi"][:3]
     s = np.array([0.1, 0.2, 0.3])
     assert np.allclose(outs["unit_vector"], s / np.linalg.norm(s))
     assert np.array_equal(outs["sign"], [1.0, 1.0, 1.0])
@@ -247,9 +250,16 @@ def test_bad_configuration(scara):
     with pytest.raises(ModelError, match=r"switching='bang'; expected one of"):
         SlidingModeTracker(scara, traj, joints=["q1", "q2", "q3"], mu=1, lam=1, beta=1,
                            switching="bang")
-    with pytest.raises(ModelError, match="needs sample_time"):
+    with pytest.raises(ModelError, match=r"sample_time=-0.001; expected a period > 0"):
         SlidingModeTracker(scara, traj, joints=["q1", "q2", "q3"], mu=1, lam=1, beta=1,
-                           discretization="implicit")
+                           discretization="implicit", sample_time=-1e-3)
+    with pytest.raises(ModelError, match="disturbance_estimation needs discretization"):
+        SlidingModeTracker(scara, traj, joints=["q1", "q2", "q3"], mu=1, lam=1, beta=1,
+                           disturbance_estimation=True)
+    unbound = SlidingModeTracker(scara, traj, joints=["q1", "q2", "q3"], mu=1, lam=1,
+                                 beta=1, discretization="implicit")
+    with pytest.raises(StepSizeError, match="SlidingModeTracker needs a control period"):
+        unbound(0.0, np.zeros(4), np.zeros(4))  # a direct call has no run to take it from
     with pytest.raises(ModelError, match=r"gain mu: expected a number or 3 values"):
         SlidingModeTracker(scara, traj, joints=["q1", "q2", "q3"], mu=[1, 2], lam=1, beta=1)
     with pytest.raises(ModelError, match=r"gain beta: expected finite values > 0"):
@@ -263,8 +273,8 @@ def test_bad_configuration(scara):
         Stack([law, tracker(scara)])
 
 
-def test_implicit_sample_time_mismatch_detected(scara):
-    law = tracker(scara, "implicit", dt=1e-3)
-    plant = Plant(scara)
-    with pytest.raises(Exception, match=r"sample_time=0.001 but was called after 0.002"):
-        simulate(plant, law, Q0, np.zeros(4), 0.1, dt=1e-3, control_period=2e-3)
+def test_implicit_law_run_at_another_period_in_its_own_loop_is_refused(scara):
+    run = tracker(scara, "implicit", dt=1e-3).start()
+    run(0.0, np.array(Q0), np.zeros(4))
+    with pytest.raises(ScaraPinError, match=r"period of 0.001 s but was called after 0.002"):
+        run(0.002, np.array(Q0), np.zeros(4))

@@ -12,6 +12,7 @@ from scara_pin import (
     BoundedNoise,
     Constant,
     CoulombFriction,
+    Law,
     Plant,
     RobotModel,
     ShapeError,
@@ -40,9 +41,6 @@ ONE_JOINT = """<robot name="wheel">
 class ConstantTorque:
     def __init__(self, tau):
         self.tau = np.asarray(tau, dtype=float)
-        self.calls = 0
-
-    def reset(self):
         self.calls = 0
 
     def __call__(self, t, q, v):
@@ -154,21 +152,19 @@ def paper_like_plant(seed=3):
     )
 
 
-class PD:
+class PD(Law):
+    """A memoryless law that logs its set point (the protocol of scara_pin.control)."""
+
+    log_shapes = {"q_des": (4,)}  # noqa: RUF012
+
     def __init__(self):
         self.kp = np.array([5.0, 5.0, 0.05, 50.0])
         self.kd = np.array([1.0, 0.5, 0.002, 5.0])
         self.q_ref = np.array([0.2, 0.1, 0.1, 0.55])
 
-    def reset(self):
-        pass
-
-    def __call__(self, t, q, v):
+    def output(self, t, q, v, state, log):
+        log["q_des"][:] = self.q_ref
         return self.kp * (self.q_ref - q) - self.kd * v
-
-    @property
-    def last_log(self):
-        return {"q_des": self.q_ref}
 
 
 def test_deterministic_and_save_load_round_trip(tmp_path):

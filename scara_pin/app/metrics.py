@@ -49,8 +49,8 @@ def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: fl
         The run (its configurations).
     model : RobotModel
         The model M(q) is evaluated with.
-    laws : list
-        The control laws (their ``beta`` and joints).
+    laws : list of JointLaw
+        The control laws (their declared ``switching_gains``).
     bounds_a, bounds_b : numpy.ndarray
         Disturbance and friction bounds per joint.
     period : float
@@ -64,10 +64,11 @@ def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: fl
     nv = model.nv
     beta = np.zeros(nv)
     has = np.zeros(nv, dtype=bool)
-    for law in laws:
-        if hasattr(law, "beta"):
-            beta[law.joint_idx] = law.beta
-            has[law.joint_idx] = True
+    for law in laws:  # each law declares its switching gains
+        for name, gain in law.switching_gains.items():
+            i = model.joint_index(name)
+            beta[i] = gain
+            has[i] = True
     drive = beta + bounds_a + bounds_b
     worst = np.zeros(nv)
     step = max(1, len(result) // 200)
@@ -108,8 +109,8 @@ def summarize(
     seed : int
     wall_time_s : float
         Wall time of the simulation.
-    laws : list
-        The control laws.
+    laws : list of JointLaw
+        The control laws (their declared ``tracked_joints`` and ``switching_gains``).
     model : RobotModel
         The controller's model.
     bounds_a, bounds_b : numpy.ndarray
@@ -124,11 +125,8 @@ def summarize(
     t = result.t
     duration = float(t[-1] - t[0])
     names = list(result.joint_names)
-    tracked = []
-    for law in laws:
-        if hasattr(law, "trajectory"):
-            tracked.extend(int(i) for i in law.joint_idx)
-    tracked.sort()
+    index = {name: i for i, name in enumerate(names)}
+    tracked = sorted(index[n] for law in laws for n in law.tracked_joints)
     out: dict[str, Any] = {
         "scenario": scenario,
         "discretization": discretization,

@@ -251,7 +251,7 @@ class InitialSpec(_Strict):
 
 
 class BoundsSpec(_Strict):
-    """Known bounds for the gain checks: |w_i| <= A_i and alpha_i <= B_i."""
+    """Known bounds for the gain checks: ``|w_i| <= A_i`` and ``alpha_i <= B_i``."""
 
     disturbance: JointValues | None = None
     friction: JointValues | None = None
@@ -555,8 +555,8 @@ def build(
     estimation = scenario.controller.disturbance_estimation
     if estimation is None:
         estimation = implicit
-    common = dict(discretization=disc, sample_time=period if implicit else None,
-                  disturbance_estimation=bool(estimation and implicit))
+    # the laws take the run's control period (simulate's), given once
+    common = dict(discretization=disc, disturbance_estimation=bool(estimation and implicit))
     q0 = _joint_vector(plant_model, scenario.initial.q, "initial.q", plant_model.neutral())
     v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
     claimed: set[str] = set()

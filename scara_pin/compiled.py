@@ -1,0 +1,38 @@
+"""Compiled kernels: numba's ``njit`` when numba is there, plain Python otherwise.
+
+The kernels of the set-valued solver, the friction step and the trajectories are
+compiled on first use and cached on disk (numba's ``cache=True``), so only the first run
+after an install pays the compilation (a few seconds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeVar
+
+__all__ = ["HAVE_NUMBA", "jit"]
+
+F = TypeVar("F", bound=Callable)
+
+try:
+    import numba
+
+    HAVE_NUMBA = True
+    _njit = numba.njit(cache=True, nogil=True)
+except ImportError:  # pragma: no cover - numba is a dependency; this keeps it optional
+    HAVE_NUMBA = False
+    _njit = None
+
+
+def jit(fn: F) -> F:
+    """Compile ``fn`` in nopython mode with an on-disk cache (identity without numba).
+
+    Parameters
+    ----------
+    fn : callable
+
+    Returns
+    -------
+    callable
+    """
+    return fn if _njit is None else _njit(fn)

@@ -1,0 +1,345 @@
+r"""The controller protocol: how a control law meets :func:`scara_pin.simulate`.
+
+This module is the one place where the protocol is written down.
+
+**A controller is either of two things.**
+
+1. *Any callable* ``f(t, q, v) -> tau``: a function, a lambda, a bound method.  It is
+   sampled every control period and its output held in between (zero-order hold).  It
+   has no declared memory and writes no logs.
+
+2. *A* :class:`Law`: an object that declares what it needs instead of keeping it:
+
+   - :attr:`Law.period`: the sampling period the law was built for [s], or ``None`` when it
+     takes the period of the run.  The period is given once: ``simulate(...,
+     control_period=T)`` hands ``T`` to a law built without one; a law built with another
+     period is refused before the first step, naming both values; with no
+     ``control_period`` the law's own period is used.
+   - :attr:`Law.state_shapes`: its memory, ``{name: shape}`` (an integral, the previous
+     sample, an estimate, a solver's warm start).  :meth:`Law.initial_state` makes a fresh
+     :class:`LawState` for a run; :meth:`Law.output` reads and updates it.  The law object
+     itself never changes while it runs, so one law can serve several runs and several
+     stacks, in any order and at once, and every run starts from the same state.
+   - :attr:`Law.log_shapes`: the channels it logs, ``{name: shape}`` of one sample
+     (sliding variables ``s``, switching values ``xi``, desired positions ``q_des``, ...).
+     The run allocates them before the first step, filled with NaN, and hands
+     :meth:`Law.output` one row to write into at each sample; the result records the rows
+     (time-major, held between samples) as ``result.logs[name]``.
+
+   :func:`scara_pin.simulate` owns each run's state and log rows: it calls
+   ``state = law.initial_state(period)`` once, then ``tau = law.output(t, q, v, state,
+   log)`` at every sample.  Outside ``simulate`` (your own loop, another physics engine)
+   :meth:`Law.start` gives the same thing as an object: ``run = law.start(period)``, then
+   ``tau = run(t, q, v)``, with ``run.state`` and ``run.log`` to look at.
+
+Each consumer owns its Pinocchio workspace: a law that needs one makes it in
+:meth:`Law.initial_state` (``model.create_data()``) and keeps it in ``state.data``; the
+plant has its own.  Nothing is shared between runs.
+
+Writing a law takes a few lines::
+
+    class IntegralAction(Law):
+        def __init__(self, nv, ki):
+            self.ki = ki
+            self.state_shapes = {"integral": (nv,)}
+            self.log_shapes = {"integral": (nv,)}
+
+        def output(self, t, q, v, state, log):
+            state["integral"] += state.period * -q        # drive q to 0
+            log["integral"][:] = state["integral"]
+            return self.ki * state["integral"]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from typing import Any, TypeAlias
+
+import numpy as np
+
+from .errors import ScaraPinError, ShapeError, StepSizeError
+
+__all__ = ["Controller", "Law", "LawSession", "LawState", "check_controller", "resolve_period"]
+
+
+class LawState(dict):
+    """One run's memory of a :class:`Law`: its declared arrays by name, plus the run's period.
+
+    It is a ``dict`` of the arrays declared in :attr:`Law.state_shapes` (``state["s_prev"]``).
+    Besides, a law may keep per-run constants and workspaces as attributes (``state.data``
+    for a Pinocchio ``Data``); they belong to the run, never to the law.
+
+    Parameters
+    ----------
+    period : float
+        The run's control period [s].
+    arrays : mapping of str to numpy.ndarray, optional
+        The initial memory.
+
+    Attributes
+    ----------
+    period : float
+        The control period of the run [s].
+    """
+
+    def __init__(self, period: float, arrays: Mapping[str, np.ndarray] | None = None) -> None:
+        super().__init__(arrays or {})
+        self.period = float(period)
+
+    def copy(self) -> LawState:
+        """A deep copy of the arrays and attributes (for a snapshot of a run).
+
+        Returns
+        -------
+        LawState
+        """
+        new = LawState(self.period, {k: np.array(v, copy=True) for k, v in self.items()})
+        for key, val in vars(self).items():
+            if key != "period":
+                setattr(new, key, val.copy() if isinstance(val, LawState) else val)
+        return new
+
+
+class Law:
+    """Base class of control laws with declared state, logs and period.
+
+    Subclasses set :attr:`state_shapes`, :attr:`log_shapes` and :attr:`period` (in
+    ``__init__`` or as class attributes) and implement :meth:`output`; they may override
+    :meth:`initial_state` to start from other values than zeros or to add a workspace.
+
+    Attributes
+    ----------
+    period : float or None
+        The sampling period the law was built for [s]; None: it takes the run's.
+    needs_period : bool
+        True when the law cannot run without a period (an implicit discretisation): a
+        direct call of a law without one is refused.
+    state_shapes : dict of str to tuple of int
+        Declared memory: name -> shape.  :meth:`initial_state` allocates it (zeros).
+    log_shapes : dict of str to tuple of int
+        Declared log channels: name -> shape of one sample.
+    """
+
+    period: float | None = None
+    needs_period: bool = False
+    state_shapes: dict[str, tuple[int, ...]] = {}  # noqa: RUF012 - read-only default
+    log_shapes: dict[str, tuple[int, ...]] = {}  # noqa: RUF012 - read-only default
+
+    def initial_state(self, period: float) -> LawState:
+        """A fresh memory for one run: every declared array, zeros.
+
+        Parameters
+        ----------
+        period : float
+            The run's control period [s].
+
+        Returns
+        -------
+        LawState
+        """
+        return LawState(period, {name: np.zeros(shape) for name, shape in
+                                 self.state_shapes.items()})
+
+    def output(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        state: LawState,
+        log: Mapping[str, np.ndarray],
+    ) -> np.ndarray:
+        """The control at one sample; updates ``state`` and writes ``log`` in place.
+
+        Parameters
+        ----------
+        t : float
+            Time of the sample [s].
+        q, v : numpy.ndarray
+            Measured configuration (nq,) and velocity (nv,).
+        state : LawState
+            This run's memory (from :meth:`initial_state`).
+        log : mapping of str to numpy.ndarray
+            One row per declared channel, to write into (NaN-filled before the first
+            sample; a channel not written keeps its last value).
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+            The torque to hold until the next sample.
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not implement output()")
+
+    def new_log(self) -> dict[str, np.ndarray]:
+        """One NaN-filled row per declared log channel.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        """
+        return {name: np.full(shape, np.nan) for name, shape in self.log_shapes.items()}
+
+    def start(self, period: float | None = None) -> LawSession:
+        """A running instance of the law for your own loop (or another physics engine).
+
+        Parameters
+        ----------
+        period : float, optional
+            The control period [s]; default the law's own (:attr:`period`).
+
+        Returns
+        -------
+        LawSession
+            Call it as ``tau = session(t, q, v)`` once per sample.
+        """
+        return LawSession(self, resolve_period(self, period, None))
+
+    def __call__(self, t: float, q: Any, v: Any) -> np.ndarray:
+        """The law's output at one sample from a fresh state (no memory between calls).
+
+        Parameters
+        ----------
+        t : float
+        q, v : array_like
+            Configuration (nq,) and velocity (nv,).
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+        """
+        return self.start()(t, q, v)
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-serialisable description (for results).
+
+        Returns
+        -------
+        dict
+        """
+        return {"law": type(self).__name__, "period": self.period}
+
+
+#: What :func:`scara_pin.simulate` accepts as a controller.
+Controller: TypeAlias = Law | Callable[[float, np.ndarray, np.ndarray], Any]
+
+
+def _same_period(a: float, b: float) -> bool:
+    return abs(a - b) <= 1e-9 * max(abs(a), abs(b))
+
+
+def resolve_period(law: Any, control_period: float | None, dt: float | None) -> float:
+    """The period a controller runs at; refuses a law built for another period.
+
+    Parameters
+    ----------
+    law : Law or callable
+        The controller.
+    control_period : float or None
+        The period asked of the run (``simulate``'s ``control_period``).
+    dt : float or None
+        The plant step: the period when neither the run nor the law gives one.
+
+    Returns
+    -------
+    float
+        NaN when no period is known and the law does not need one.
+
+    Raises
+    ------
+    StepSizeError
+        The law was built for another period than ``control_period``, or no period is
+        known for a law that needs one.
+    """
+    own = law.period if isinstance(law, Law) else None
+    if own is not None and not (isinstance(own, int | float) and math.isfinite(own)
+                                and own > 0.0):
+        raise StepSizeError(f"{type(law).__name__}.period={own!r}; expected a finite value > 0")
+    if own is not None and control_period is not None and not _same_period(own,
+                                                                           control_period):
+        raise StepSizeError(
+            f"{type(law).__name__} was built for a period of {own!r} s but the run's "
+            f"control_period is {control_period!r} s; give the period once (build the law "
+            "without one, or drop control_period)"
+        )
+    period = own if own is not None else control_period if control_period is not None else dt
+    if period is None:
+        if isinstance(law, Law) and law.needs_period:
+            raise StepSizeError(
+                f"{type(law).__name__} needs a control period: build it with one, or give "
+                "the period to start() or simulate()"
+            )
+        return math.nan  # nothing asked for one: a law that reads it sees NaN, not 0
+    return float(period)
+
+
+class LawSession:
+    """A law running in a loop of yours: the state and logs of one run, and its clock.
+
+    Made by :meth:`Law.start`.  Each call is one control sample.
+
+    Parameters
+    ----------
+    law : Law
+        The law.
+    period : float
+        The control period [s].
+
+    Attributes
+    ----------
+    law : Law
+    state : LawState
+        The run's memory, updated by each call.
+    log : dict of str to numpy.ndarray
+        The last sample's log rows.
+    """
+
+    def __init__(self, law: Law, period: float) -> None:
+        self.law = law
+        self.state = law.initial_state(period)
+        self.log = law.new_log()
+
+    def __call__(self, t: float, q: Any, v: Any) -> np.ndarray:
+        """One control sample.
+
+        Parameters
+        ----------
+        t : float
+        q, v : array_like
+            Measured configuration and velocity.
+
+        Returns
+        -------
+        numpy.ndarray
+            The torque.
+        """
+        q = _vector("q", q)
+        v = _vector("v", v)
+        return np.asarray(self.law.output(float(t), q, v, self.state, self.log), dtype=float)
+
+
+def _vector(name: str, x: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name} must be a vector of numbers, got {x!r}") from None
+    if arr.ndim != 1:
+        raise ShapeError(f"{name} must be a vector (1-D), got shape {arr.shape}")
+    return arr
+
+
+def check_controller(controller: Any) -> None:
+    """Refuse what is neither a :class:`Law` nor a callable.
+
+    Parameters
+    ----------
+    controller : object
+
+    Raises
+    ------
+    ScaraPinError
+    """
+    if not (isinstance(controller, Law) or callable(controller)):
+        raise ScaraPinError(
+            f"controller is a {type(controller).__name__}; expected a callable "
+            "(t, q, v) -> tau or a scara_pin.control.Law"
+        )
