@@ -69,7 +69,7 @@ from benchmarks.paper_setup import (
     paper_setup,
     paper_trajectory,
 )
-from scara_pin import RobotModel, simulate
+from scara_pin import Law, RobotModel, simulate
 from scara_pin.setvalued import implicit_switch, norm_kernel, sgn_pivot, solve_norm
 
 T_FINAL = 20.0
@@ -209,7 +209,7 @@ def controller_cases(T: float) -> list[tuple[str, str, Any, float | None]]:
 
 
 def bench_controller_calls(res, repeats: int) -> dict[str, Any]:
-    """µs per call of each law over the recorded states (reset before each repetition)."""
+    """µs per call of each law over the recorded states (a fresh state each repetition)."""
     T = float(res.t[1] - res.t[0])
     states = [(float(t), np.ascontiguousarray(q), np.ascontiguousarray(v))
               for t, q, v in zip(res.t, res.q, res.v, strict=True)]
@@ -218,9 +218,10 @@ def bench_controller_calls(res, repeats: int) -> dict[str, Any]:
     for key, label, ctrl, target in controller_cases(T):
 
         def loop(ctrl=ctrl) -> None:
-            ctrl.reset()
+            # what simulate does: a fresh state and log row per run, output() per sample
+            state, log, output = ctrl.initial_state(T), ctrl.new_log(), ctrl.output
             for t, q, v in states:
-                ctrl(t, q, v)
+                output(t, q, v, state, log)
 
         loop()  # first pass: any lazy set-up
         times = repeat_timing(loop, repeats)
@@ -268,25 +269,21 @@ def bench_paper_runs(repeats_1k: int, repeats_10k: int,
 
 
 # ---------------------------------------------------------------------- where time goes
-class _Replay:
-    """A 'controller' that returns a recorded run's torques and logs, sample by sample."""
+class _Replay(Law):
+    """A law that returns a recorded run's torques and logs, sample by sample."""
 
     def __init__(self, res) -> None:
         self._taus = list(res.tau)
         self._logs = {key: list(res.logs[key]) for key in res.logs}
-        self.last_log: dict[str, np.ndarray] = {}
-        self._k = 0
+        self.log_shapes = {key: res.logs[key].shape[1:] for key in res.logs}
+        self.state_shapes = {"k": ()}
 
-    def reset(self) -> None:
-        self._k = 0
-        self.last_log = {}
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        k = self._k
-        self._k = k + 1
-        last = self.last_log
+    def output(self, t: float, q: np.ndarray, v: np.ndarray, state: Any,
+               log: dict) -> np.ndarray:
+        k = int(state["k"])
+        state["k"][()] = k + 1
         for key, rows in self._logs.items():
-            last[key] = rows[k]
+            log[key][...] = rows[k]
         return self._taus[k]
 
 
@@ -356,7 +353,8 @@ def breakdown(res) -> dict[str, float]:
         "pin.crba": lambda: pin.crba(pm, pd, q),
         "pin.rnea": lambda: pin.rnea(pm, pd, q, v, ext),
         "pin.integrate": lambda: pin.integrate(pm, q, v * h),
-        "setvalued._pivot (friction, warm)": lambda: sgn_pivot(u, W, active, status_, x, xi, 60),
+        "setvalued.sgn_pivot (friction, warm)": lambda: sgn_pivot(u, W, active, status_, x, xi,
+                                                                  60),
         "Plant.disturbance (4 sinusoids)": lambda: plant.disturbance(t),
         "Sinusoid.__call__": lambda: sig(t),
         "Plant.contact_force": lambda: plant.contact_force(q),
@@ -364,7 +362,8 @@ def breakdown(res) -> dict[str, float]:
         "RobotModel._mass_matrix": lambda: model._mass_matrix(q),
         "solve_norm (3x3, sliding: |b/c|<=1)": lambda: solve_norm(M3, b_in, c3),
         "solve_norm (3x3, reaching: Newton)": lambda: solve_norm(M3, b3, c3),
-        "_norm_kernel alone (sliding)": lambda: norm_kernel(M3, b_in, c3, x3, xi3, 1e-14, 100),
+        "setvalued.norm_kernel alone (sliding)": lambda: norm_kernel(M3, b_in, c3, x3, xi3,
+                                                                     1e-14, 100),
         "np.any(c <= 0) (check in solve_norm)": lambda: np.any(c3 <= 0.0),
         "implicit_switch (3x3 sign, estimate + solve)": lambda: implicit_switch(
             model._mass_matrix(q), np.arange(3), b3, None, 1.0 - 1e-3 * np.full(3, 40.0),
@@ -390,9 +389,9 @@ def profiles(res, top: int = 12) -> dict[str, str]:
             q, v, _, _, _ = plant.step(t, q, v, tau, dt)
 
     def tracker_loop() -> None:
-        tracker.reset()
+        state, log, output = tracker.initial_state(dt), tracker.new_log(), tracker.output
         for t, q, v in states:
-            tracker(t, q, v)
+            output(t, q, v, state, log)
 
     plant_ctrl, paper_ctrl, q0, v0 = paper_setup("implicit", dt=dt)
 

@@ -33,13 +33,13 @@ def run(law: str, mismatch: float, duration: float, dt: float = 1e-3):
     trajectory = Trajectory.sinusoids([0.3, 0.2, 0.3, 0.3, 0.3, 0.3, 0.3], offset=Q0[:7])
     if law == "sliding_mode":
         arm = SlidingModeTracker(nominal, trajectory, joints=ARM, mu=10.0, lam=20.0, beta=BETA,
-                                 switching="sign", discretization="implicit", sample_time=dt,
-                                 disturbance_estimation=True)
+                                 switching="sign", discretization="implicit")
     else:
         arm = ComputedTorquePD(nominal, trajectory, joints=ARM, kp=200.0, kd=30.0)
     hold = ComputedTorquePD(nominal, Trajectory.constant(Q0[7:]), joints=FINGERS, kp=400.0,
                             kd=40.0)
-    res = simulate(plant, Stack([arm, hold]), Q0, np.zeros(9), duration, dt=dt)
+    res = simulate(plant, Stack([arm, hold]), Q0, np.zeros(9), duration, dt=dt,
+                   control_period=dt)  # the implicit law's period, given once
     return res.t, res.q[:, :7] - res["q_des"][:, :7]
 
 

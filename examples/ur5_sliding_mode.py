@@ -35,11 +35,11 @@ def main(duration: float = 10.0, out: Path = Path("runs/ur5-example"), dt: float
                                       offset=[0.0, -math.pi / 2, math.pi / 2])
     tracker = SlidingModeTracker(model, trajectory, joints=TRACKED, mu=10.0, lam=20.0,
                                  beta=[3.0, 4.0, 3.0], switching="sign",
-                                 discretization="implicit", sample_time=dt,
-                                 disturbance_estimation=True)
+                                 discretization="implicit")  # period: simulate's
     hold = ComputedTorquePD(model, Trajectory.constant(q0[3:]), joints=WRIST, kp=400.0,
                             kd=40.0)
-    result = simulate(plant, Stack([tracker, hold]), q0, np.zeros(6), duration, dt=dt)
+    result = simulate(plant, Stack([tracker, hold]), q0, np.zeros(6), duration, dt=dt,
+                      control_period=dt)
     out.mkdir(parents=True, exist_ok=True)
     info = replay(result, model, html=out / "replay.html")
     e = result.q[:, :3] - result["q_des"][:, :3]

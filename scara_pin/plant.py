@@ -303,6 +303,11 @@ class Plant:
         return self.model.nv
 
     @property
+    def pin_data(self) -> pin.Data:
+        """The plant's own Pinocchio workspace (no other consumer uses it)."""
+        return self._pin[1]
+
+    @property
     def n_contacts(self) -> int:
         """Number of unilateral springs."""
         return len(self.contacts)

@@ -208,3 +208,22 @@ def test_calling_a_law_directly_has_no_memory(scara):
     assert not np.array_equal(session(0.5, q, v), first)  # the session integrates
     pd = ComputedTorquePD(scara, Trajectory.constant([0.0] * 4), kp=1.0, kd=1.0)
     assert np.array_equal(pd(0.0, list(q), list(v)), pd(0.0, q, v))  # lists are vectors
+
+
+def test_the_write_your_own_controller_guide_runs(scara):
+    """docs/own_robot.md section 7, executed as written (on the SCARA)."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "own_robot.md").read_text()
+    section = text[text.index("## 7. Write your own controller"):]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 2
+    env = {"model": scara, "plant": Plant(scara), "q0": Q0.copy(), "v0": V0.copy(),
+           "simulate": simulate}
+    exec(blocks[0], env)
+    assert env["result"].success and env["result"].logs == {}
+    exec(blocks[1], env)
+    res = env["result"]
+    assert res["e"].shape == (len(res), 4)
+    assert np.max(np.abs(res["e"][-1])) < np.max(np.abs(res["e"][0])) + 1e-12
