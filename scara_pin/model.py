@@ -3,9 +3,10 @@
 The URDF files are found by :mod:`scara_pin.robots`; the overrides and the URDF checks are
 :mod:`scara_pin.urdf_overrides`.  :class:`RobotModel` wraps one immutable
 ``pinocchio.Model`` and its own ``pinocchio.Data`` workspace (Pinocchio's Model/Data
-split).  Vectors follow the model's joint order (:attr:`RobotModel.joint_names`).  Public
-methods check shapes; the ``_``-prefixed twins skip the checks and are what the integrator
-and the controllers call in their hot loops.
+split).  Vectors follow the model's joint order (:attr:`RobotModel.joint_names`).  The
+dynamics methods check shapes and call :mod:`scara_pin.dynamics`, the unchecked functions
+that hot loops call directly, each consumer with its own workspace
+(:meth:`RobotModel.create_data`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from . import dynamics
 from .errors import ModelError, ShapeError, URDFError
 from .robots import example_robot_data_dir, example_robot_urdf_path, scara_urdf_path
 from .urdf_overrides import read_urdf, urdf_with_overrides
@@ -91,14 +93,10 @@ class RobotModel:
         self.package_dirs = tuple(str(p) for p in package_dirs)
         self.base_dir = None if base_dir is None else str(base_dir)
         self.overrides = dict(overrides or {})
-        self._zero_v = np.zeros(model.nv)
         names = list(model.names)[1:]
         self._joint_names = tuple(names)
         self._index = {n: int(model.joints[i + 1].idx_v) for i, n in enumerate(names)}
         self._nv_of = {n: int(model.joints[i + 1].nv) for i, n in enumerate(names)}
-        # Pinocchio's CRBA fills only the upper triangle in some versions: check once.
-        probe = pin.crba(model, self._data, pin.neutral(model))
-        self._crba_full = bool(np.array_equal(probe, probe.T))
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -390,6 +388,18 @@ class RobotModel:
         return f"RobotModel({self.name!r}, joints={list(self._joint_names)})"
 
     # ------------------------------------------------------------------ dynamics
+    def create_data(self) -> pin.Data:
+        """A fresh ``pinocchio.Data`` workspace of this model, for one consumer.
+
+        Give each consumer that calls :mod:`scara_pin.dynamics` in its loop (a plant, a
+        law) its own workspace, rather than sharing :attr:`pin_data`.
+
+        Returns
+        -------
+        pinocchio.Data
+        """
+        return self._model.createData()
+
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Joint-space inertia matrix M(q) by CRBA, symmetric.
 
@@ -401,14 +411,11 @@ class RobotModel:
         -------
         numpy.ndarray, shape (nv, nv)
         """
-        return self._mass_matrix(_check_shape("q", q, self.nq))
+        return dynamics.mass_matrix(self._model, self._data, _check_shape("q", q, self.nq))
 
+    # kept until plant.py uses scara_pin.dynamics
     def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self._model, self._data, q)
-        if self._crba_full:
-            return M.copy()
-        M = np.triu(M)
-        return M + np.triu(M, 1).T
+        return dynamics.mass_matrix(self._model, self._data, q)
 
     def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:
         """C(q, v) v + g(q) by RNEA.
@@ -422,10 +429,9 @@ class RobotModel:
         -------
         numpy.ndarray, shape (nv,)
         """
-        return self._nle(_check_shape("q", q, self.nq), _check_shape("v", v, self.nv))
-
-    def _nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return pin.rnea(self._model, self._data, q, v, self._zero_v).copy()
+        return dynamics.nonlinear_effects(
+            self._model, self._data, _check_shape("q", q, self.nq), _check_shape("v", v, self.nv)
+        )
 
     def coriolis(self, q: Any, v: Any) -> np.ndarray:
         """Coriolis and centrifugal torques C(q, v) v.
@@ -441,7 +447,9 @@ class RobotModel:
         """
         q = _check_shape("q", q, self.nq)
         v = _check_shape("v", v, self.nv)
-        return self._nle(q, v) - self._gravity_vec(q)
+        return dynamics.nonlinear_effects(self._model, self._data, q, v) - dynamics.gravity(
+            self._model, self._data, q
+        )
 
     def coriolis_matrix(self, q: Any, v: Any) -> np.ndarray:
         """The Coriolis matrix C(q, v) of Pinocchio (Christoffel symbols, Mdot - 2C skew).
@@ -470,10 +478,7 @@ class RobotModel:
         -------
         numpy.ndarray, shape (nv,)
         """
-        return self._gravity_vec(_check_shape("q", q, self.nq))
-
-    def _gravity_vec(self, q: np.ndarray) -> np.ndarray:
-        return pin.computeGeneralizedGravity(self._model, self._data, q).copy()
+        return dynamics.gravity(self._model, self._data, _check_shape("q", q, self.nq))
 
     def inverse_dynamics(self, q: Any, v: Any, a: Any) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) by RNEA.
@@ -488,14 +493,13 @@ class RobotModel:
         -------
         numpy.ndarray, shape (nv,)
         """
-        return self._rnea(
+        return dynamics.rnea(
+            self._model,
+            self._data,
             _check_shape("q", q, self.nq),
             _check_shape("v", v, self.nv),
             _check_shape("a", a, self.nv),
         )
-
-    def _rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return pin.rnea(self._model, self._data, q, v, a).copy()
 
     def forward_dynamics(self, q: Any, v: Any, tau: Any) -> np.ndarray:
         """Joint accelerations a = M(q)^-1 (tau - C(q, v) v - g(q)) by ABA.
@@ -510,14 +514,13 @@ class RobotModel:
         -------
         numpy.ndarray, shape (nv,)
         """
-        return self._aba(
+        return dynamics.aba(
+            self._model,
+            self._data,
             _check_shape("q", q, self.nq),
             _check_shape("v", v, self.nv),
             _check_shape("tau", tau, self.nv),
         )
-
-    def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return pin.aba(self._model, self._data, q, v, tau).copy()
 
     def integrate(self, q: Any, v: Any, dt: float) -> np.ndarray:
         """Advance a configuration: ``pinocchio.integrate(model, q, v * dt)``.
