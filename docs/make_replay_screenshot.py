@@ -20,10 +20,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from scara_pin.viz.replay import replay
+from PIL import Image
+from scara_pin.viz import replay
 
-from scara_pin import RobotModel
-from scara_pin.results import SimResult
+from scara_pin import RobotModel, RunMetadata, SimResult
 
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
@@ -33,7 +33,19 @@ CHROMIUM_ARGS = [
 
 
 def synthetic_run(model: RobotModel, t_end: float = 2.0, dt: float = 0.002) -> SimResult:
-    """The arm sweeps an arc and presses the surface d0 = 0.5 m around t = 1 s."""
+    """The arm sweeps an arc and presses the surface d0 = 0.5 m around t = 1 s.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The SCARA.
+    t_end, dt : float
+        Duration and sample step [s].
+
+    Returns
+    -------
+    SimResult
+    """
     t = np.arange(0.0, t_end + dt / 2, dt)
     s = t / t_end
     q = np.column_stack([
@@ -49,13 +61,23 @@ def synthetic_run(model: RobotModel, t_end: float = 2.0, dt: float = 0.002) -> S
     return SimResult(
         t=t, q=q, v=z, tau=z, contact_force=force[:, None], friction=z, disturbance=z,
         logs={"q_des": q_des}, joint_names=model.joint_names,
-        metadata={"contacts": [{"joint": "d1", "k": 500.0, "d0": 0.5}]},
+        metadata=RunMetadata(contacts=({"joint": "d1", "k": 500.0, "d0": 0.5},)),
     )
 
 
 def main(out: Path) -> Path:
-    from PIL import Image
-    from playwright.sync_api import sync_playwright
+    """Replay the synthetic run, shoot it at the largest contact force, save ``out``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from playwright.sync_api import sync_playwright  # optional (the test extra)
 
     model = RobotModel.scara()
     result = synthetic_run(model)

@@ -1,4 +1,4 @@
-"""Tests of the meshcat replay (viz.replay) on synthetic results.
+"""Tests of the meshcat replay (scara_pin.viz.replay) on synthetic results.
 
 The results are built here (no simulation): the SCARA moving smoothly over 2 s and
 pressing the surface d0 = 0.5 m around t = 1 s, and a UR5 sweeping its joints.  The
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import importlib
 import io
 import json
 import os
@@ -21,17 +20,43 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
+import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 import pytest
+from meshcat.animation import Animation
+from meshcat.commands import SetAnimation, SetProperty, SetTransform
+from meshcat.path import Path as MPath
+from meshcat.visualizer import ViewerWindow
+from PIL import Image
+from scara_pin.viz import ReplayError, ReplayInfo, meshcat_server, replay
+from scara_pin.viz.meshcat_server import MeshcatServer, MeshcatServerError
+from scara_pin.viz.replay_html import TARGET_MARKER, with_orbit_target
+from scara_pin.viz.replay_plan import contact_specs, plan_replay, resolved_urdf
+from scara_pin.viz.replay_scene import (
+    CAMERA_PATH,
+    ROOT,
+    TINY,
+    arrow_parts,
+    camera_local,
+    visual_shapes,
+)
 
-from scara_pin import MetadataError, RobotInfo, RobotModel, RunMetadata, ScaraPinError
+from scara_pin import (
+    MetadataError,
+    Plant,
+    RobotInfo,
+    RobotModel,
+    RunMetadata,
+    ScaraPinError,
+    simulate,
+)
+from scara_pin.app.cli import main as cli_main
+from scara_pin.app.replay_run import replay_run
 from scara_pin.results import SimResult
-
-# the module itself: the package binds the name viz.replay to the replay() function
-R = importlib.import_module("scara_pin.viz.replay")
 
 umsgpack = pytest.importorskip("umsgpack")  # ships with meshcat
 
@@ -158,10 +183,10 @@ def no_leftover_meshcat_server():
 
 
 @pytest.fixture(scope="module")
-def scara_html(tmp_path_factory, scara, scara_result) -> tuple[Path, R.ReplayInfo, float]:
+def scara_html(tmp_path_factory, scara, scara_result) -> tuple[Path, ReplayInfo, float]:
     path = tmp_path_factory.mktemp("scara") / "replay.html"
     t0 = time.perf_counter()
-    info = R.replay(scara_result, scara, html=path)
+    info = replay(scara_result, scara, html=path)
     return path, info, time.perf_counter() - t0
 
 
@@ -185,7 +210,7 @@ def test_html_contains_the_animation(scara_html, scara):
     assert len(anims) == 1
     assert anims[0]["options"] == {"play": True, "repetitions": 1}
     clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
-    robot = [p for p in clips if p.startswith(R.ROOT + "/robot/")]
+    robot = [p for p in clips if p.startswith(ROOT + "/robot/")]
     assert len(robot) == 6  # the six visuals of urdf/scara.urdf
     n_frames = round(T_END * 30.0) + 1
     assert info.n_frames == n_frames and info.duration == pytest.approx(T_END)
@@ -214,7 +239,7 @@ def test_html_draws_surface_arrow_and_tool_paths(scara_html):
     objects = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
     transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T
                   for c in cmds if c["type"] == "set_transform"}
-    surface = R.ROOT + "/contacts/0_d1/surface"
+    surface = ROOT + "/contacts/0_d1/surface"
     assert objects[surface]["geometries"][0]["type"] == "BoxGeometry"
     # horizontal plate whose upper face is 0.5 m below the tool tip at d1 = 0 (z = 0.65)
     T = transforms[surface]
@@ -223,15 +248,15 @@ def test_html_draws_surface_arrow_and_tool_paths(scara_html):
     assert T[2, 3] + depth / 2 == pytest.approx(0.65 - D0)
     assert info.contacts == ({"joint": "d1", "d0": D0, "k": K, "column": 0},)
     for name in ("desired", "actual"):
-        line = objects[R.ROOT + "/tool_path/" + name]
+        line = objects[ROOT + "/tool_path/" + name]
         assert line["object"]["type"] == "Line"
     arrow = [p for p in objects if "/force/" in p]
     assert len(arrow) == 2  # shaft and head
 
 
 def test_desired_path_uses_actual_q_where_q_des_is_nan(scara, scara_result):
-    plan = R._plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=None,
-                          tool_frame=None, arrow_length=0.3)
+    plan = plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=None,
+                       tool_frame=None, arrow_length=0.3)
     assert plan.tool_frame == "link3"
     model, data = scara.pin_model, scara.pin_model.createData()
     k = len(scara_result) // 2
@@ -244,15 +269,15 @@ def test_desired_path_uses_actual_q_where_q_des_is_nan(scara, scara_result):
 
 
 def test_arrow_length_is_proportional_to_force(scara, scara_result):
-    plan = R._plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=None,
-                          tool_frame=None, arrow_length=0.25)
+    plan = plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=None,
+                       tool_frame=None, arrow_length=0.25)
     c = plan.contacts[0]
     head = 4.0 * plan.arrow_radius
     lengths = []
     for f in c.force:
-        shaft, head_pos, head_scale = R._arrow_parts(f * plan.arrow_scale, head)
+        shaft, head_pos, head_scale = arrow_parts(f * plan.arrow_scale, head)
         lengths.append(head_pos[2] + head_scale[0] * head)
-        assert shaft[2] == pytest.approx(max(head_pos[2], R._TINY))
+        assert shaft[2] == pytest.approx(max(head_pos[2], TINY))
     np.testing.assert_allclose(lengths, c.force * 0.25 / c.force.max(), atol=2e-6)
     # the force on the tool points up, against d1 (axis -z)
     np.testing.assert_allclose(c.arrow_poses[:, :3, 2], np.tile([0, 0, 1.0], (len(c.force), 1)),
@@ -261,8 +286,8 @@ def test_arrow_length_is_proportional_to_force(scara, scara_result):
 
 @pytest.mark.parametrize(("speed", "fps"), [(1.0, 30.0), (2.0, 30.0), (0.5, 10.0), (1.0, 24.2)])
 def test_resampling_to_fps_at_real_time_over_speed(scara, scara_result, speed, fps):
-    plan = R._plan_replay(scara_result, scara, speed=speed, fps=fps, contacts=[],
-                          tool_frame=None, arrow_length=0.3)
+    plan = plan_replay(scara_result, scara, speed=speed, fps=fps, contacts=[],
+                       tool_frame=None, arrow_length=0.3)
     n = int(np.ceil(T_END / speed * fps - 1e-9)) + 1
     assert plan.n_frames == n
     assert plan.duration == pytest.approx((n - 1) / fps)
@@ -278,20 +303,20 @@ def test_resampling_to_fps_at_real_time_over_speed(scara, scara_result, speed, f
 
 
 def test_contacts_argument_overrides_metadata(scara, scara_result):
-    plan = R._plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=[],
-                          tool_frame="link2", arrow_length=0.3)
+    plan = plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=[],
+                       tool_frame="link2", arrow_length=0.3)
     assert plan.contacts == [] and plan.tool_frame == "link2"
     deeper = {"joint": "d1", "d0": 0.55}  # a single mapping is one contact
-    plan = R._plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=[deeper],
-                          tool_frame=None, arrow_length=0.3)
+    plan = plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=[deeper],
+                       tool_frame=None, arrow_length=0.3)
     assert plan.contacts[0].surface_pose[2, 3] == pytest.approx(0.65 - 0.55)
     assert plan.contacts[0].k is None
-    assert len(R._contact_specs(scara_result, scara, deeper)) == 1
+    assert len(contact_specs(scara_result, scara, deeper)) == 1
 
 
 def test_ur5_meshes_resolved_from_package_dirs(tmp_path, ur5, ur5_result):
     t0 = time.perf_counter()
-    info = R.replay(ur5_result, ur5, html=tmp_path / "ur5.html")
+    info = replay(ur5_result, ur5, html=tmp_path / "ur5.html")
     seconds = time.perf_counter() - t0
     html = info.html.read_text(encoding="utf-8")
     assert info.tool_frame == "tool0" and info.contacts == ()
@@ -323,18 +348,18 @@ def test_relative_mesh_paths_resolved_against_base_dir(tmp_path, ur5):
     model = RobotModel.from_urdf(urdf)
     t = np.linspace(0.0, 1.0, 11)
     result = make_result(model, t[:, None], t)
-    plan = R._plan_replay(result, model, speed=1.0, fps=10.0, contacts=None,
-                          tool_frame=None, arrow_length=0.3)
+    plan = plan_replay(result, model, speed=1.0, fps=10.0, contacts=None,
+                       tool_frame=None, arrow_length=0.3)
     assert plan.tool_frame == "b"
-    mesh, sphere = plan.visuals
-    assert mesh.geometry.lower({})["format"] == "stl"
-    np.testing.assert_allclose(np.diag(mesh.intrinsic), [2, 2, 2, 1])
-    assert sphere.geometry.lower({})["type"] == "SphereGeometry"
+    (mesh, mesh_intrinsic), (sphere, _) = visual_shapes(plan)
+    assert mesh.lower({})["format"] == "stl"
+    np.testing.assert_allclose(np.diag(mesh_intrinsic), [2, 2, 2, 1])
+    assert sphere.lower({})["type"] == "SphereGeometry"
     # without base_dir the relative path cannot be found: a clear error naming the mesh
     bare = RobotModel(model.to_urdf())
-    with pytest.raises(R.ReplayError, match=r"meshes/base\.stl"):
-        R._plan_replay(make_result(bare, t[:, None], t), bare, speed=1.0, fps=10.0,
-                       contacts=None, tool_frame=None, arrow_length=0.3)
+    with pytest.raises(ReplayError, match=r"meshes/base\.stl"):
+        plan_replay(make_result(bare, t[:, None], t), bare, speed=1.0, fps=10.0,
+                    contacts=None, tool_frame=None, arrow_length=0.3)
 
 
 # -------------------------------------------------------------------------- clear errors
@@ -343,15 +368,15 @@ def test_relative_mesh_paths_resolved_against_base_dir(tmp_path, ur5):
 def _plan(result: Any, model: RobotModel, **kw: Any):
     args = dict(speed=1.0, fps=30.0, contacts=None, tool_frame=None, arrow_length=0.3)
     args.update(kw)
-    return R._plan_replay(result, model, **args)
+    return plan_replay(result, model, **args)
 
 
 def test_error_joint_names_mismatch(scara, scara_result, tmp_path):
     bad = make_result(scara, scara_result.q, scara_result.t,
                       joint_names=("q1", "q2", "q3", "z"))
-    with pytest.raises(R.ReplayError, match=r"joint_names \['q1', 'q2', 'q3', 'z'\].*"
+    with pytest.raises(ReplayError, match=r"joint_names \['q1', 'q2', 'q3', 'z'\].*"
                        r"\['q1', 'q2', 'q3', 'd1'\]") as err:
-        R.replay(bad, scara, html=tmp_path / "x.html")
+        replay(bad, scara, html=tmp_path / "x.html")
     assert isinstance(err.value, ScaraPinError)
     assert not (tmp_path / "x.html").exists()
 
@@ -361,11 +386,11 @@ def test_error_missing_field_is_named(scara, scara_result):
         t = scara_result.t
         joint_names = scara.joint_names
 
-    with pytest.raises(R.ReplayError, match=r"no field 'q'"):
+    with pytest.raises(ReplayError, match=r"no field 'q'"):
         _plan(Partial(), scara)
     no_force = make_result(scara, scara_result.q, scara_result.t,
                            metadata=scara_result.metadata)  # contact_force has 0 columns
-    with pytest.raises(R.ReplayError, match=r"contact_force has shape \(1001, 0\)"):
+    with pytest.raises(ReplayError, match=r"contact_force has shape \(1001, 0\)"):
         _plan(no_force, scara)
 
 
@@ -381,65 +406,69 @@ def test_error_missing_field_is_named(scara, scara_result):
     ],
 )
 def test_error_bad_options(scara, scara_result, kwargs, message):
-    with pytest.raises(R.ReplayError, match=message):
+    with pytest.raises(ReplayError, match=message):
         _plan(scara_result, scara, **kwargs)
 
 
 def test_error_bad_arrays(scara, scara_result):
     q = scara_result.q.copy()
     q[7, 2] = np.nan
-    with pytest.raises(R.ReplayError, match=r"result.q\[7, 2\] is nan"):
+    with pytest.raises(ReplayError, match=r"result.q\[7, 2\] is nan"):
         _plan(make_result(scara, q, scara_result.t), scara)
-    with pytest.raises(R.ReplayError, match=r"result.q has shape \(1001, 3\)"):
+    with pytest.raises(ReplayError, match=r"result.q has shape \(1001, 3\)"):
         _plan(make_result(scara, q[:, :3], scara_result.t), scara)
-    with pytest.raises(R.ReplayError, match=r"result.t decreases at sample"):
+    with pytest.raises(ReplayError, match=r"result.t decreases at sample"):
         _plan(make_result(scara, scara_result.q, scara_result.t[::-1]), scara)
     bad_des = make_result(scara, scara_result.q, scara_result.t, logs={"q_des": q[:, :2]})
-    with pytest.raises(R.ReplayError, match=r"logs\['q_des'\] has shape"):
+    with pytest.raises(ReplayError, match=r"logs\['q_des'\] has shape"):
         _plan(bad_des, scara)
 
 
 def test_error_nothing_to_do(scara, scara_result):
-    with pytest.raises(R.ReplayError, match="nothing to do"):
-        R.replay(scara_result, scara)
+    with pytest.raises(ReplayError, match="nothing to do"):
+        replay(scara_result, scara)
 
 
 def test_single_sample_gives_a_still_scene(scara, tmp_path):
     t = np.array([0.0])
-    info = R.replay(make_result(scara, scara_motion(t), t), scara, html=tmp_path / "s.html")
+    info = replay(make_result(scara, scara_motion(t), t), scara, html=tmp_path / "s.html")
     cmds = embedded_commands(info.html.read_text(encoding="utf-8"))
     assert info.n_frames == 1 and info.duration == 0.0
     assert not any(c["type"] == "set_animation" for c in cmds)
 
 
-# -------------------------------------------------------------------------- replay_main
+def test_replay_takes_a_single_mapping_as_one_contact(scara, scara_result, tmp_path):
+    info = replay(scara_result, scara, html=tmp_path / "c.html",
+                  contacts={"joint": "d1", "d0": 0.55})  # not the metadata's d0 = 0.5
+    assert info.contacts == ({"joint": "d1", "d0": 0.55, "k": None, "column": 0},)
 
 
+# -------------------------------------------------------------------------- replay_run
 
 
-def test_replay_main_rebuilds_the_robot_from_the_run_folder(tmp_path, scara, scara_result):
+def test_replay_run_rebuilds_the_robot_from_the_run_folder(tmp_path, scara, scara_result):
     run = tmp_path / "run"
     meta = scara_result.metadata.replace(robot=RobotInfo.from_model(scara))
     res = make_result(scara, scara_result.q, scara_result.t,
                       contact_force=scara_result.contact_force, logs=scara_result.logs,
                       metadata=meta)
     res.save(run / "result.npz")
-    out = R.replay_main(run)
+    out = replay_run(run)
     assert out == run / "replay.html" and out.is_file()
     cmds = embedded_commands(out.read_text(encoding="utf-8"))
     assert any(c["path"].endswith("/contacts/0_d1/surface") for c in cmds)
-    other = R.replay_main(run, html=tmp_path / "elsewhere.html")
+    other = replay_run(run, html=tmp_path / "elsewhere.html")
     assert other == tmp_path / "elsewhere.html" and other.is_file()
 
 
-def test_replay_main_errors(tmp_path, scara, scara_result):
-    with pytest.raises(R.ReplayError, match="does not exist"):
-        R.replay_main(tmp_path / "nope")
-    with pytest.raises(R.ReplayError, match=r"has no result\.npz"):
-        R.replay_main(tmp_path)
+def test_replay_run_errors(tmp_path, scara, scara_result):
+    with pytest.raises(ReplayError, match="does not exist"):
+        replay_run(tmp_path / "nope")
+    with pytest.raises(ReplayError, match=r"has no result\.npz"):
+        replay_run(tmp_path)
     scara_result.save(tmp_path / "result.npz")  # no metadata['robot']
-    with pytest.raises(R.ReplayError, match=r"no metadata\['robot'\]"):
-        R.replay_main(tmp_path)
+    with pytest.raises(ReplayError, match=r"no metadata\['robot'\]"):
+        replay_run(tmp_path)
     res = make_result(scara, scara_result.q, scara_result.t)
     res.save(tmp_path / "result.npz")
     raw = np.load(tmp_path / "result.npz")  # a file whose robot lacks the URDF text
@@ -449,14 +478,101 @@ def test_replay_main_errors(tmp_path, scara, scara_result):
     arrays["__metadata__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     np.savez(tmp_path / "result.npz", **arrays)
     with pytest.raises(MetadataError, match=r"metadata\['robot'\]\['urdf'\] is None"):
-        R.replay_main(tmp_path)
+        replay_run(tmp_path)
+
+
+def binary_stl(vertices: np.ndarray, faces: np.ndarray) -> bytes:
+    """A binary STL file: 80-byte header, triangle count, then normal, 3 vertices, 0."""
+    tri = np.zeros(len(faces), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    tri["v"] = vertices[faces]
+    n = np.cross(tri["v"][:, 1] - tri["v"][:, 0], tri["v"][:, 2] - tri["v"][:, 0])
+    tri["n"] = n / np.linalg.norm(n, axis=1, keepdims=True)
+    header = b"scara-pin test box".ljust(80, b" ")  # must not begin with 'solid'
+    return header + np.uint32(len(faces)).tobytes() + tri.tobytes()
+
+
+def box_stl(half: float) -> bytes:
+    """A closed cube of half-side ``half`` (12 outward triangles)."""
+    v = np.array([[x, y, z] for x in (-half, half) for y in (-half, half)
+                  for z in (-half, half)], dtype=float)
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return binary_stl(v, faces)
+
+
+PENDULUM_URDF = """<robot name="pendulum">
+  <link name="base"/>
+  <joint name="swing" type="revolute">
+    <parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-1.5" upper="1.5" effort="10" velocity="10"/>
+  </joint>
+  <link name="arm">
+    <inertial><origin xyz="0 0 -0.3"/><mass value="1"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <visual><origin xyz="0 0 -0.3"/>
+      <geometry><mesh filename="meshes/box.stl"/></geometry></visual>
+  </link>
+</robot>
+"""
+
+
+def test_cli_replay_of_a_urdf_with_relative_mesh_paths(tmp_path, monkeypatch):
+    """A run of a URDF whose mesh path is relative to the URDF's folder replays from its
+    run folder alone, whatever the working directory (the mesh resolves against the
+    recorded base_dir, not against the current folder or the package_dirs)."""
+    robot = tmp_path / "robot"
+    (robot / "meshes").mkdir(parents=True)
+    (robot / "r.urdf").write_text(PENDULUM_URDF)
+    mesh = box_stl(0.05)
+    (robot / "meshes" / "box.stl").write_bytes(mesh)
+    model = RobotModel.from_urdf(robot / "r.urdf")
+    result = simulate(Plant(model), lambda t, q, v: np.zeros(model.nv), [0.5], [0.0], 0.2,
+                      dt=1e-3)
+    assert result.success and result.metadata.robot is not None
+    assert Path(result.metadata.robot.base_dir) == robot
+    run = tmp_path / "runs" / "pendulum"
+    result.save(run / "result.npz")
+
+    # elsewhere: a folder with a decoy mesh at the same relative path
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "meshes").mkdir(parents=True)
+    (elsewhere / "meshes" / "box.stl").write_bytes(box_stl(0.5))
+    monkeypatch.chdir(elsewhere)
+    out = replay_run(run)
+    assert out == run / "replay.html"
+    with contextlib.redirect_stdout(io.StringIO()) as said:
+        assert cli_main(["replay", str(run), "--html", "cli.html"]) == 0  # scara-pin replay
+    assert "wrote cli.html" in said.getvalue()
+    for page in (out, elsewhere / "cli.html"):
+        cmds = embedded_commands(page.read_text(encoding="utf-8"))
+        meshes = [c["object"]["geometries"][0] for c in cmds if c["type"] == "set_object"
+                  and c["object"]["geometries"][0]["type"] == "_meshfile"]
+        assert len(meshes) == 1 and meshes[0]["format"] == "stl"
+        assert meshes[0]["data"].data == mesh  # the robot's own mesh, not the decoy
+        anim = next(c for c in cmds if c["type"] == "set_animation")
+        assert any(a["path"] == f"{ROOT}/robot/00_arm_0" for a in anim["animations"])
+
+
+def test_resolved_urdf_joins_only_relative_mesh_paths(tmp_path):
+    urdf = PENDULUM_URDF.replace(
+        '<geometry><mesh filename="meshes/box.stl"/></geometry></visual>',
+        '<geometry><mesh filename="meshes/box.stl"/></geometry></visual>'
+        '<visual><geometry><mesh filename="package://pkg/m.dae"/></geometry></visual>'
+        '<visual><geometry><mesh filename="/abs/m.obj"/></geometry></visual>'
+        '<visual><geometry><mesh filename="file:///abs/m.stl"/></geometry></visual>',
+    )
+    model = RobotModel(urdf, base_dir=tmp_path / "robot")
+    names = re.findall(r'filename="([^"]+)"', resolved_urdf(model))
+    assert names == [str(tmp_path / "robot" / "meshes" / "box.stl"), "package://pkg/m.dae",
+                     "/abs/m.obj", "file:///abs/m.stl"]
+    assert resolved_urdf(RobotModel(urdf)) == RobotModel(urdf).to_urdf()  # no base_dir
 
 
 # -------------------------------------------------------------------------- the server
 
 
 def test_server_starts_on_localhost_and_is_terminated():
-    with R.MeshcatServer() as server:
+    with MeshcatServer() as server:
         assert server.running
         assert server.zmq_url.startswith("tcp://127.0.0.1:")
         assert server.web_url.startswith("http://127.0.0.1:")
@@ -480,25 +596,39 @@ def test_server_starts_on_localhost_and_is_terminated():
 
 
 def test_server_that_cannot_start_is_a_clear_error(monkeypatch):
-    monkeypatch.setattr(R, "_SERVER_CODE", "import sys; print('boom', file=sys.stderr); "
-                        "sys.exit(3)")
-    with pytest.raises(R.MeshcatServerError, match=r"exited with code 3.*boom") as err:
-        R.MeshcatServer().start()
+    monkeypatch.setattr(meshcat_server, "SERVER_CODE",
+                        "import sys; print('boom', file=sys.stderr); sys.exit(3)")
+    with pytest.raises(MeshcatServerError, match=r"exited with code 3.*boom") as err:
+        MeshcatServer().start()
     assert isinstance(err.value, ScaraPinError)
 
 
 def test_server_that_hangs_is_a_clear_error(monkeypatch):
-    monkeypatch.setattr(R, "_SERVER_CODE", "import time; time.sleep(60)")
+    monkeypatch.setattr(meshcat_server, "SERVER_CODE", "import time; time.sleep(60)")
     t0 = time.perf_counter()
-    with pytest.raises(R.MeshcatServerError, match=r"did not start within 1 s"):
-        R.MeshcatServer(timeout=1.0).start()
+    with pytest.raises(MeshcatServerError, match=r"did not start within 1 s"):
+        MeshcatServer(timeout=1.0).start()
     assert time.perf_counter() - t0 < 10.0
 
 
+def test_server_that_stops_answering_is_a_clear_error():
+    server = MeshcatServer(timeout=1.0).start()
+    try:
+        vis = server.visualizer()
+        server.proc.kill()
+        server.proc.wait(timeout=10)
+        t0 = time.perf_counter()
+        with pytest.raises(MeshcatServerError, match="stopped answering"), server.answering():
+            vis["box"].set_object(mg.Box([0.1, 0.1, 0.1]))
+        assert time.perf_counter() - t0 < 10.0
+    finally:
+        server.close()
+
+
 def test_replay_with_failing_server(monkeypatch, scara, scara_result, tmp_path):
-    monkeypatch.setattr(R, "_SERVER_CODE", "import sys; sys.exit(4)")
-    with pytest.raises(R.MeshcatServerError, match="exited with code 4"):
-        R.replay(scara_result, scara, html=tmp_path / "x.html")
+    monkeypatch.setattr(meshcat_server, "SERVER_CODE", "import sys; sys.exit(4)")
+    with pytest.raises(MeshcatServerError, match="exited with code 4"):
+        replay(scara_result, scara, html=tmp_path / "x.html")
 
 
 def test_serve_prints_url_and_stops_on_ctrl_c(monkeypatch, capsys, scara, scara_result):
@@ -508,8 +638,8 @@ def test_serve_prints_url_and_stops_on_ctrl_c(monkeypatch, capsys, scara, scara_
         seen["pid"] = server.pid
         seen["page"] = urllib.request.urlopen(server.web_url, timeout=10).read()
 
-    monkeypatch.setattr(R, "_wait_for_interrupt", interrupted)
-    info = R.replay(scara_result, scara, serve=True)
+    monkeypatch.setattr(MeshcatServer, "wait_for_interrupt", interrupted)
+    info = replay(scara_result, scara, serve=True)
     assert info.url is not None and info.url.startswith("http://127.0.0.1:")
     assert info.url in capsys.readouterr().out
     assert b"main.min.js" in seen["page"]
@@ -529,15 +659,15 @@ def test_wait_for_interrupt_returns_on_ctrl_c_and_raises_if_server_dies(monkeypa
                 raise KeyboardInterrupt
             return True
 
-    monkeypatch.setattr(R.time, "sleep", lambda s: None)
-    R._wait_for_interrupt(Fake())  # returns quietly
+    monkeypatch.setattr(meshcat_server.time, "sleep", lambda s: None)
+    MeshcatServer.wait_for_interrupt(Fake())  # returns quietly
 
     class Dead:
         running = False
         proc = None
 
-    with pytest.raises(R.MeshcatServerError, match="exited unexpectedly"):
-        R._wait_for_interrupt(Dead())
+    with pytest.raises(MeshcatServerError, match="exited unexpectedly"):
+        MeshcatServer.wait_for_interrupt(Dead())
 
 
 # -------------------------------------------------------------------------- meshcat 0.3.2 guards
@@ -545,10 +675,6 @@ def test_wait_for_interrupt_returns_on_ctrl_c_and_raises_if_server_dies(monkeypa
 
 def test_guard_animation_lowering():
     """Animation.at_frame(...)[path].set_transform/set_property -> three.js tracks."""
-    from types import SimpleNamespace
-
-    from meshcat.animation import Animation
-    from meshcat.path import Path as MPath
 
     vis = SimpleNamespace(path=MPath(("meshcat",)))  # at_frame only reads .path
     anim = Animation(default_framerate=12.5)
@@ -573,16 +699,13 @@ def test_guard_animation_lowering():
 
 def test_guard_commands_lowering():
     """set_animation options, set_property on the camera, set_transform's matrix order."""
-    from meshcat.animation import Animation
-    from meshcat.commands import SetAnimation, SetProperty, SetTransform
-    from meshcat.path import Path as MPath
 
     cmd = SetAnimation(Animation(), play=True, repetitions=1).lower()
     assert cmd["type"] == "set_animation" and cmd["options"] == {"play": True,
-                                                                  "repetitions": 1}
+                                                                 "repetitions": 1}
     prop = SetProperty("position", [1.0, 2.0, 3.0],
-                       MPath(()).append(R.CAMERA_PATH)).lower()
-    assert prop == {"type": "set_property", "path": R.CAMERA_PATH, "property": "position",
+                       MPath(()).append(CAMERA_PATH)).lower()
+    assert prop == {"type": "set_property", "path": CAMERA_PATH, "property": "position",
                     "value": [1.0, 2.0, 3.0]}
     T = np.eye(4)
     T[:3, 3] = (1, 2, 3)
@@ -590,8 +713,6 @@ def test_guard_commands_lowering():
 
 
 def test_guard_geometry_lowering(ur5):
-    import meshcat.geometry as mg
-
     box = mg.Box([1.0, 2.0, 3.0]).lower({})
     assert (box["type"], box["width"], box["height"], box["depth"]) == ("BoxGeometry", 1, 2, 3)
     cone = mg.Cylinder(0.1, radiusTop=0.0, radiusBottom=0.02).lower({})
@@ -618,15 +739,12 @@ def test_guard_geometry_lowering(ur5):
 def test_guard_static_html_and_window_calls():
     """ViewerWindow(start_server=False), set_object/transform/property, set_animation,
     static_html() -- and the page layout the command decoder and the orbit script need."""
-    import meshcat.geometry as mg
-    from meshcat.animation import Animation
-
-    with R.MeshcatServer() as server:
+    with MeshcatServer() as server:
         vis = server.visualizer()
         assert vis.url() == server.web_url
         vis["box"].set_object(mg.Box([0.1, 0.2, 0.3]), mg.MeshPhongMaterial(color=0xFF0000))
         vis["box"].set_transform(np.eye(4))
-        vis[R.CAMERA_PATH].set_property("position", [1.0, 2.0, 3.0])
+        vis[CAMERA_PATH].set_property("position", [1.0, 2.0, 3.0])
         anim = Animation(default_framerate=10)
         for k in range(2):
             with anim.at_frame(vis, k) as frame:
@@ -636,18 +754,17 @@ def test_guard_static_html_and_window_calls():
     assert "var viewer = new MeshCat.Viewer(" in html and "</body>" in html
     kinds = sorted(c["type"] for c in embedded_commands(html))
     assert kinds == ["set_animation", "set_object", "set_property", "set_transform"]
-    with_target = R._with_orbit_target(html, np.array([1.0, 2.0, 3.0]))
+    with_target = with_orbit_target(html, np.array([1.0, 2.0, 3.0]))
     assert "viewer.controls.target.set(1.0, 3.0, -2.0)" in with_target
-    assert with_target.index(R._TARGET_MARKER) < with_target.rindex("</body>")
+    assert with_target.index(TARGET_MARKER) < with_target.rindex("</body>")
 
 
 def test_guard_visualizer_close_is_broken_and_server_close_suffices():
     """meshcat 0.3.2's Visualizer.close() calls ViewerWindow.close(), which does not exist:
     MeshcatServer.close() closes the ZeroMQ socket and ends the process instead."""
-    from meshcat.visualizer import ViewerWindow
 
     assert not hasattr(ViewerWindow, "close")
-    server = R.MeshcatServer().start()
+    server = MeshcatServer().start()
     socket = server.visualizer().window.zmq_socket
     server.close()
     assert socket.closed and not server.running
@@ -702,8 +819,6 @@ def _open(page, path: Path, *, animated: bool) -> None:
 
 
 def _png(page) -> np.ndarray:
-    from PIL import Image
-
     return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=int)
 
 
@@ -712,11 +827,11 @@ def _changed(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.mean(np.max(np.abs(a - b), axis=2) > 40))
 
 
-def _empty_scene_html(path: Path, info: R.ReplayInfo) -> Path:
-    with R.MeshcatServer() as server:
+def _empty_scene_html(path: Path, info: ReplayInfo) -> Path:
+    with MeshcatServer() as server:
         vis = server.visualizer()
-        vis[R.CAMERA_PATH].set_property("position", R._camera_local(info.camera_position))
-        html = R._with_orbit_target(vis.static_html(), np.array(info.camera_target))
+        vis[CAMERA_PATH].set_property("position", camera_local(info.camera_position))
+        html = with_orbit_target(vis.static_html(), np.array(info.camera_target))
     path.write_text(html, encoding="utf-8")
     return path
 
@@ -756,9 +871,9 @@ def test_browser_plays_the_replay(tmp_path, scara_html, scara, scara_result, mon
             _open(page, path, animated=True)
             # guard: set_property('position') on the camera and the orbit-target script
             cam = page.evaluate("() => viewer.camera.position.toArray()")
-            np.testing.assert_allclose(cam, R._camera_local(info.camera_position), atol=1e-6)
+            np.testing.assert_allclose(cam, camera_local(info.camera_position), atol=1e-6)
             target = page.evaluate("() => viewer.controls.target.toArray()")
-            np.testing.assert_allclose(target, R._camera_local(info.camera_target), atol=1e-6)
+            np.testing.assert_allclose(target, camera_local(info.camera_target), atol=1e-6)
             # guard: the animation loaded with the expected length (frames / fps)
             duration = page.evaluate("() => viewer.animator.duration")
             assert duration == pytest.approx(info.duration, rel=1e-6)
@@ -786,9 +901,9 @@ def test_browser_plays_the_replay(tmp_path, scara_html, scara, scara_result, mon
                                        timeout=20_000)
                 live["actions"] = page.evaluate("() => viewer.animator.actions.length")
 
-            monkeypatch.setattr(R, "_wait_for_interrupt", open_live)
+            monkeypatch.setattr(MeshcatServer, "wait_for_interrupt", open_live)
             with contextlib.redirect_stdout(io.StringIO()):
-                R.replay(scara_result, scara, serve=True)
+                replay(scara_result, scara, serve=True)
             anim = next(c for c in embedded_commands(path.read_text()) if c["type"] ==
                         "set_animation")
             assert live["actions"] == len(anim["animations"])

@@ -1,9 +1,12 @@
 """Visualisation of finished results: matplotlib figures and meshcat replays.
 
 ``viz`` reads :class:`scara_pin.SimResult` and :class:`scara_pin.RobotModel`; it never
-simulates.  ``viz.replay`` is the replay function (its module is ``viz.replay`` too; the
-function is bound over the module's name here, as the design asks for
-``viz.replay(result, model, ...)``).
+simulates.  ``scara_pin.viz.replay`` is the replay function
+(:func:`scara_pin.viz.meshcat_replay.replay`); its parts are the modules
+:mod:`~scara_pin.viz.replay_plan` (what to show, frame by frame),
+:mod:`~scara_pin.viz.replay_scene` (drawing into meshcat),
+:mod:`~scara_pin.viz.replay_html` (the self-contained page) and
+:mod:`~scara_pin.viz.meshcat_server` (the server process on 127.0.0.1).
 """
 
 from __future__ import annotations
@@ -15,6 +18,13 @@ if __name__ != "scara_pin.viz":  # the folder is installed as scara_pin/viz
     )
 
 from .figures import summary_table, write_figures
-from .replay import ReplayInfo, replay, replay_main
+from .meshcat_replay import MeshcatServerError, ReplayError, ReplayInfo, replay
 
-__all__ = ["ReplayInfo", "replay", "replay_main", "summary_table", "write_figures"]
+__all__ = [
+    "MeshcatServerError",
+    "ReplayError",
+    "ReplayInfo",
+    "replay",
+    "summary_table",
+    "write_figures",
+]

@@ -15,8 +15,9 @@ from pathlib import Path
 from typing import NoReturn
 
 from scara_pin.errors import ScaraPinError
-from scara_pin.viz import replay_main, summary_table
+from scara_pin.viz import summary_table
 
+from .replay_run import replay_run
 from .runner import bounds_of, run_scenario, sliding_report
 from .scenario import build, load_scenario
 from .sweep import sweep_main
@@ -161,7 +162,7 @@ def _do_check_gains(args: argparse.Namespace) -> int:
 
 
 def _do_replay(args: argparse.Namespace) -> int:
-    written = replay_main(Path(args.run_dir), html=args.html, serve=args.serve)
+    written = replay_run(Path(args.run_dir), html=args.html, serve=args.serve)
     if written is not None:
         print(f"wrote {written}")
     return 0

@@ -1,0 +1,166 @@
+"""Meshcat replay of a finished run: a live viewer or one self-contained HTML file.
+
+:func:`replay` reads a :class:`scara_pin.SimResult` and the :class:`scara_pin.RobotModel`
+it was computed with; it never simulates.  It plans the frames
+(:mod:`scara_pin.viz.replay_plan`: robot visuals, contact surfaces and force arrows, tool
+paths, camera), starts a meshcat server on 127.0.0.1
+(:mod:`scara_pin.viz.meshcat_server`), draws the scene and its animation into it
+(:mod:`scara_pin.viz.replay_scene`), and writes meshcat's static export
+(:mod:`scara_pin.viz.replay_html`) and/or serves it live until Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from scara_pin.model import RobotModel
+from scara_pin.results import SimResult
+
+from .meshcat_server import MeshcatServer, MeshcatServerError
+from .replay_html import write_html
+from .replay_plan import ReplayError, plan_replay
+from .replay_scene import draw, visual_shapes
+
+__all__ = ["MeshcatServerError", "ReplayError", "ReplayInfo", "replay"]
+
+
+@dataclass(frozen=True)
+class ReplayInfo:
+    """What :func:`replay` produced.
+
+    Attributes
+    ----------
+    html : pathlib.Path or None
+        The HTML file written, if any.
+    url : str or None
+        The URL the live viewer was served at (``serve=True``), else None.
+    n_frames : int
+        Number of animation frames.
+    fps : float
+        Playback frame rate [1/s].
+    speed : float
+        Playback speed (1 = real time).
+    duration : float
+        Playback duration [s]: ``(n_frames - 1) / fps``, the simulated duration divided
+        by ``speed`` rounded up to a whole frame.
+    tool_frame : str
+        Name of the Pinocchio frame used as the tool.
+    contacts : tuple of dict
+        The contacts drawn, each ``{"joint", "d0", "k", "column"}``.
+    camera_position : tuple of float
+        Camera position in world coordinates (z up).
+    camera_target : tuple of float
+        The point the HTML viewer's camera orbits (world coordinates); the live viewer
+        of meshcat 0.3.2 always orbits the world origin.
+    server_pid : int or None
+        Process id of the meshcat server used (already terminated on return).
+    """
+
+    html: Path | None
+    url: str | None
+    n_frames: int
+    fps: float
+    speed: float
+    duration: float
+    tool_frame: str
+    contacts: tuple[dict[str, Any], ...] = ()
+    camera_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    camera_target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    server_pid: int | None = None
+
+
+def replay(
+    result: SimResult,
+    model: RobotModel,
+    *,
+    html: str | os.PathLike[str] | None = None,
+    serve: bool = False,
+    speed: float = 1.0,
+    fps: float = 30.0,
+    contacts: Iterable[Mapping[str, Any]] | Mapping[str, Any] | None = None,
+    tool_frame: str | None = None,
+    arrow_length: float = 0.3,
+) -> ReplayInfo:
+    """Replay a finished run in meshcat: write one HTML file and/or serve it live.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run; ``result.joint_names`` must equal ``model.joint_names``.  Used:
+        ``t``, ``q``, ``contact_force`` (one column per contact), ``logs["q_des"]`` if
+        present, ``metadata.contacts`` if ``contacts`` is not given.
+    model : RobotModel
+        The robot the run was computed with (its URDF gives the visuals; mesh paths
+        resolve against ``model.package_dirs`` and ``model.base_dir``).
+    html : path, optional
+        Write a self-contained HTML file (meshcat's static export; plays in a browser
+        with no server and no network), atomically.
+    serve : bool, optional
+        Serve the replay live on 127.0.0.1, print the URL and block until Ctrl-C.
+    speed : float, optional
+        Playback speed; 1 is real time, 0.5 half speed.
+    fps : float, optional
+        Frames per second of playback; the run is resampled to it.
+    contacts : iterable of mapping, or mapping, optional
+        Unilateral contacts ``{"joint": "d1", "d0": 0.5, "k": 500.0}``, one per column of
+        ``result.contact_force`` (a single mapping is one contact); default
+        ``result.metadata.contacts``.
+    tool_frame : str, optional
+        Pinocchio frame of the tool (arrow origin, tool paths); default the last
+        ``BODY`` frame of the model (the end of a serial chain).
+    arrow_length : float, optional
+        Length [m] of the force arrow at the largest contact force of the run.
+
+    Returns
+    -------
+    ReplayInfo
+        The HTML path, the URL, frame count, duration, tool frame, contacts, camera.
+
+    Raises
+    ------
+    ReplayError
+        A missing or malformed result field, a joint-name mismatch, an unknown tool
+        frame or contact joint, a mesh that cannot be found or drawn, nothing to do.
+    MeshcatServerError
+        The meshcat server could not start or stopped answering.
+    """
+    if html is None and not serve:
+        raise ReplayError("replay has nothing to do: give html=PATH and/or serve=True")
+    plan = plan_replay(
+        result, model, speed=speed, fps=fps,
+        contacts=(contacts if contacts is None or isinstance(contacts, Mapping)
+                  else list(contacts)),
+        tool_frame=tool_frame, arrow_length=arrow_length,
+    )
+    shapes = visual_shapes(plan)  # a visual that cannot be drawn fails before the server
+    html_path: Path | None = None
+    with MeshcatServer() as server:
+        with server.answering():
+            vis = server.visualizer()
+            draw(vis, plan, shapes)
+            if html is not None:
+                html_path = write_html(html, vis.static_html(), plan.camera_target)
+        info = ReplayInfo(
+            html=html_path,
+            url=server.web_url if serve else None,
+            n_frames=plan.n_frames,
+            fps=plan.fps,
+            speed=plan.speed,
+            duration=plan.duration,
+            tool_frame=plan.tool_frame,
+            contacts=tuple(
+                {"joint": c.joint, "d0": c.d0, "k": c.k, "column": c.column}
+                for c in plan.contacts
+            ),
+            camera_position=tuple(float(x) for x in plan.camera_position),
+            camera_target=tuple(float(x) for x in plan.camera_target),
+            server_pid=server.pid,
+        )
+        if serve:
+            print(f"meshcat replay at {server.web_url} (Ctrl-C to stop)", flush=True)
+            server.wait_for_interrupt()
+    return info

@@ -1,0 +1,639 @@
+"""What a replay shows, frame by frame: poses, contact forces, tool paths and the camera.
+
+:func:`plan_replay` checks a :class:`scara_pin.SimResult` against the
+:class:`scara_pin.RobotModel` it was computed with and computes, with Pinocchio on a
+Data of its own, everything :mod:`scara_pin.viz.replay_scene` draws:
+
+* the world placement of every visual of the URDF (as Pinocchio reads it, see
+  :func:`geometry_model`) at every frame;
+* for every unilateral contact ``{"joint": ..., "d0": ..., "k": ...}`` the constraint
+  surface, a thin plate through the position of the contact joint's child frame when that
+  joint is at ``d0`` (other joints as in the first sample), normal along the joint axis --
+  for the SCARA a horizontal plate 0.5 m below the tool tip at d1 = 0 -- and the contact
+  force on the robot as an arrow at the tool tip, along minus the joint axis (the surface
+  pushes the tool back), ``arrow_length`` metres for the largest force of the run;
+* the desired tool path (forward kinematics of the log ``q_des``; NaN entries mean "no
+  desired value" and take the actual ``q``) and the actual tool path;
+* a camera that frames all of it.
+
+The *tool frame* is by default the last ``BODY`` frame of the Pinocchio model: Pinocchio
+lists frames in the URDF's depth-first order, so for a serial chain this is the link at
+the end of the chain (``link3`` of the SCARA, ``tool0`` of the UR5, ``panda_hand_tcp``
+of the Panda).
+
+The run is resampled to a fixed frame rate ``fps`` of playback, at real time divided by
+``speed``.  Nothing here talks to meshcat.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+
+from scara_pin.errors import ScaraPinError
+from scara_pin.model import RobotModel
+from scara_pin.results import RunMetadata
+
+__all__ = [
+    "CAMERA_DIRECTION",
+    "CAMERA_FOV_DEG",
+    "PlannedContact",
+    "PlannedVisual",
+    "ReplayError",
+    "ReplayPlan",
+    "contact_specs",
+    "geometry_model",
+    "plan_replay",
+    "resolved_urdf",
+]
+
+#: Vertical field of view of meshcat 0.3.2's default camera [deg].
+CAMERA_FOV_DEG = 75.0
+#: Direction (world, z up) from the camera's target towards the camera.
+CAMERA_DIRECTION = (0.9, -1.1, 1.3)
+
+_MAX_PATH_POINTS = 4000
+_MAX_FRAMES = 200_000
+
+
+class ReplayError(ScaraPinError, ValueError):
+    """A result, model or option that cannot be replayed (the message names it)."""
+
+
+@dataclass
+class PlannedVisual:
+    """One visual of the robot along the replay.
+
+    Attributes
+    ----------
+    name : str
+        Node name in the scene (unique, no ``/``).
+    geometry : pinocchio.GeometryObject
+        The visual as Pinocchio loaded it (shape or mesh, mesh path and scale).
+    rgba : numpy.ndarray, shape (4,)
+        Colour, each channel in [0, 1].
+    poses : numpy.ndarray, shape (n_frames, 4, 4)
+        World placement at every frame.
+    """
+
+    name: str
+    geometry: pin.GeometryObject
+    rgba: np.ndarray
+    poses: np.ndarray
+
+
+@dataclass
+class PlannedContact:
+    """One unilateral contact along the replay.
+
+    Attributes
+    ----------
+    name : str
+        Node name in the scene (unique, no ``/``).
+    joint : str
+        The contact joint.
+    d0 : float
+        Joint position at which the contact begins.
+    k : float or None
+        Spring stiffness, if known.
+    column : int
+        Column of ``result.contact_force``.
+    surface_pose : numpy.ndarray, shape (4, 4)
+        Centre of the plate; z along the joint axis (into the surface).
+    surface_size : tuple of float
+        Plate size along the pose's x and y axes [m].
+    force : numpy.ndarray, shape (n_frames,)
+        Contact force at every frame.
+    arrow_poses : numpy.ndarray, shape (n_frames, 4, 4)
+        Arrow placement at the tool, z along the force on the robot.
+    """
+
+    name: str
+    joint: str
+    d0: float
+    k: float | None
+    column: int
+    surface_pose: np.ndarray
+    surface_size: tuple[float, float]
+    force: np.ndarray
+    arrow_poses: np.ndarray
+
+
+@dataclass
+class ReplayPlan:
+    """Everything a replay draws, in world coordinates (z up).
+
+    Attributes
+    ----------
+    frame_times : numpy.ndarray, shape (n_frames,)
+        Simulated time of each frame [s].
+    fps : float
+        Playback frame rate [1/s].
+    speed : float
+        Playback speed (1 = real time).
+    tool_frame : str
+        Name of the Pinocchio frame used as the tool.
+    visuals : list of PlannedVisual
+    contacts : list of PlannedContact
+    tool_positions : numpy.ndarray, shape (n_frames, 3)
+        Tool position at every frame.
+    desired_path : numpy.ndarray or None, shape (M, 3)
+        Desired tool path (None without a ``q_des`` log).
+    actual_path : numpy.ndarray, shape (M, 3)
+        Actual tool path.
+    camera_position : numpy.ndarray, shape (3,)
+    camera_target : numpy.ndarray, shape (3,)
+        The point the camera looks at (the orbit centre of the HTML viewer).
+    arrow_scale : float
+        Arrow length per unit of contact force [m/N].
+    arrow_radius : float
+        Radius of the arrow's shaft [m].
+    """
+
+    frame_times: np.ndarray
+    fps: float
+    speed: float
+    tool_frame: str
+    visuals: list[PlannedVisual]
+    contacts: list[PlannedContact]
+    tool_positions: np.ndarray
+    desired_path: np.ndarray | None
+    actual_path: np.ndarray
+    camera_position: np.ndarray
+    camera_target: np.ndarray
+    arrow_scale: float
+    arrow_radius: float
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return int(self.frame_times.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Playback duration [s], what the browser plays: ``(n_frames - 1) / fps``."""
+        return (self.n_frames - 1) / self.fps
+
+
+# ---------------------------------------------------------------------------- inputs
+def _field(result: Any, name: str) -> Any:
+    value = getattr(result, name, None)
+    if value is None:
+        raise ReplayError(
+            f"the result has no field '{name}'; expected a scara_pin.SimResult with t, q, "
+            "joint_names (and contact_force when contacts are drawn)"
+        )
+    return value
+
+
+def _positive(value: Any, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ReplayError(f"{name} is {value!r}; expected a positive number") from None
+    if not math.isfinite(x) or x <= 0.0:
+        raise ReplayError(f"{name} is {value!r}; expected a positive finite number")
+    return x
+
+
+def _check_result(result: Any, model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(_field(result, "t"), dtype=float)
+    q = np.asarray(_field(result, "q"), dtype=float)
+    names = tuple(_field(result, "joint_names"))
+    if names != tuple(model.joint_names):
+        raise ReplayError(
+            f"result.joint_names {list(names)} do not match the joints of model "
+            f"'{model.name}' {list(model.joint_names)}; replay a result with the model it "
+            "was computed with"
+        )
+    if t.ndim != 1 or t.shape[0] == 0:
+        raise ReplayError(f"result.t has shape {t.shape}; expected (N,) with N >= 1")
+    n = t.shape[0]
+    if q.shape != (n, model.nq):
+        raise ReplayError(f"result.q has shape {q.shape}; expected ({n}, {model.nq})")
+    if not np.all(np.isfinite(t)):
+        raise ReplayError(f"result.t[{int(np.flatnonzero(~np.isfinite(t))[0])}] is not finite")
+    if np.any(np.diff(t) < 0.0):
+        k = int(np.flatnonzero(np.diff(t) < 0.0)[0])
+        raise ReplayError(
+            f"result.t decreases at sample {k + 1} ({t[k]} -> {t[k + 1]}); expected "
+            "non-decreasing times"
+        )
+    if not np.all(np.isfinite(q)):
+        row, col = (int(i[0]) for i in np.nonzero(~np.isfinite(q)))
+        raise ReplayError(
+            f"result.q[{row}, {col}] is {q[row, col]} (t = {t[row]:g}); expected finite "
+            "configurations"
+        )
+    return t, q
+
+
+def contact_specs(
+    result: Any,
+    model: RobotModel,
+    contacts: Sequence[Mapping[str, Any]] | Mapping[str, Any] | None,
+) -> list[dict[str, Any]]:
+    """The contacts to draw, checked against the model.
+
+    Parameters
+    ----------
+    result : SimResult
+        Its ``metadata.contacts`` are used when ``contacts`` is None.
+    model : RobotModel
+        The robot (the contact joints must be its single-DOF joints).
+    contacts : sequence of mapping, mapping or None
+        ``{"joint": "d1", "d0": 0.5, "k": 500.0}`` per column of ``contact_force``; a
+        single mapping is one contact.
+
+    Returns
+    -------
+    list of dict
+        ``{"joint", "d0", "k", "column"}`` per contact (``k`` None if not given).
+
+    Raises
+    ------
+    ReplayError
+        A contact that is not a mapping, lacks ``joint`` or ``d0``, names an unknown or
+        multi-DOF joint, or has a non-finite ``d0``.
+    """
+    if contacts is None:
+        meta = getattr(result, "metadata", None)
+        contacts = list(meta.contacts) if isinstance(meta, RunMetadata) else []
+        source = "result.metadata.contacts"
+    else:
+        source = "contacts"
+    if isinstance(contacts, Mapping):
+        contacts = [contacts]
+    specs = []
+    for i, c in enumerate(contacts):
+        where = f"{source}[{i}]"
+        if not isinstance(c, Mapping):
+            raise ReplayError(
+                f"{where} is {c!r}; expected a mapping like {{'joint': 'd1', 'd0': 0.5}}"
+            )
+        if "joint" not in c or "d0" not in c:
+            missing = [k for k in ("joint", "d0") if k not in c]
+            raise ReplayError(f"{where} lacks {missing}; expected keys 'joint' and 'd0'")
+        joint = c["joint"]
+        if joint not in model.joint_names:
+            raise ReplayError(
+                f"{where}: joint {joint!r} is not a joint of '{model.name}'; joints are "
+                f"{list(model.joint_names)}"
+            )
+        jid = model.pin_model.getJointId(joint)
+        if model.pin_model.joints[jid].nq != 1 or model.pin_model.joints[jid].nv != 1:
+            raise ReplayError(
+                f"{where}: joint {joint!r} is not a single-DOF joint; expected a prismatic "
+                "or revolute contact joint"
+            )
+        d0 = c["d0"]
+        if isinstance(d0, bool) or not isinstance(d0, int | float | np.integer | np.floating):
+            raise ReplayError(f"{where}: d0 is {d0!r}; expected a number")
+        if not math.isfinite(float(d0)):
+            raise ReplayError(f"{where}: d0 is {d0!r}; expected a finite number")
+        k = c.get("k")
+        specs.append(
+            {"joint": str(joint), "d0": float(d0), "k": None if k is None else float(k),
+             "column": i}
+        )
+    return specs
+
+
+def _contact_forces(result: Any, n: int, n_contacts: int) -> np.ndarray:
+    if n_contacts == 0:
+        return np.zeros((n, 0))
+    f = np.asarray(_field(result, "contact_force"), dtype=float)
+    if f.ndim == 1:
+        f = f[:, None]
+    if f.ndim != 2 or f.shape[0] != n or f.shape[1] < n_contacts:
+        raise ReplayError(
+            f"result.contact_force has shape {f.shape}; expected ({n}, nc) with nc >= "
+            f"{n_contacts}, one column per contact"
+        )
+    return np.nan_to_num(f[:, :n_contacts], nan=0.0)
+
+
+def _desired_q(result: Any, q: np.ndarray) -> np.ndarray | None:
+    logs = getattr(result, "logs", None) or {}
+    if "q_des" not in logs:
+        return None
+    q_des = np.asarray(logs["q_des"], dtype=float)
+    if q_des.shape != q.shape:
+        raise ReplayError(
+            f"result.logs['q_des'] has shape {q_des.shape}; expected {q.shape} (one desired "
+            "value per joint and sample, NaN for 'none')"
+        )
+    return np.where(np.isnan(q_des), q, q_des)
+
+
+# ---------------------------------------------------------------------------- resampling
+def _frame_times(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
+    span = float(t[-1] - t[0])
+    # enough frames to reach the end of the run (the last one is clipped to t[-1])
+    n = math.ceil(span / speed * fps - 1e-9) + 1
+    if n > _MAX_FRAMES:
+        raise ReplayError(
+            f"{n} frames for {span:g} s at fps={fps:g} and speed={speed:g}; expected at most "
+            f"{_MAX_FRAMES} (lower fps or raise speed)"
+        )
+    times = t[0] + np.arange(n) * (speed / fps)
+    return np.minimum(times, t[-1])
+
+
+def _resample_q(model: RobotModel, t: np.ndarray, q: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Configurations at ``times``, by ``pinocchio.interpolate`` between neighbours."""
+    if t.shape[0] == 1:
+        return np.repeat(q[:1], times.shape[0], axis=0)
+    idx = np.clip(np.searchsorted(t, times, side="right") - 1, 0, t.shape[0] - 2)
+    out = np.empty((times.shape[0], q.shape[1]))
+    for k, (i, ts) in enumerate(zip(idx, times, strict=True)):
+        dt = t[i + 1] - t[i]
+        alpha = 0.0 if dt <= 0.0 else min(1.0, max(0.0, (ts - t[i]) / dt))
+        out[k] = pin.interpolate(model.pin_model, q[i], q[i + 1], alpha)
+    return out
+
+
+def _resample_columns(t: np.ndarray, x: np.ndarray, times: np.ndarray) -> np.ndarray:
+    if x.shape[1] == 0:
+        return np.zeros((times.shape[0], 0))
+    if t.shape[0] == 1:
+        return np.repeat(x[:1], times.shape[0], axis=0)
+    return np.column_stack([np.interp(times, t, x[:, j]) for j in range(x.shape[1])])
+
+
+# ---------------------------------------------------------------------------- the robot
+def _default_tool_frame(model: pin.Model) -> str:
+    for frame in reversed(list(model.frames)):
+        if frame.type == pin.FrameType.BODY:
+            return str(frame.name)
+    return str(model.frames[len(model.frames) - 1].name)
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    names = [str(f.name) for f in model.frames]
+    if name not in names:
+        raise ReplayError(
+            f"tool_frame {name!r} is not a frame of the model; frames are {names}"
+        )
+    # a link and its joint may share a name: prefer the BODY frame
+    for i, f in enumerate(model.frames):
+        if f.name == name and f.type == pin.FrameType.BODY:
+            return i
+    return names.index(name)
+
+
+def resolved_urdf(model: RobotModel) -> str:
+    """The model's URDF text with relative mesh filenames made paths under ``base_dir``.
+
+    A mesh ``filename`` with no scheme (``package://``, ``file://``, ...) and not absolute
+    is relative to the folder of the URDF file (``model.base_dir``); joining it here makes
+    the replay independent of the working directory and of ``package_dirs``.  The text is
+    returned unchanged when the model has no ``base_dir`` or no relative mesh path.
+
+    Parameters
+    ----------
+    model : RobotModel
+
+    Returns
+    -------
+    str
+        URDF text.
+    """
+    text = model.to_urdf()
+    if model.base_dir is None:
+        return text
+    root = etree.fromstring(text.encode("utf-8"))
+    changed = False
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename")
+        if name and "://" not in name and not Path(name).is_absolute():
+            mesh.set("filename", str(Path(model.base_dir) / name))
+            changed = True
+    if not changed:
+        return text
+    return etree.tostring(root, encoding="unicode")
+
+
+def geometry_model(model: RobotModel) -> pin.GeometryModel:
+    """The visual geometry of the model's URDF, as Pinocchio loads it.
+
+    ``package://`` mesh paths are resolved against ``model.package_dirs`` (each a folder
+    that contains the package), relative paths against ``model.base_dir``
+    (:func:`resolved_urdf`).
+
+    Parameters
+    ----------
+    model : RobotModel
+
+    Returns
+    -------
+    pinocchio.GeometryModel
+
+    Raises
+    ------
+    ReplayError
+        A mesh that cannot be found or read (the message names it and the folders).
+    """
+    dirs = [str(d) for d in model.package_dirs]
+    try:
+        return pin.buildGeomFromUrdfString(
+            model.pin_model, resolved_urdf(model), pin.GeometryType.VISUAL, package_dirs=dirs
+        )
+    except (ValueError, RuntimeError) as exc:
+        raise ReplayError(
+            f"the visual geometry of '{model.name}' could not be loaded: {exc} (package:// "
+            f"paths are resolved against package_dirs {dirs}, relative paths against "
+            f"base_dir {model.base_dir!r}, the folder of the URDF file)"
+        ) from None
+
+
+def _joint_axis_local(model: pin.Model, jid: int) -> np.ndarray:
+    """Unit axis of a single-DOF joint in its own frame (translation axis if prismatic)."""
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL)
+    s = np.array(J[:, model.joints[jid].idx_v])
+    lin, ang = s[:3], s[3:]
+    axis = ang if np.linalg.norm(ang) > 1e-12 else lin
+    return axis / np.linalg.norm(axis)
+
+
+def _frame_with_z(origin: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """A homogeneous transform at ``origin`` whose z axis is the unit vector ``z``."""
+    z = z / np.linalg.norm(z)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, origin
+    return T
+
+
+def _safe(name: str) -> str:
+    return name.replace("/", "_") or "_"
+
+
+def _framing(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre of the points' bounding box, and a camera distance that shows them all."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = (lo + hi) / 2.0
+    radius = max(float(np.max(np.linalg.norm(points - centre, axis=1))), 0.15)
+    return centre, radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
+
+
+# ---------------------------------------------------------------------------- the plan
+def plan_replay(
+    result: Any,
+    model: RobotModel,
+    *,
+    speed: float = 1.0,
+    fps: float = 30.0,
+    contacts: Sequence[Mapping[str, Any]] | Mapping[str, Any] | None = None,
+    tool_frame: str | None = None,
+    arrow_length: float = 0.3,
+) -> ReplayPlan:
+    """Everything to draw, computed with Pinocchio on a Data of its own.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (``t``, ``q``, ``joint_names``, ``contact_force``, ``logs["q_des"]``,
+        ``metadata.contacts``).
+    model : RobotModel
+        The robot the run was computed with.
+    speed : float, optional
+        Playback speed; 1 is real time.
+    fps : float, optional
+        Frames per second of playback.
+    contacts : sequence of mapping, mapping or None, optional
+        The contacts (see :func:`contact_specs`); default ``result.metadata.contacts``.
+    tool_frame : str, optional
+        Pinocchio frame of the tool; default the last ``BODY`` frame.
+    arrow_length : float, optional
+        Arrow length [m] at the largest contact force of the run.
+
+    Returns
+    -------
+    ReplayPlan
+
+    Raises
+    ------
+    ReplayError
+        A missing or malformed result field, a joint-name mismatch, an unknown tool frame
+        or contact joint, a bad option, a mesh that cannot be found.
+    """
+    speed = _positive(speed, "speed")
+    fps = _positive(fps, "fps")
+    arrow_length = _positive(arrow_length, "arrow_length")
+    t, q = _check_result(result, model)
+    specs = contact_specs(result, model, contacts)
+    forces = _contact_forces(result, t.shape[0], len(specs))
+    q_des = _desired_q(result, q)
+    pm = model.pin_model
+    data = pm.createData()
+    tool = tool_frame if tool_frame is not None else _default_tool_frame(pm)
+    fid = _frame_id(pm, tool)
+
+    times = _frame_times(t, fps, speed)
+    q_frames = _resample_q(model, t, q, times)
+    f_frames = _resample_columns(t, forces, times)
+
+    gmodel = geometry_model(model)
+    gdata = pin.GeometryData(gmodel)
+    n = times.shape[0]
+    poses = np.empty((gmodel.ngeoms, n, 4, 4))
+    tool_pos = np.empty((n, 3))
+    joint_rot = {s["joint"]: np.empty((n, 3, 3)) for s in specs}
+    joint_origins = np.empty((n, pm.njoints, 3))
+    for k in range(n):
+        pin.forwardKinematics(pm, data, q_frames[k])
+        pin.updateFramePlacements(pm, data)
+        pin.updateGeometryPlacements(pm, data, gmodel, gdata)
+        for g in range(gmodel.ngeoms):
+            poses[g, k] = gdata.oMg[g].homogeneous
+        tool_pos[k] = data.oMf[fid].translation
+        for name, rots in joint_rot.items():
+            rots[k] = data.oMi[pm.getJointId(name)].rotation
+        for j in range(pm.njoints):
+            joint_origins[k, j] = data.oMi[j].translation
+
+    visuals = [
+        PlannedVisual(
+            name=f"{g:02d}_{_safe(obj.name)}", geometry=obj.copy(),
+            rgba=np.clip(np.asarray(obj.meshColor, dtype=float), 0.0, 1.0), poses=poses[g],
+        )
+        for g, obj in enumerate(gmodel.geometryObjects)
+    ]
+
+    # paths: forward kinematics on the samples of the result (thinned)
+    stride = max(1, math.ceil(t.shape[0] / _MAX_PATH_POINTS))
+    rows = np.arange(0, t.shape[0], stride)
+    if rows[-1] != t.shape[0] - 1:
+        rows = np.append(rows, t.shape[0] - 1)
+
+    def tool_path(configs: np.ndarray) -> np.ndarray:
+        out = np.empty((rows.shape[0], 3))
+        for j, r in enumerate(rows):
+            pin.forwardKinematics(pm, data, configs[r])
+            out[j] = pin.updateFramePlacement(pm, data, fid).translation
+        return out
+
+    actual_path = tool_path(q)
+    desired_path = None if q_des is None else tool_path(q_des)
+
+    fmax = float(np.max(np.abs(f_frames))) if f_frames.size else 0.0
+    arrow_scale = arrow_length / fmax if fmax > 0.0 else 0.0
+    contact_plans = []
+    for i, s in enumerate(specs):
+        jid = pm.getJointId(s["joint"])
+        axis_local = _joint_axis_local(pm, jid)
+        q_ref = q_frames[0].copy()
+        q_ref[pm.joints[jid].idx_q] = s["d0"]
+        pin.forwardKinematics(pm, data, q_ref)
+        oMi = data.oMi[jid]
+        normal = oMi.rotation @ axis_local
+        origin = np.array(oMi.translation)
+        surface_pose = _frame_with_z(origin, normal)
+        # a rectangle around the tool path, in the plane's own axes
+        rel = (tool_pos - origin) @ surface_pose[:3, :2]
+        lo, hi = rel.min(axis=0) - 0.12, rel.max(axis=0) + 0.12
+        surface_pose[:3, 3] = origin + surface_pose[:3, :2] @ ((lo + hi) / 2.0)
+        size = np.maximum(hi - lo, 0.3)
+        # the force on the robot opposes the joint's motion into the surface
+        directions = -np.einsum("kij,j->ki", joint_rot[s["joint"]], axis_local)
+        arrows = np.stack([_frame_with_z(p, d) for p, d in zip(tool_pos, directions,
+                                                                 strict=True)])
+        contact_plans.append(
+            PlannedContact(
+                name=f"{i}_{_safe(s['joint'])}", joint=s["joint"], d0=s["d0"], k=s["k"],
+                column=s["column"], surface_pose=surface_pose,
+                surface_size=(float(size[0]), float(size[1])),
+                force=f_frames[:, s["column"]], arrow_poses=arrows,
+            )
+        )
+
+    points = [joint_origins.reshape(-1, 3), tool_pos, actual_path]
+    if desired_path is not None:
+        points.append(desired_path)
+    for c in contact_plans:  # the plates' corners
+        half = np.array(c.surface_size) / 2.0
+        corners = np.array([[sx * half[0], sy * half[1]] for sx in (-1, 1) for sy in (-1, 1)])
+        points.append(c.surface_pose[:3, 3] + corners @ c.surface_pose[:3, :2].T)
+    target, distance = _framing(np.concatenate(points))
+    direction = np.asarray(CAMERA_DIRECTION) / np.linalg.norm(CAMERA_DIRECTION)
+    reach = float(np.max(np.linalg.norm(np.concatenate(points), axis=1)))
+    return ReplayPlan(
+        frame_times=times, fps=fps, speed=speed, tool_frame=str(pm.frames[fid].name),
+        visuals=visuals, contacts=contact_plans, tool_positions=tool_pos,
+        desired_path=desired_path, actual_path=actual_path,
+        camera_position=target + direction * distance, camera_target=target,
+        arrow_scale=arrow_scale, arrow_radius=max(0.004, 0.015 * max(reach, 0.3)),
+    )

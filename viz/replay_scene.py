@@ -1,0 +1,269 @@
+"""Drawing a :class:`~scara_pin.viz.replay_plan.ReplayPlan` into a meshcat scene.
+
+Boxes, cylinders and spheres of the URDF become meshcat primitives, mesh files (``.dae``,
+``.obj``, ``.stl``; other formats through the triangles Pinocchio loaded) meshcat meshes
+(:func:`visual_shapes`); the contact surfaces are translucent plates, the contact forces
+red arrows, the desired and actual tool paths green and orange lines; the motion is one
+``meshcat.animation.Animation`` (:func:`draw`).
+
+meshcat 0.3.2 (the newest release) notes, each guarded by a test in
+``tests/test_replay.py``:
+
+* the camera *target* cannot be set (it stays at the world origin) and image capture
+  needs a connected browser; the camera is placed through the scene-tree property
+  ``/Cameras/default/rotated/<object>`` ``position`` (three.js y-up axes);
+* ``ObjMeshGeometry(...)``/``DaeMeshGeometry(...)`` constructors are broken;
+  ``meshcat.geometry.MeshGeometry(contents, format)`` is used instead;
+* the animation track of a transform holds position and quaternion only (no scale):
+  mesh scales and the cylinders' axis change sit on a static child node.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import coal
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation
+
+from .replay_plan import ReplayError, ReplayPlan
+
+__all__ = [
+    "CAMERA_PATH",
+    "ROOT",
+    "TINY",
+    "arrow_parts",
+    "camera_local",
+    "draw",
+    "material",
+    "visual_shape",
+    "visual_shapes",
+]
+
+#: Path of the default camera object in meshcat's scene tree.
+CAMERA_PATH = "/Cameras/default/rotated/<object>"
+#: Root of everything the replay draws.
+ROOT = "/meshcat/replay"
+#: Smallest scale given to a node (three.js cannot invert a zero scale).
+TINY = 1e-6
+
+_DESIRED_COLOR = 0x22CC44
+_ACTUAL_COLOR = 0xFF8800
+_SURFACE_COLOR = (0.30, 0.75, 0.85, 0.45)
+_ARROW_COLOR = (0.90, 0.10, 0.10, 1.0)
+_PLATE_THICKNESS = 0.005
+
+
+def _rot_x90() -> np.ndarray:
+    """Rotation taking three.js's cylinder axis (y) onto the URDF cylinder axis (z)."""
+    T = np.eye(4)
+    T[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]
+    return T
+
+
+def _translate(x: float, y: float, z: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def visual_shape(obj: pin.GeometryObject) -> tuple[Any, np.ndarray]:
+    """meshcat geometry and static intrinsic transform of one Pinocchio visual.
+
+    Parameters
+    ----------
+    obj : pinocchio.GeometryObject
+        A visual as :func:`~scara_pin.viz.replay_plan.geometry_model` loaded it.
+
+    Returns
+    -------
+    geometry : meshcat.geometry.Geometry
+    intrinsic : numpy.ndarray, shape (4, 4)
+        Transform of the shape in the visual's frame: the mesh scale, and for cylinders
+        and cones the turn of three.js's y axis onto the URDF's z axis.
+
+    Raises
+    ------
+    ReplayError
+        A geometry that cannot be drawn.
+    """
+    geom = obj.geometry
+    scale = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
+    if isinstance(geom, coal.Box):
+        return mg.Box((2.0 * np.asarray(geom.halfSide)).tolist()), scale
+    if isinstance(geom, coal.Sphere):
+        return mg.Sphere(float(geom.radius)), scale
+    if isinstance(geom, coal.Cylinder | coal.Capsule):
+        return mg.Cylinder(2.0 * float(geom.halfLength), float(geom.radius)), scale @ _rot_x90()
+    if isinstance(geom, coal.Cone):
+        cone = mg.Cylinder(2.0 * float(geom.halfLength), radiusTop=0.0,
+                           radiusBottom=float(geom.radius))
+        return cone, scale @ _rot_x90()
+    mesh_path = str(obj.meshPath)
+    suffix = Path(mesh_path).suffix.lower()
+    if suffix in (".dae", ".obj") and Path(mesh_path).is_file():
+        text = Path(mesh_path).read_text(encoding="utf-8", errors="replace")
+        return mg.MeshGeometry(text, suffix[1:]), scale
+    if suffix == ".stl" and Path(mesh_path).is_file():
+        return mg.StlMeshGeometry.from_file(mesh_path), scale
+    if isinstance(geom, coal.BVHModelBase) and geom.num_tris > 0:
+        vertices = np.asarray(geom.vertices(), dtype=np.float32)
+        faces = np.array(
+            [[geom.tri_indices(i)[j] for j in range(3)] for i in range(geom.num_tris)],
+            dtype=np.uint32,
+        )
+        # Pinocchio has already applied meshScale to the vertices it loaded
+        return mg.TriangularMeshGeometry(vertices, faces), np.eye(4)
+    raise ReplayError(
+        f"visual '{obj.name}': geometry {type(geom).__name__} ({mesh_path!r}) cannot be "
+        "drawn; expected a box, cylinder, sphere or a .dae/.obj/.stl mesh"
+    )
+
+
+def visual_shapes(plan: ReplayPlan) -> list[tuple[Any, np.ndarray]]:
+    """:func:`visual_shape` of every visual of the plan (before any server is started).
+
+    Parameters
+    ----------
+    plan : ReplayPlan
+
+    Returns
+    -------
+    list of (meshcat.geometry.Geometry, numpy.ndarray)
+        In the order of ``plan.visuals``.
+    """
+    return [visual_shape(v.geometry) for v in plan.visuals]
+
+
+def material(rgba: Sequence[float]) -> Any:
+    """A Phong material of the colour ``rgba`` (translucent when alpha < 1).
+
+    Parameters
+    ----------
+    rgba : sequence of float
+        Red, green, blue and optionally alpha, each in [0, 1].
+
+    Returns
+    -------
+    meshcat.geometry.MeshPhongMaterial
+    """
+    r, g, b = (round(255 * float(c)) for c in rgba[:3])
+    alpha = float(rgba[3]) if len(rgba) > 3 else 1.0
+    return mg.MeshPhongMaterial(color=(r << 16) | (g << 8) | b, opacity=alpha,
+                                transparent=alpha < 1.0)
+
+
+def camera_local(position_world: Sequence[float]) -> list[float]:
+    """World coordinates (z up) in the frame of ``/Cameras/default/rotated`` (three.js, y up).
+
+    Parameters
+    ----------
+    position_world : sequence of float
+        A point (x, y, z) in world coordinates.
+
+    Returns
+    -------
+    list of float
+        ``[x, z, -y]``.
+    """
+    x, y, z = (float(c) for c in position_world)
+    return [x, z, -y]
+
+
+def arrow_parts(length: float, head: float) -> tuple[list[float], list[float], list[float]]:
+    """Shaft scale, head position and head scale of an arrow of total ``length``.
+
+    The shaft is a unit cylinder scaled along z; the head, a cone of height ``head``, sits
+    on it and shrinks when the arrow is shorter than the head.
+
+    Parameters
+    ----------
+    length : float
+        Total arrow length [m].
+    head : float
+        Height of the full-size head [m].
+
+    Returns
+    -------
+    shaft_scale, head_position, head_scale : list of float
+    """
+    s = min(1.0, length / head) if head > 0 else 0.0
+    shaft = max(length - s * head, TINY)
+    return [1.0, 1.0, shaft], [0.0, 0.0, max(length - s * head, 0.0)], [max(s, TINY)] * 3
+
+
+def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -> None:
+    """Send the scene and its animation to a ``meshcat.Visualizer``.
+
+    Parameters
+    ----------
+    vis : meshcat.Visualizer
+        Connected visualizer.
+    plan : ReplayPlan
+        What to draw.
+    shapes : sequence of (geometry, intrinsic)
+        :func:`visual_shapes` of the plan.
+    """
+    root = vis[ROOT]
+    vis[CAMERA_PATH].set_property("position", camera_local(plan.camera_position))
+
+    for v, (geometry, intrinsic) in zip(plan.visuals, shapes, strict=True):
+        node = root["robot"][v.name]
+        node["shape"].set_object(geometry, material(v.rgba))
+        node["shape"].set_transform(intrinsic)
+        node.set_transform(v.poses[0])
+
+    head = 4.0 * plan.arrow_radius
+    for c in plan.contacts:
+        node = root["contacts"][c.name]
+        plate = node["surface"]
+        plate.set_object(mg.Box([*c.surface_size, _PLATE_THICKNESS]), material(_SURFACE_COLOR))
+        # the plate lies beyond the surface (on the side the joint moves into)
+        plate.set_transform(c.surface_pose @ _translate(0.0, 0.0, _PLATE_THICKNESS / 2.0))
+        arrow = node["force"]
+        arrow["shaft"]["body"].set_object(mg.Cylinder(1.0, plan.arrow_radius),
+                                          material(_ARROW_COLOR))
+        arrow["shaft"]["body"].set_transform(_translate(0.0, 0.0, 0.5) @ _rot_x90())
+        arrow["head"]["cone"].set_object(
+            mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.0 * plan.arrow_radius),
+            material(_ARROW_COLOR),
+        )
+        arrow["head"]["cone"].set_transform(_translate(0.0, 0.0, head / 2.0) @ _rot_x90())
+        arrow.set_transform(c.arrow_poses[0])
+        shaft, head_pos, head_scale = arrow_parts(abs(c.force[0]) * plan.arrow_scale, head)
+        arrow["shaft"].set_property("scale", shaft)
+        arrow["head"].set_property("position", head_pos)
+        arrow["head"].set_property("scale", head_scale)
+
+    paths = root["tool_path"]
+    if plan.desired_path is not None:
+        paths["desired"].set_object(mg.Line(
+            mg.PointsGeometry(plan.desired_path.T.astype(np.float32)),
+            mg.LineBasicMaterial(color=_DESIRED_COLOR, linewidth=2.0),
+        ))
+    paths["actual"].set_object(mg.Line(
+        mg.PointsGeometry(plan.actual_path.T.astype(np.float32)),
+        mg.LineBasicMaterial(color=_ACTUAL_COLOR, linewidth=1.0),
+    ))
+
+    if plan.n_frames < 2:
+        return
+    anim = Animation(default_framerate=plan.fps)
+    for k in range(plan.n_frames):
+        with anim.at_frame(root, k) as frame:
+            for v in plan.visuals:
+                frame["robot"][v.name].set_transform(v.poses[k])
+            for c in plan.contacts:
+                arrow = frame["contacts"][c.name]["force"]
+                arrow.set_transform(c.arrow_poses[k])
+                shaft, head_pos, head_scale = arrow_parts(
+                    abs(c.force[k]) * plan.arrow_scale, head
+                )
+                arrow["shaft"].set_property("scale", "vector3", shaft)
+                arrow["head"].set_property("position", "vector3", head_pos)
+                arrow["head"].set_property("scale", "vector3", head_scale)
+    vis.set_animation(anim, play=True, repetitions=1)
