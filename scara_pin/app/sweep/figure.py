@@ -1,0 +1,63 @@
+"""The sweep's figure: histograms of the metrics, and holds/fails against each varied key."""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .plan import SweepPlan
+from .report import holds, table_columns
+
+__all__ = ["sweep_figure"]
+
+
+def sweep_figure(plan: SweepPlan, rows: list[dict[str, Any]]) -> bytes:
+    """The figure ``sweep.png``, as PNG bytes.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep's plan (what varied).
+    rows : list of dict
+        The rows, in sample order.
+
+    Returns
+    -------
+    bytes
+    """
+    metrics = [k for k in table_columns(rows) if k.startswith(("steady_max_abs_error.",
+                                                          "final_force"))][:6]
+    nv = len(plan.vary)
+    ncols = max(len(metrics), nv, 1)
+    fig = Figure(figsize=(3.2 * ncols, 6))
+    FigureCanvasAgg(fig)
+    ok = np.array([holds(r) for r in rows])
+    for i, m in enumerate(metrics):
+        ax = fig.add_subplot(2, ncols, i + 1)
+        vals = np.array([r.get(m, np.nan) for r in rows], dtype=float)
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            ax.hist(vals, bins=min(30, max(5, vals.size // 2)), color="tab:blue")
+        ax.set_title(m, fontsize=8)
+    for j, d in enumerate(plan.vary):
+        ax = fig.add_subplot(2, ncols, ncols + j + 1)
+        x = np.array([r.get(f"vary.{d.key}") for r in rows], dtype=object)
+        try:
+            xf = x.astype(float)
+            ax.scatter(xf, ok.astype(float) + np.linspace(-0.03, 0.03, len(xf)), s=10,
+                       c=np.where(ok, "tab:green", "tab:red"))
+        except (TypeError, ValueError):
+            labels = sorted({str(v) for v in x})
+            xi = [labels.index(str(v)) for v in x]
+            ax.scatter(xi, ok.astype(float), s=10, c=np.where(ok, "tab:green", "tab:red"))
+            ax.set_xticks(range(len(labels)), labels, fontsize=7)
+        ax.set_yticks([0, 1], ["fails", "holds"])
+        ax.set_xlabel(d.key, fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return buf.getvalue()
