@@ -111,12 +111,6 @@ def _canonicals(target: str) -> list[str]:
     return list(dict.fromkeys(f for f in found if f))
 
 
-def _canonical(target: str) -> str | None:
-    """Where the object that ``target`` names (as Python looks it up) is defined."""
-    found = _canonicals(target)
-    return found[0] if found else None
-
-
 def _reexported(module) -> list[str]:
     """The names of ``module.__all__`` defined elsewhere, as targets relative to ``module``."""
     package = module.__name__
@@ -124,10 +118,14 @@ def _reexported(module) -> list[str]:
     for name in getattr(module, "__all__", ()):
         obj = getattr(module, name, None)
         where = _defined_at(obj)
-        if where is None and not name.startswith("__"):  # a constant: who holds it
-            holders = sorted(m for m, mod in list(sys.modules.items())
-                             if m.startswith(package + ".") and getattr(mod, name, None) is obj)
-            where = f"{holders[0]}.{name}" if holders else None
+        if where is None and not name.startswith("__"):
+            # a constant: the submodule that holds it, preferably one that exports it
+            holders = sorted(
+                (name not in getattr(mod, "__all__", ()), m.count("."), m)
+                for m, mod in list(sys.modules.items())
+                if m.startswith(package + ".") and getattr(mod, name, None) is obj
+            )
+            where = f"{holders[0][2]}.{name}" if holders else None
         if where and where != f"{package}.{name}":
             # relative to the current module, as autosummary asks
             targets.append(where.removeprefix(package + ".") if where.startswith(package + ".")
