@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.app.scenario import Built, build, load_scenario
+from scara_pin.app.build import Built, build
+from scara_pin.app.scenario import load_scenario
 from scara_pin.plant import Plant
 
 __all__ = [

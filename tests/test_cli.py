@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from scara_pin import SimResult
+from scara_pin.app.build import build
 from scara_pin.app.cli import main
-from scara_pin.app.scenario import apply_set, build, load_scenario, packaged_scenarios
+from scara_pin.app.scenario import load_scenario, packaged_scenarios
+from scara_pin.app.setlang import apply_set
 from scara_pin.errors import ScenarioError
 
 SUMMARY_KEYS = {

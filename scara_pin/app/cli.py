@@ -17,9 +17,10 @@ from typing import NoReturn
 from scara_pin.errors import ScaraPinError
 from scara_pin.viz import summary_table
 
+from .build import build
 from .replay_run import replay_run
 from .runner import bounds_of, run_scenario, sliding_report
-from .scenario import build, load_scenario
+from .scenario import load_scenario
 from .sweep import sweep_main
 
 __all__ = ["main"]

@@ -24,8 +24,9 @@ from scara_pin.simulate import simulate
 from scara_pin.viz import replay as make_replay
 from scara_pin.viz import write_figures
 
+from .build import Built, build
 from .metrics import summarize
-from .scenario import Built, Scenario, build
+from .schema import Scenario
 
 __all__ = [
     "PAPER_FIGURES",

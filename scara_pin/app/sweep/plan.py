@@ -20,7 +20,9 @@ import numpy as np
 
 from scara_pin.errors import ScenarioError
 
-from ..scenario import apply_set, build, load_scenario, parse_value, validate_scenario
+from ..build import build
+from ..scenario import load_scenario, validate_scenario
+from ..setlang import apply_set, parse_value
 
 __all__ = ["Distribution", "SweepPlan", "parse_vary", "plan_sweep", "toml_value"]
 

@@ -1,0 +1,92 @@
+"""The ``--set`` language: ``dotted.key=value`` assignments to raw scenario data.
+
+Values are read as TOML values (:func:`parse_value`, also used by ``--vary``);
+:func:`apply_set` applies one assignment to the data read from a scenario file, before
+validation.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from typing import Any
+
+from scara_pin.errors import ScenarioError
+
+__all__ = ["apply_set", "parse_value"]
+
+
+def parse_value(text: str) -> Any:
+    """Read one ``--set`` or ``--vary`` value as TOML; a bare word is a string.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    value
+    """
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare string
+
+
+def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
+    """Apply one ``dotted.key=value`` assignment to raw scenario data (a copy is returned).
+
+    The value is read as a TOML value (``1e-3``, ``[1, 2]``, ``true``, ``"text"``); a
+    bare word is a string.  List elements are addressed by index
+    (``controller.laws.0.beta=0.8``).  Override keys, which contain dots themselves, go
+    last: ``plant.overrides.link3.mass=0.3``.
+
+    Parameters
+    ----------
+    data : dict
+    assignment : str
+
+    Returns
+    -------
+    dict
+    """
+    if "=" not in assignment:
+        raise ScenarioError(f"--set {assignment!r}: expected KEY=VALUE, e.g. dt=1e-4")
+    key, _, text = assignment.partition("=")
+    key = key.strip()
+    if not key:
+        raise ScenarioError(f"--set {assignment!r}: empty key")
+    value = parse_value(text.strip())
+    out = copy.deepcopy(data)
+    parts = key.split(".")
+    node: Any = out
+    i = 0
+    while i < len(parts) - 1:
+        part = parts[i]
+        if isinstance(node, dict) and part == "overrides":
+            node = node.setdefault("overrides", {})
+            node[".".join(parts[i + 1:])] = value
+            return out
+        if isinstance(node, list):
+            try:
+                node = node[int(part)]
+            except (ValueError, IndexError):
+                raise ScenarioError(
+                    f"--set {key}: '{part}' is not an index of a list of {len(node)} items"
+                ) from None
+        elif isinstance(node, dict):
+            node = node.setdefault(part, {})
+        else:
+            raise ScenarioError(f"--set {key}: '{parts[i - 1]}' is a value, not a table")
+        i += 1
+    last = parts[-1]
+    if isinstance(node, list):
+        try:
+            node[int(last)] = value
+        except (ValueError, IndexError):
+            raise ScenarioError(f"--set {key}: '{last}' is not an index of the list") from None
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(f"--set {key}: '{parts[-2]}' is a value, not a table")
+    return out
