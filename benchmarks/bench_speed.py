@@ -44,12 +44,6 @@ if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import pinocchio as pin
-from scara_pin.controllers import (
-    ComputedTorquePD,
-    IntegralSlidingModeForce,
-    SlidingModeTracker,
-    Trajectory,
-)
 
 from benchmarks._common import (
     fmt,
@@ -69,7 +63,13 @@ from benchmarks.paper_setup import (
     paper_setup,
     paper_trajectory,
 )
-from scara_pin import Law, RobotModel, simulate
+from scara_pin import Law, RobotModel, Sinusoid, dynamics, simulate
+from scara_pin.controllers import (
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Trajectory,
+)
 from scara_pin.setvalued import implicit_switch, norm_kernel, sgn_pivot, solve_norm
 
 T_FINAL = 20.0
@@ -346,7 +346,7 @@ def breakdown(res) -> dict[str, float]:
     x3, xi3 = np.empty(3), np.empty(3)
     st3 = np.zeros(3)
     traj = paper_trajectory()
-    sig = plant._disturbance_signals[0][1]
+    sig = Sinusoid(0.3)  # the paper's w1
     items = {
         "pin.aba": lambda: pin.aba(pm, pd, q, v, ext),
         "pin.computeMinverse": lambda: pin.computeMinverse(pm, pd, q),
@@ -359,14 +359,14 @@ def breakdown(res) -> dict[str, float]:
         "Sinusoid.__call__": lambda: sig(t),
         "Plant.contact_force": lambda: plant.contact_force(q),
         "Plant.step (whole)": lambda: plant.step(t, q, v, tau, h),
-        "RobotModel._mass_matrix": lambda: model._mass_matrix(q),
+        "dynamics.mass_matrix": lambda: dynamics.mass_matrix(pm, pd, q),
         "solve_norm (3x3, sliding: |b/c|<=1)": lambda: solve_norm(M3, b_in, c3),
         "solve_norm (3x3, reaching: Newton)": lambda: solve_norm(M3, b3, c3),
         "setvalued.norm_kernel alone (sliding)": lambda: norm_kernel(M3, b_in, c3, x3, xi3,
                                                                      1e-14, 100),
         "np.any(c <= 0) (check in solve_norm)": lambda: np.any(c3 <= 0.0),
         "implicit_switch (3x3 sign, estimate + solve)": lambda: implicit_switch(
-            model._mass_matrix(q), np.arange(3), b3, None, 1.0 - 1e-3 * np.full(3, 40.0),
+            dynamics.mass_matrix(pm, pd, q), np.arange(3), b3, None, 1.0 - 1e-3 * np.full(3, 40.0),
             np.array([0.6, 0.6, 0.7]), 1e-3, False, st3, np.zeros(3)),
         "Trajectory.sinusoids evaluate": lambda: traj(t),
     }

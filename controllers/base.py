@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from scara_pin import dynamics
 from scara_pin.control import Law, LawState
 from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel
@@ -107,7 +108,7 @@ def joint_torque(
     parts = tuple(parts)
     for sel, a_ref, _ in parts:
         a[sel] = a_ref
-    rnea = pin.rnea(pin_model, data, q, v, a)
+    rnea = dynamics.rnea(pin_model, data, q, v, a)
     tau = np.zeros(nv)
     for sel, _, extra in parts:
         tau[sel] = rnea[sel] if extra is None else rnea[sel] + extra
@@ -171,7 +172,7 @@ class JointLaw(Law):
         LawState
         """
         state = super().initial_state(period)
-        state.data = self.model.pin_model.createData()
+        state.data = self.model.create_data()
         state.a = np.zeros(self.nv)
         return state
 

@@ -36,8 +36,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
+from scara_pin import dynamics
 from scara_pin.control import LawState
 from scara_pin.errors import ModelError, ScaraPinError
 from scara_pin.model import RobotModel
@@ -209,7 +209,7 @@ class SlidingLaw(JointLaw):
         s_prev, M_prev, xi_prev = state["s_prev"], state["M_prev"], state["xi_prev"]
         prev = (s_prev, M_prev, xi_prev) if (has_prev and self.disturbance_estimation) else None
         xi, M = implicit_switch(
-            pin.crba(self.model.pin_model, state.data, q), self.joint_idx, s, prev,
+            dynamics.mass_matrix(self.model.pin_model, state.data, q), self.joint_idx, s, prev,
             state.one_minus_Tlam, self.beta, T, self.switching == "unit_vector",
             state["status"], state["p_hat"])
         s_prev[:] = s
@@ -222,7 +222,7 @@ class SlidingLaw(JointLaw):
         """The one-joint case in floats: sign and unit vector coincide."""
         T = state.period
         i = int(self.joint_idx[0])
-        m = float(pin.crba(self.model.pin_model, state.data, q)[i, i])
+        m = float(dynamics.mass_matrix(self.model.pin_model, state.data, q)[i, i])
         si = float(s[0])
         a = float(state.one_minus_Tlam[0])
         beta = float(self.beta[0])

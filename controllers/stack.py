@@ -109,7 +109,7 @@ class Stack(Law):
         """
         state = LawState(period)
         state.children = tuple(c.initial_state(period) for c in self.controllers)
-        state.data = self.model.pin_model.createData()
+        state.data = self.model.create_data()
         state.a = np.zeros(self.nv)
         state.views = None  # each law's view of the log rows, made at the first sample
         return state

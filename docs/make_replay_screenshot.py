@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-from scara_pin.viz import replay
 
 from scara_pin import RobotModel, RunMetadata, SimResult
+from scara_pin.viz import replay
 
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",

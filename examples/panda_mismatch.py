@@ -13,9 +13,9 @@ import io
 from pathlib import Path
 
 import numpy as np
-from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
 
 from scara_pin import CoulombFriction, Plant, RobotModel, simulate
+from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
 from scara_pin.io import atomic_write_bytes
 
 ARM = [f"panda_joint{i}" for i in range(1, 8)]

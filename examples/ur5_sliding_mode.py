@@ -11,10 +11,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
-from scara_pin.viz import replay
 
 from scara_pin import CoulombFriction, Plant, RobotModel, Sinusoid, simulate
+from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
+from scara_pin.viz import replay
 
 TRACKED = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
 WRIST = ["wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]

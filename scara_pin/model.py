@@ -153,7 +153,7 @@ class RobotModel:
             name=name,
             gravity=gravity,
             package_dirs=package_dirs,
-            base_dir=None if path is None else path.parent,
+            base_dir=None if path is None else path.resolve().parent,
             overrides=overrides,
         )
 
@@ -412,10 +412,6 @@ class RobotModel:
         numpy.ndarray, shape (nv, nv)
         """
         return dynamics.mass_matrix(self._model, self._data, _check_shape("q", q, self.nq))
-
-    # kept until plant.py uses scara_pin.dynamics
-    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        return dynamics.mass_matrix(self._model, self._data, q)
 
     def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:
         """C(q, v) v + g(q) by RNEA.

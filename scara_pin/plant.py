@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from . import dynamics
 from .errors import ModelError, ScaraPinError, SolverError
 from .model import RobotModel
 from .setvalued import coulomb_step
@@ -286,10 +287,8 @@ class Plant:
         self._coulomb_idx = tuple(int(i) for i in np.flatnonzero(self._coulomb))
         self._status = np.zeros(model.nv)  # partition of the last step (warm start)
         self._nv = model.nv
-        self._pin = (model.pin_model, model.pin_model.createData())  # the plant's own workspace
+        self._pin = (model.pin_model, model.create_data())  # the plant's own workspace
         self._max_pivots = 10 * model.nv + 20
-        probe = pin.computeMinverse(pm, self._pin[1], model.neutral())
-        self._minv_full = bool(np.array_equal(probe, probe.T))
 
     # -------------------------------------------------------------- pieces
     @property
@@ -385,7 +384,8 @@ class Plant:
         """
         if not self.contacts and not self._has_viscous:
             return math.inf
-        Minv = np.linalg.inv(self.model._mass_matrix(np.asarray(q, dtype=float)))
+        pm, pd = self._pin
+        Minv = dynamics.minverse(pm, pd, np.asarray(q, dtype=float))
         h = math.inf
         for _, iv, k, _ in self._contact_idx:
             omega = math.sqrt(k * Minv[iv, iv])
@@ -459,9 +459,7 @@ class Plant:
         # W = h M^-1 diag(alpha) (Pinocchio's O(n) computeMinverse).  The partition of the
         # previous step is the warm start: usually the solve is a single pass.
         a = pin.aba(pm, pd, q, v, ext)
-        Minv = pin.computeMinverse(pm, pd, q)
-        if not self._minv_full:
-            Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        Minv = dynamics.minverse(pm, pd, q)
         v_next = np.empty(self._nv)
         fric = np.empty(self._nv)
         if coulomb_step(v, a, Minv, self.alpha, float(h), self._coulomb, self._status,

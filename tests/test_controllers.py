@@ -6,14 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from scara_pin.controllers import (
-    ComputedTorquePD,
-    IntegralSlidingModeForce,
-    SlidingModeTracker,
-    Stack,
-    Trajectory,
-    check_sliding_conditions,
-)
 
 from scara_pin import (
     CoulombFriction,
@@ -25,6 +17,14 @@ from scara_pin import (
     StepSizeError,
     UnilateralSpring,
     simulate,
+)
+from scara_pin.controllers import (
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Stack,
+    Trajectory,
+    check_sliding_conditions,
 )
 
 # Section IV of the paper

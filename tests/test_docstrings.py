@@ -11,10 +11,9 @@ import pytest
 
 def _modules() -> list[str]:
     """Every module of the installed package, the laws and the visualisation included."""
+    import scara_pin
     import scara_pin.controllers
     import scara_pin.viz
-
-    import scara_pin
 
     names = ["scara_pin"]
     for pkg in (scara_pin, scara_pin.controllers, scara_pin.viz):

@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from scara_pin.viz.figures import summary_table, write_figures
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.results import RunMetadata, SimResult
+from scara_pin.viz.figures import summary_table, write_figures
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"  # PNG specification, section 5.2
 PAPER_NAMES = {"q1": "fig3_q1.png", "q2": "fig4_q2.png", "q3": "fig5_q3.png",

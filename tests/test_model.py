@@ -346,3 +346,13 @@ def test_relative_and_wildcard_overrides():
         RobotModel.scara({"link1.mass": "*1,3"})
     with pytest.raises(OverrideError, match=r"override '\*.colour': no field 'colour'"):
         RobotModel.scara({"*.colour": 1})
+
+
+def test_base_dir_of_a_relative_urdf_path_is_absolute(tmp_path, monkeypatch):
+    """Relative mesh paths are resolved against it later, from any working directory."""
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    (folder / "scara.urdf").write_bytes(scara_urdf_path().read_bytes())
+    monkeypatch.chdir(tmp_path)
+    model = RobotModel.from_urdf("robot/scara.urdf")
+    assert model.base_dir == str(folder.resolve())

@@ -11,13 +11,6 @@ import math
 
 import numpy as np
 import pytest
-from scara_pin.controllers import (
-    ComputedTorquePD,
-    IntegralSlidingModeForce,
-    SlidingModeTracker,
-    Stack,
-    Trajectory,
-)
 
 from scara_pin import (
     CoulombFriction,
@@ -29,6 +22,13 @@ from scara_pin import (
     StepSizeError,
     UnilateralSpring,
     simulate,
+)
+from scara_pin.controllers import (
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Stack,
+    Trajectory,
 )
 
 Q0 = np.array([math.pi / 4] * 3 + [0.0])

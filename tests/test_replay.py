@@ -32,18 +32,6 @@ from meshcat.commands import SetAnimation, SetProperty, SetTransform
 from meshcat.path import Path as MPath
 from meshcat.visualizer import ViewerWindow
 from PIL import Image
-from scara_pin.viz import ReplayError, ReplayInfo, meshcat_server, replay
-from scara_pin.viz.meshcat_server import MeshcatServer, MeshcatServerError
-from scara_pin.viz.replay_html import TARGET_MARKER, with_orbit_target
-from scara_pin.viz.replay_plan import contact_specs, plan_replay, resolved_urdf
-from scara_pin.viz.replay_scene import (
-    CAMERA_PATH,
-    ROOT,
-    TINY,
-    arrow_parts,
-    camera_local,
-    visual_shapes,
-)
 
 from scara_pin import (
     MetadataError,
@@ -57,6 +45,18 @@ from scara_pin import (
 from scara_pin.app.cli import main as cli_main
 from scara_pin.app.replay_run import replay_run
 from scara_pin.results import SimResult
+from scara_pin.viz import ReplayError, ReplayInfo, meshcat_server, replay
+from scara_pin.viz.meshcat_server import MeshcatServer, MeshcatServerError
+from scara_pin.viz.replay_html import TARGET_MARKER, with_orbit_target
+from scara_pin.viz.replay_plan import contact_specs, plan_replay, resolved_urdf
+from scara_pin.viz.replay_scene import (
+    CAMERA_PATH,
+    ROOT,
+    TINY,
+    arrow_parts,
+    camera_local,
+    visual_shapes,
+)
 
 umsgpack = pytest.importorskip("umsgpack")  # ships with meshcat
 

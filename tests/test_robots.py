@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scara_pin.controllers import SlidingModeTracker, Trajectory
 
 from scara_pin import ModelError, OverrideError, RobotModel
 from scara_pin.app.cli import main
+from scara_pin.controllers import SlidingModeTracker, Trajectory
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
