@@ -113,6 +113,9 @@ class _SourceTreeFinder(_abc.MetaPathFinder):
 
 def _install_source_tree_finder() -> None:
     here = _Path(__file__).resolve().parent
+    pyproject = here.parent / "pyproject.toml"  # only in scara-pin's own source tree
+    if not (pyproject.is_file() and 'name = "scara-pin"' in pyproject.read_text("utf-8")):
+        return
     packages = {
         f"{__name__}.{sub}": here.parent / sub / "__init__.py"
         for sub in ("controllers", "viz")
