@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -26,7 +27,7 @@ from pydantic import (
     model_validator,
 )
 
-__all__ = ["RobotSpec", "Scenario"]
+__all__ = ["ObjectivesSpec", "RobotSpec", "Scenario"]
 
 # ---------------------------------------------------------------- numbers with pi
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
@@ -55,9 +56,34 @@ def _number(value: Any) -> Any:
     return value
 
 
-Num = Annotated[float, BeforeValidator(_number)]
-PosNum = Annotated[float, BeforeValidator(_number), Field(gt=0)]
-NonNegNum = Annotated[float, BeforeValidator(_number), Field(ge=0)]
+def _finite(x: float) -> float:
+    if not math.isfinite(x):
+        raise ValueError(f"must be a finite number, got {x}")
+    return x
+
+
+def _positive(x: float) -> float:
+    if not (_finite(x) > 0.0):
+        raise ValueError(f"must be > 0, got {x:g}")
+    return x
+
+
+def _nonnegative(x: float) -> float:
+    if not (_finite(x) >= 0.0):
+        raise ValueError(f"must be >= 0, got {x:g}")
+    return x
+
+
+def _at_least_one(n: int) -> int:
+    if n < 1:
+        raise ValueError(f"must be a whole number >= 1, got {n}")
+    return n
+
+
+# every number of a scenario is finite; the messages say the range it must be in
+Num = Annotated[float, BeforeValidator(_number), AfterValidator(_finite)]
+PosNum = Annotated[float, BeforeValidator(_number), AfterValidator(_positive)]
+NonNegNum = Annotated[float, BeforeValidator(_number), AfterValidator(_nonnegative)]
 Gain = PosNum | list[PosNum]
 JointValues = NonNegNum | list[NonNegNum] | dict[str, NonNegNum]
 
@@ -130,21 +156,50 @@ class PlantSpec(_Strict):
 
 class SinusoidsTrajectory(_Strict):
     type: Literal["sinusoids"]
-    amplitude: list[Num]
+    amplitude: list[Num] = Field(min_length=1)
     omega: Num | list[Num] = 1.0
     phase: Num | list[Num] = 0.0
     offset: Num | list[Num] = 0.0
 
+    @model_validator(mode="after")
+    def _same_lengths(self) -> SinusoidsTrajectory:
+        n = len(self.amplitude)
+        for name in ("omega", "phase", "offset"):
+            val = getattr(self, name)
+            if isinstance(val, list) and len(val) != n:
+                raise ValueError(
+                    f"trajectory {name} has {len(val)} values; expected one number or {n} "
+                    f"(one per value of amplitude)"
+                )
+        return self
+
 
 class ConstantTrajectory(_Strict):
     type: Literal["constant"]
-    values: list[Num]
+    values: list[Num] = Field(min_length=1)
 
 
 class WaypointsTrajectory(_Strict):
     type: Literal["waypoints"]
-    times: list[Num]
+    times: list[Num] = Field(min_length=2)
     positions: list[list[Num]]
+
+    @model_validator(mode="after")
+    def _consistent(self) -> WaypointsTrajectory:
+        if len(self.positions) != len(self.times):
+            raise ValueError(
+                f"trajectory positions has {len(self.positions)} rows; expected "
+                f"{len(self.times)}, one per time"
+            )
+        widths = {len(row) for row in self.positions}
+        if len(widths) != 1 or 0 in widths:
+            raise ValueError(
+                f"trajectory positions rows have {sorted(widths)} values; expected one "
+                "length > 0 (one value per joint)"
+            )
+        if any(b <= a for a, b in zip(self.times, self.times[1:], strict=False)):
+            raise ValueError("trajectory times must be strictly increasing")
+        return self
 
 
 TrajectorySpec = Annotated[
@@ -222,8 +277,23 @@ class BoundsSpec(_Strict):
     friction: JointValues | None = None
 
 
+class ObjectivesSpec(_Strict):
+    """What a run must achieve to hold (a sweep's verdict), measured for ``t >= duration/2``.
+
+    ``tracking``: largest steady ``|q - q_d|`` on every tracked joint [rad or m];
+    ``force``: largest steady ``|f - f_d|`` of every force law [N].  A force law whose
+    contact is lost (zero force) in that window fails, whatever the error.
+    """
+
+    tracking: PosNum = 1e-2
+    force: PosNum = 0.1
+
+
 class Scenario(_Strict):
-    """A whole scenario (see the module docstring); ``Scenario.model_fields`` lists keys."""
+    """A whole scenario (see the module docstring); ``Scenario.model_fields`` lists keys.
+
+    ``record_every`` keeps every k-th plant step in the result (1: all), for long runs.
+    """
 
     name: str
     description: str = ""
@@ -236,6 +306,8 @@ class Scenario(_Strict):
     controller: ControllerSpec
     initial: InitialSpec = InitialSpec()
     bounds: BoundsSpec = BoundsSpec()
+    objectives: ObjectivesSpec = ObjectivesSpec()
+    record_every: Annotated[int, AfterValidator(_at_least_one)] = 1
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form.
