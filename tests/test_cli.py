@@ -118,7 +118,7 @@ def test_apply_set_overrides_keep_dots():
 
 
 BAD = [
-    (["--set", "dt=-1"], "at 'dt': Input should be greater than 0"),
+    (["--set", "dt=-1"], "at 'dt': must be > 0, got -1"),
     (["--set", "plant.frction=1"], "unknown key 'frction'; keys are ['contacts'"),
     (["--set", "duration=\"long\""], "at 'duration'"),
     (["--set", "controller.laws.0.switching=\"bang\""], "Input should be 'unit_vector'"),
