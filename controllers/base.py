@@ -157,6 +157,7 @@ class JointLaw(Law):
         self.joint_idx = model.joint_indices(joints)
         self.joint_names = tuple(model.joint_names[i] for i in self.joint_idx)
         self.n = len(self.joint_idx)
+        self.nq = model.nq
         self.nv = model.nv
         self.sel = selector(self.joint_idx)
 

@@ -68,6 +68,7 @@ class Stack(Law):
             )
         self.controllers = controllers
         self.model = model
+        self.nq = model.nq
         self.nv = model.nv
         self.period = periods.pop() if periods else None
         self.needs_period = any(c.needs_period for c in controllers)

@@ -119,8 +119,13 @@ class Law:
         Declared memory: name -> shape.  :meth:`initial_state` allocates it (zeros).
     log_shapes : dict of str to tuple of int
         Declared log channels: name -> shape of one sample.
+    nq, nv : int or None
+        Sizes of the configuration and velocity the law expects (checked when the law is
+        called directly or through :meth:`start`); None: not checked.
     """
 
+    nq: int | None = None
+    nv: int | None = None
     period: float | None = None
     needs_period: bool = False
     state_shapes: dict[str, tuple[int, ...]] = {}  # noqa: RUF012 - read-only default
@@ -312,18 +317,23 @@ class LawSession:
         numpy.ndarray
             The torque.
         """
-        q = _vector("q", q)
-        v = _vector("v", v)
-        return np.asarray(self.law.output(float(t), q, v, self.state, self.log), dtype=float)
+        law = self.law
+        q = _vector(law, "q", q, law.nq)
+        v = _vector(law, "v", v, law.nv)
+        return np.asarray(law.output(float(t), q, v, self.state, self.log), dtype=float)
 
 
-def _vector(name: str, x: Any) -> np.ndarray:
+def _vector(law: Law, name: str, x: Any, size: int | None) -> np.ndarray:
+    who = type(law).__name__
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
-        raise ShapeError(f"{name} must be a vector of numbers, got {x!r}") from None
-    if arr.ndim != 1:
-        raise ShapeError(f"{name} must be a vector (1-D), got shape {arr.shape}")
+        raise ShapeError(f"{who}: {name} must be a vector of numbers, got {x!r}") from None
+    if arr.ndim != 1 or (size is not None and arr.shape != (size,)):
+        want = f"({size},)" if size is not None else "a vector (1-D)"
+        raise ShapeError(f"{who}: {name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ShapeError(f"{who}: {name} has non-finite entries {arr.tolist()}")
     return arr
 
 

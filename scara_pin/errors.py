@@ -10,6 +10,7 @@ __all__ = [
     "MetadataError",
     "ModelError",
     "OverrideError",
+    "ResourceError",
     "ScaraPinError",
     "ScenarioError",
     "ShapeError",
@@ -53,6 +54,32 @@ class SolverError(ScaraPinError, RuntimeError):
 
 class ScenarioError(ScaraPinError, ValueError):
     """A scenario file or value that does not validate."""
+
+
+class ResourceError(ScaraPinError, MemoryError):
+    """Work refused before it starts because it would need more memory than allowed.
+
+    Parameters
+    ----------
+    message : str
+        What would be needed and the limit.
+    needed, limit : float
+        Bytes the work would hold, and the limit.
+    steps : int, optional
+        Time steps the work would take.
+
+    Attributes
+    ----------
+    needed, limit : float
+    steps : int or None
+    """
+
+    def __init__(self, message: str, *, needed: float, limit: float,
+                 steps: int | None = None) -> None:
+        super().__init__(message)
+        self.needed = needed
+        self.limit = limit
+        self.steps = steps
 
 
 class MetadataError(ScaraPinError, ValueError):

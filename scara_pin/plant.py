@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import dynamics
-from .errors import ModelError, ScaraPinError, SolverError
+from .errors import ModelError, ScaraPinError, ShapeError, SolverError
 from .model import RobotModel
 from .setvalued import coulomb_step
 
@@ -288,6 +288,7 @@ class Plant:
         self._status = np.zeros(model.nv)  # partition of the last step (warm start)
         self._nv = model.nv
         self._pin = (model.pin_model, model.create_data())  # the plant's own workspace
+        self._q_shape, self._v_shape = (model.nq,), (model.nv,)
         self._max_pivots = 10 * model.nv + 20
 
     # -------------------------------------------------------------- pieces
@@ -425,7 +426,16 @@ class Plant:
             Spring forces at ``q``.
         w : numpy.ndarray, shape (nv,)
             Disturbance applied.
+
+        Raises
+        ------
+        ShapeError
+            ``q``, ``v`` or ``tau`` is not a float vector of the model's size.
         """
+        if not (type(q) is np.ndarray and q.shape == self._q_shape and type(v) is np.ndarray
+                and v.shape == self._v_shape and type(tau) is np.ndarray
+                and tau.shape == self._v_shape):
+            q, v, tau = self._checked(q, v, tau)
         pm, pd = self._pin
         w = self.disturbance(t)
         ext = tau + w
@@ -448,6 +458,21 @@ class Plant:
             fric = coulomb if visc is None else coulomb + visc
         q_next = pin.integrate(pm, q, v_next * h)
         return q_next, v_next, fric, contact, w
+
+    def _checked(self, q: Any, v: Any, tau: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The step's vectors as float arrays of the right sizes, or a ShapeError naming one."""
+        out = []
+        for name, x, shape in (("q", q, self._q_shape), ("v", v, self._v_shape),
+                               ("tau", tau, self._v_shape)):
+            try:
+                arr = np.asarray(x, dtype=float)
+            except (TypeError, ValueError):
+                raise ShapeError(f"Plant.step: {name} must be a vector of numbers, got "
+                                 f"{x!r}") from None
+            if arr.shape != shape:
+                raise ShapeError(f"Plant.step: {name} must have shape {shape}, got {arr.shape}")
+            out.append(arr)
+        return out[0], out[1], out[2]
 
     def _friction_step(
         self, q: np.ndarray, v: np.ndarray, ext: np.ndarray, h: float

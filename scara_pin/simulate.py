@@ -3,18 +3,25 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from .control import Controller, Law, check_controller, resolve_period
-from .errors import ShapeError, SimulationDiverged, StepSizeError
+from .errors import ResourceError, ShapeError, SimulationDiverged, SolverError, StepSizeError
 from .plant import Plant
 from .results import RobotInfo, RunMetadata, SimResult
 
-__all__ = ["Controller", "ZeroController", "control_ratio", "simulate"]
+__all__ = [
+    "ZeroController",
+    "control_ratio",
+    "default_memory_limit",
+    "result_bytes",
+    "simulate",
+]
 
 
 class ZeroController:
@@ -97,6 +104,8 @@ def simulate(
     check_dt: bool = True,
     limit_margin: float = 1.0,
     callback: Callable[[int, float, np.ndarray, np.ndarray], None] | None = None,
+    record_every: int = 1,
+    memory_limit: float | None = None,
 ) -> SimResult:
     """Simulate ``plant`` under ``controller`` from ``(q0, v0)`` until ``t_final``.
 
@@ -131,12 +140,20 @@ def simulate(
         The run is declared diverged when a joint leaves its position limits by more than
         ``limit_margin`` times the limits' span (default 1.0).
     callback : callable, optional
-        ``callback(k, t, q, v)`` after each recorded sample (e.g. for live plots).
+        ``callback(k, t, q, v)`` at each step ``k`` (e.g. for live plots).
+    record_every : int, optional
+        Keep every k-th step in the result (default 1: all), and the last; a long run then
+        fits in memory.  The logs and the torque of a kept row are those held at its step.
+    memory_limit : float, optional
+        Largest size of the result's arrays [bytes]; default half of the memory available
+        when the run starts.  A run that would need more is refused before it starts
+        (:func:`result_bytes` tells the size).
 
     Returns
     -------
     SimResult
-        Arrays with ``N = round((t_final - t0) / dt) + 1`` rows.
+        Arrays with ``N = n // record_every + 1`` rows (one more when ``record_every`` does
+        not divide ``n``), ``n = round((t_final - t0) / dt)`` steps.
 
     Raises
     ------
@@ -144,8 +161,10 @@ def simulate(
         ``dt`` too large for the contact stiffness / inertia, or a control period that is
         not a multiple of ``dt``.
     SimulationDiverged
-        The state became non-finite or left the joint limits by far; the partial result is
-        attached as ``exc.result``.
+        The state, the torque or the plant's step became non-finite, or a joint left its
+        limits by far; the partial result is attached as ``exc.result``.
+    ResourceError
+        The result would need more memory than ``memory_limit``.
     """
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
@@ -178,88 +197,160 @@ def simulate(
     lo_far = np.where(bounded, lo - limit_margin * span, -np.inf)
     hi_far = np.where(bounded, hi + limit_margin * span, np.inf)
 
-    N = n_steps + 1
-    t_arr = t0 + dt * np.arange(N)
+    if isinstance(record_every, bool) or not isinstance(record_every, int | np.integer) or (
+            record_every < 1):
+        raise StepSizeError(f"record_every={record_every!r}; expected a whole number >= 1")
+    every = int(record_every)
+    N = n_steps // every + 1 + (1 if n_steps % every else 0)  # rows kept, the last included
+    law = controller if isinstance(controller, Law) else None
+    row = law.new_log() if law is not None else {}
+    need = result_bytes(N, nq, nv, nc, {name: np.shape(buf) for name, buf in row.items()})
+    limit = default_memory_limit() if memory_limit is None else float(memory_limit)
+    if need > limit:
+        raise ResourceError(
+            f"the result of {n_steps:,} steps ({N:,} rows kept) would hold {need / 1e9:.3g} GB,"
+            f" over the limit of {limit / 1e9:.3g} GB; keep fewer rows (record_every), "
+            "shorten the run or raise memory_limit",
+            needed=need, limit=limit, steps=n_steps,
+        )
+    T_REC = np.empty(N)
     Q = np.empty((N, nq))
     V = np.empty((N, nv))
     TAU = np.empty((N, nv))
     FC = np.zeros((N, nc))
     FR = np.empty((N, nv))
     W = np.empty((N, nv))
-    if isinstance(controller, Law):
+    logs = {name: np.full((N, *np.shape(buf)), np.nan) for name, buf in row.items()}
+    log_items = [(arr, row[name]) for name, arr in logs.items()]
+    if law is not None:
         # this run's memory and log rows, declared by the law (scara_pin.control)
-        state = controller.initial_state(period)
-        row = controller.new_log()
-        logs = {name: np.full((N, *np.shape(buf)), np.nan) for name, buf in row.items()}
-        log_items = [(arr, row[name]) for name, arr in logs.items()]
-        output = controller.output
+        state = law.initial_state(period)
+        output = law.output
 
         def sample(t: float, q: np.ndarray, v: np.ndarray) -> Any:
             return output(t, q, v, state, row)
     else:
-        logs, log_items, sample = {}, [], controller
+        sample = controller
 
     plant.reset()
     bar = _progress_bar(progress, n_steps)
     bar_every = max(1, n_steps // 200)
     tau = np.zeros(nv)
+    fric = np.zeros(nv)
     message = f"reached t_final={t_final!r}"
     names = model.joint_names
-    k = 0
+    r = 0  # the next row to keep
+
+    def diverged(msg: str, joint: str, t_bad: float) -> SimulationDiverged:
+        # rows 0..r-1 hold finite states (the last kept one at or before the failure)
+        partial = SimResult(
+            t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r],
+            friction=FR[:r], disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()},
+            joint_names=names, success=False, message=msg,
+            metadata=_metadata(plant, dt, ratio, t0, t_final),
+        )
+        return SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
+
     try:
-        for k in range(N):
-            t = float(t_arr[k])
+        for k in range(n_steps + 1):
+            t = t0 + dt * k
             if k % ratio == 0:
                 tau = np.array(sample(t, q, v), dtype=float)
                 if tau.shape != (nv,):
                     raise ShapeError(f"controller returned shape {tau.shape}; expected ({nv},)")
-                for arr, buf in log_items:
-                    arr[k] = buf
-            Q[k] = q
-            V[k] = v
-            TAU[k] = tau
-            if log_items and k % ratio:
-                for arr, _ in log_items:  # zero-order hold of the logs too
-                    arr[k] = arr[k - 1]
+                if not math.isfinite(float(tau.sum())):
+                    j = int(np.flatnonzero(~np.isfinite(tau))[0])
+                    raise diverged(
+                        f"simulation diverged at t={t:.6g} s: the controller returned "
+                        f"tau[{j}] = {tau[j]} for joint '{names[j]}'", names[j], t)
+            keep = k % every == 0 or k == n_steps
+            if keep:
+                T_REC[r] = t
+                Q[r] = q
+                V[r] = v
+                TAU[r] = tau
+                for arr, buf in log_items:  # the logs held at this step (zero-order hold)
+                    arr[r] = buf
             if callback is not None:
                 callback(k, t, q, v)
             if k == n_steps:
                 # quantities that act over a step: the final row holds the last value
-                FR[k] = FR[k - 1]
-                W[k] = plant.disturbance(t)
+                FR[r] = fric
+                W[r] = plant.disturbance(t)
                 if nc:
-                    FC[k] = plant.contact_force(q)
+                    FC[r] = plant.contact_force(q)
+                r += 1
                 break
-            q, v, fric, contact, w = plant.step(t, q, v, tau, dt)
-            FR[k] = fric
-            W[k] = w
-            if nc:
-                FC[k] = contact
+            try:
+                q, v, fric, contact, w = plant.step(t, q, v, tau, dt)
+            except (np.linalg.LinAlgError, SolverError, FloatingPointError) as exc:
+                raise diverged(f"simulation diverged at t={t:.6g} s: the plant's step failed "
+                               f"({exc})", names[0], t) from None
+            if keep:
+                FR[r] = fric
+                W[r] = w
+                if nc:
+                    FC[r] = contact
+                r += 1
             if not math.isfinite(float(v.sum())) or (
                 k % 16 == 15 and (np.any(q < lo_far) or np.any(q > hi_far))
             ):
-                msg, joint = _divergence(q, v, lo_far, hi_far, names, float(t_arr[k + 1]))
-                kk = k + 1  # rows 0..k hold the last finite state
-                partial = SimResult(
-                    t=t_arr[:kk], q=Q[:kk], v=V[:kk], tau=TAU[:kk], contact_force=FC[:kk],
-                    friction=FR[:kk], disturbance=W[:kk],
-                    logs={n: a[:kk] for n, a in logs.items()}, joint_names=names,
-                    success=False, message=msg,
-                    metadata=_metadata(plant, dt, ratio, t0, t_final),
-                )
-                raise SimulationDiverged(
-                    msg, time=float(t_arr[k + 1]), joint=joint, result=partial
-                )
+                t_next = t0 + dt * (k + 1)
+                msg, joint = _divergence(q, v, lo_far, hi_far, names, t_next)
+                raise diverged(msg, joint, t_next)
             if bar is not None and k % bar_every == 0:
                 bar.update(bar_every)
     finally:
         if bar is not None:
             bar.close()
     return SimResult(
-        t=t_arr, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR, disturbance=W, logs=logs,
+        t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR, disturbance=W, logs=logs,
         joint_names=names, success=True, message=message,
         metadata=_metadata(plant, dt, ratio, t0, t_final),
     )
+
+
+def result_bytes(rows: int, nq: int, nv: int, nc: int,
+                 log_shapes: Mapping[str, tuple[int, ...]]) -> int:
+    """Size of a result's arrays [bytes]: what :func:`simulate` will hold in memory.
+
+    Parameters
+    ----------
+    rows : int
+        Rows kept.
+    nq, nv, nc : int
+        Configuration, velocity and contact sizes.
+    log_shapes : mapping of str to tuple of int
+        The controller's log channels and their shapes.
+
+    Returns
+    -------
+    int
+    """
+    per_row = 1 + nq + 4 * nv + nc + sum(int(np.prod(s)) for s in log_shapes.values())
+    return 8 * rows * per_row
+
+
+def default_memory_limit() -> float:
+    """Half of the memory available now [bytes] (inf when it cannot be read).
+
+    Returns
+    -------
+    float
+    """
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+    try:  # MemAvailable counts the page cache that can be dropped; sysconf does not
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    avail = max(avail, int(line.split()[1]) * 1024)
+                    break
+    except OSError:
+        pass
+    return 0.5 * avail
 
 
 def _divergence(q, v, lo_far, hi_far, names, t) -> tuple[str, str]:
@@ -284,13 +375,5 @@ def _metadata(plant: Plant, dt: float, ratio: int, t0: float, t_final: float) ->
         robot=RobotInfo.from_model(model),
         contacts=tuple({"joint": c.joint, "k": c.k, "d0": c.d0} for c in plant.contacts),
         friction={"alpha": plant.alpha.tolist(), "viscous": plant.viscous.tolist()},
-        joint_kinds=_joint_kinds(model),
+        joint_kinds=model.joint_kinds,
     )
-
-
-def _joint_kinds(model) -> dict[str, str]:
-    kinds = {}
-    for name, joint in zip(model.joint_names, list(model.pin_model.joints)[1:], strict=True):
-        short = joint.shortname()
-        kinds[name] = "prismatic" if "Prismatic" in short else "revolute"
-    return kinds

@@ -94,11 +94,16 @@ def test_compare_overlays_both_laws(tmp_path):
 
 
 def test_check_gains_command(capsys):
-    assert main(["check-gains"]) == 0
+    # the paper's gains fail two conditions (README, "scara-pin check-gains"): exit 1
+    assert main(["check-gains"]) == 1
     text = capsys.readouterr().out
     assert "paper eigenvalue condition (q1,q2,q3) FAILS" in text
     assert "equivalent control (unit_vector, q1,q2,q3) FAILS" in text
     assert "force beta > A+B (d1)" in text and "holds" in text
+    # with no disturbance nor friction to reject every condition holds: exit 0
+    assert main(["check-gains", "--set", "bounds.disturbance=0",
+                 "--set", "bounds.friction=0"]) == 0
+    assert "FAILS" not in capsys.readouterr().out
 
 
 def test_run_with_set_and_explicit(tmp_path):

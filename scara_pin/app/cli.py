@@ -2,18 +2,21 @@
 
 ``scara-pin paper`` runs Section IV of the paper; ``run`` any scenario file; ``replay``
 rebuilds the meshcat replay of a run folder; ``check-gains`` reports the sliding
-conditions of a scenario's gains; ``sweep`` runs Monte Carlo robustness sweeps.
-Errors are one line on stderr and exit status 2.
+conditions of a scenario's gains (exit status 1 when one fails); ``sweep`` runs Monte
+Carlo robustness sweeps.  Errors are one line on stderr and exit status 2; Ctrl-C exits
+with 130 and SIGTERM with 143, both after the same clean-up (no temporary folder left).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
+from scara_pin import __version__
 from scara_pin.errors import ScaraPinError
 from scara_pin.viz import summary_table
 
@@ -23,7 +26,7 @@ from .runner import bounds_of, run_scenario, sliding_report
 from .scenario import load_scenario
 from .sweep import sweep_main
 
-__all__ = ["main"]
+__all__ = ["Terminated", "main"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -32,64 +35,147 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Says each option's default (unless its help does) and keeps the examples' lines."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if not action.option_strings or "default" in text or action.default is argparse.SUPPRESS:
+            return text
+        if isinstance(action, argparse._StoreTrueAction):
+            return f"{text} (default: off)"
+        if action.default is None or action.default == []:
+            return f"{text} (default: none)"
+        return f"{text} (default: %(default)s)"
+
+
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _gigabytes(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of GB") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number of GB > 0")
+    return value * 1e9
+
+
+def _add_memory_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-memory", type=_gigabytes, default=None, metavar="GB",
+                   help="largest result to hold in memory; a larger run is refused before it "
+                        "starts (default: half the available memory)")
+
+
 def _add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", metavar="DIR", help="result folder (default runs/<name>-<time>)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="result folder, must not exist (default: runs/<name>-<time>)")
     p.add_argument("--compare", action="store_true",
                    help="also run the other discretisation and overlay it on the figures")
     p.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    _add_memory_option(p)
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="scara-pin", description=__doc__.split("\n\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = _Parser(
+        prog="scara-pin", formatter_class=_Formatter,
+        description="Sliding-mode tracking and force control of robots in contact, on "
+                    "Pinocchio dynamics: the paper's SCARA run, any scenario, replays, gain "
+                    "checks and Monte Carlo sweeps.",
+        epilog=_examples("scara-pin paper", "scara-pin paper --compare --switching sign",
+                         "scara-pin run examples/ur5.toml --set duration=5",
+                         "scara-pin check-gains", "scara-pin replay runs/paper-<time>",
+                         "scara-pin sweep paper --samples 50 "
+                         "--vary 'plant.overrides.link3.mass=uniform(0.2,0.3)'"))
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
-    paper = sub.add_parser("paper", help="run Section IV of the paper (Figures 3-7)")
-    paper.add_argument("--discretization", choices=["explicit", "implicit"],
-                       help="controller discretisation (default: implicit)")
+    def command(name: str, help_text: str, *examples: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help_text, description=help_text,
+                              formatter_class=_Formatter, epilog=_examples(*examples))
+
+    paper = command("paper", "run Section IV of the paper (Figures 3-7)",
+                    "scara-pin paper", "scara-pin paper --switching sign --out runs/sign",
+                    "scara-pin paper --compare --duration 10",
+                    "scara-pin paper --set plant.overrides.link3.mass=0.3")
+    paper.add_argument("--discretization", choices=["explicit", "implicit"], default=None,
+                       help="controller discretisation (default: the scenario's, implicit)")
     paper.add_argument("--switching", choices=["unit_vector", "sign", "boundary_layer"],
+                       default=None,
                        help="switching of the tracker (default: unit_vector, as eq. 9)")
-    paper.add_argument("--dt", type=float, metavar="S", help="plant step [s]")
-    paper.add_argument("--control-period", type=float, metavar="S",
-                       help="controller period [s] (a multiple of dt)")
-    paper.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
+    paper.add_argument("--dt", type=float, metavar="S", default=None,
+                       help="plant step [s] (default: the scenario's, 1e-3)")
+    paper.add_argument("--control-period", type=float, metavar="S", default=None,
+                       help="controller period [s], a multiple of dt (default: 1e-3, or dt "
+                            "when coarser)")
+    paper.add_argument("--duration", type=float, metavar="S", default=None,
+                       help="simulated time [s] (default: the scenario's, 20)")
     paper.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="change a scenario value, e.g. plant.overrides.link3.mass=0.3")
+                       help="change a scenario value (repeatable), e.g. record_every=10")
     _add_run_options(paper)
 
-    run = sub.add_parser("run", help="run a scenario file")
-    run.add_argument("scenario", help="a scenario TOML file (or a packaged name: paper)")
+    run = command("run", "run a scenario file",
+                  "scara-pin run examples/ur5.toml",
+                  "scara-pin run my.toml --set dt=5e-4 --set control_period=1e-3 --out runs/a",
+                  "scara-pin run paper --set record_every=10 --no-replay")
+    run.add_argument("scenario", help="a scenario TOML file, or a packaged name (paper)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="change a scenario value (repeatable)")
     _add_run_options(run)
 
-    rep = sub.add_parser("replay", help="meshcat replay of a run folder")
+    rep = command("replay", "meshcat replay of a run folder",
+                  "scara-pin replay runs/paper-20261213-101500",
+                  "scara-pin replay runs/paper-20261213-101500 --html /tmp/paper.html",
+                  "scara-pin replay runs/paper-20261213-101500 --serve")
     rep.add_argument("run_dir", help="a folder written by 'paper' or 'run'")
     group = rep.add_mutually_exclusive_group()
-    group.add_argument("--html", metavar="FILE", help="write a self-contained HTML file")
+    group.add_argument("--html", metavar="FILE", default=None,
+                       help="write a self-contained HTML file (default: RUN_DIR/replay.html)")
     group.add_argument("--serve", action="store_true",
-                       help="serve the replay on 127.0.0.1 until interrupted")
+                       help="serve the replay on 127.0.0.1 until Ctrl-C or SIGTERM")
+    rep.add_argument("--force", action="store_true",
+                     help="overwrite --html FILE even if it is not a scara-pin replay")
 
-    gains = sub.add_parser("check-gains", help="check the sliding conditions of the gains")
+    gains = command("check-gains",
+                    "check the sliding conditions of the gains; exit status 1 when one "
+                    "fails, 0 when all hold",
+                    "scara-pin check-gains", "scara-pin check-gains examples/ur5.toml",
+                    "scara-pin check-gains paper --set controller.laws.0.switching=sign")
     gains.add_argument("scenario", nargs="?", default="paper",
-                       help="scenario file or packaged name (default: paper)")
-    gains.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+                       help="scenario file or packaged name")
+    gains.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="change a scenario value (repeatable)")
 
-    sweep = sub.add_parser("sweep", help="Monte Carlo robustness sweep of a scenario")
+    sweep = command("sweep", "Monte Carlo robustness sweep of a scenario",
+                    "scara-pin sweep paper --samples 100 "
+                    "--vary 'plant.friction.q3=uniform(0.05,0.2)'",
+                    "scara-pin sweep paper --vary 'plant.overrides.link3.mass=linspace(0.2,"
+                    "0.4,5)' --workers 2",
+                    "scara-pin sweep my.toml --samples 20 --vary 'dt=choice(1e-3,5e-4)' "
+                    "--scheduler tcp://127.0.0.1:8786")
     sweep.add_argument("scenario", help="scenario file or packaged name")
     sweep.add_argument("--samples", type=int, default=None, metavar="N",
-                       help="number of random samples (grids multiply)")
+                       help="number of random samples; grids (linspace) multiply "
+                            "(default: 1 per grid point)")
     sweep.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
-                       help="e.g. plant.friction.q3=uniform(0.05,0.2)")
-    sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+                       help="what varies (repeatable): uniform(a,b), normal(m,s), "
+                            "choice(a,b,...), linspace(a,b,n)")
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="change a scenario value in every sample (repeatable)")
     sweep.add_argument("--workers", type=int, default=None, metavar="K",
                        help="local worker processes (default: all cores)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS",
-                       help="a Dask distributed scheduler, e.g. tcp://127.0.0.1:8786")
-    sweep.add_argument("--out", metavar="DIR", help="sweep folder (default runs/sweep-...)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="a Dask distributed scheduler instead of local processes")
+    sweep.add_argument("--out", metavar="DIR", default=None,
+                       help="sweep folder; running the command again resumes it "
+                            "(default: under runs/, named after the plan)")
     sweep.add_argument("--seed", type=int, default=0, help="seed of the sampling")
-    sweep.add_argument("--quiet", action="store_true")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_memory_option(sweep)
     return parser
 
 
@@ -116,7 +202,7 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
     out = run_scenario(
         scenario, path.parent, out=args.out, compare=args.compare,
         figures=not args.no_figures, replay=not args.no_replay,
-        progress=False if args.quiet else None,
+        progress=False if args.quiet else None, memory_limit=args.max_memory,
     )
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
     if not args.quiet:
@@ -159,7 +245,7 @@ def _do_check_gains(args: argparse.Namespace) -> int:
     print(f"sliding conditions of '{scenario.name}' (|w| <= A = {A.tolist()}, "
           f"alpha <= B = {B.tolist()}):")
     print(report.table())
-    return 0
+    return 0 if report.all_hold else 1
 
 
 def _do_replay(args: argparse.Namespace) -> int:
@@ -184,9 +270,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit status: 0 on success, 2 on a usage or input error, 130 when interrupted.
+        Exit status: 0 on success; 1 when ``check-gains`` finds a condition that fails;
+        2 on a usage, input or file error (one line on stderr); 130 when interrupted
+        (Ctrl-C), 143 when terminated (SIGTERM).
     """
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # 'scara-pin' alone: what it can do
+        parser.print_help()
+        return 0
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.command == "paper":
             return _do_run("paper", _paper_sets(args), args)
@@ -198,11 +291,32 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _do_replay(args)
         return _do_sweep(args)
     except ScaraPinError as exc:
-        sys.stderr.write(f"scara-pin: error: {exc}\n".replace("\n", " ").rstrip() + "\n")
+        _one_line_error(str(exc))
         return 2
+    except OSError as exc:  # a file or folder that cannot be read or written, a full disk
+        where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""
+        _one_line_error(f"file system error{where}: {exc.strerror or exc}")
+        return 2
+    except Terminated:
+        sys.stderr.write("scara-pin: terminated\n")
+        return 143
     except KeyboardInterrupt:
         sys.stderr.write("scara-pin: interrupted\n")
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C, so that the same clean-up runs."""
+
+
+def _terminate(signum: int, frame: Any) -> NoReturn:
+    raise Terminated()
+
+
+def _one_line_error(text: str) -> None:
+    sys.stderr.write("scara-pin: error: " + " ".join(text.split()) + "\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

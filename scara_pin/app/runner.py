@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -16,11 +17,11 @@ from typing import Any
 import numpy as np
 
 from scara_pin.controllers import check_sliding_conditions
-from scara_pin.errors import ScaraPinError
+from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text, default_mode
 from scara_pin.plant import Plant
 from scara_pin.results import SimResult
-from scara_pin.simulate import simulate
+from scara_pin.simulate import default_memory_limit, result_bytes, simulate
 from scara_pin.viz import replay as make_replay
 from scara_pin.viz import write_figures
 
@@ -30,8 +31,12 @@ from .schema import Scenario
 
 __all__ = [
     "PAPER_FIGURES",
+    "PostprocessingError",
+    "RunEstimate",
     "RunOutput",
     "bounds_of",
+    "check_memory",
+    "estimate_run",
     "run_scenario",
     "simulate_scenario",
     "sliding_report",
@@ -115,6 +120,7 @@ def simulate_scenario(
     *,
     discretization: str | None = None,
     progress: bool | None = None,
+    memory_limit: float | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -127,6 +133,9 @@ def simulate_scenario(
         Overrides the scenario's controller discretisation.
     progress : bool, optional
         Progress bar (default: on a terminal).
+    memory_limit : float, optional
+        Largest size of the result [bytes] (default: half the available memory); a larger
+        run is refused before it starts, naming the keys to change (:func:`check_memory`).
 
     Returns
     -------
@@ -135,12 +144,14 @@ def simulate_scenario(
     built : Built
     """
     built = build(scenario, base_dir, discretization=discretization)
+    check_memory(built, memory_limit)
     disc = discretization or scenario.controller.discretization
     A, B = bounds_of(scenario, built.plant)
     report = sliding_report(built, A, B)
     start = time.perf_counter()
     result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
-                      dt=scenario.dt, control_period=built.control_period, progress=progress)
+                      dt=scenario.dt, control_period=built.control_period, progress=progress,
+                      record_every=scenario.record_every, memory_limit=math.inf)
     wall = time.perf_counter() - start
     result.metadata = result.metadata.replace(
         scenario=scenario.to_dict(),
@@ -173,14 +184,120 @@ def _mismatch(scenario: Scenario) -> dict[str, Any]:
     return out
 
 
+@dataclass(frozen=True)
+class RunEstimate:
+    """What a run will take, known before it starts.
+
+    Attributes
+    ----------
+    steps : int
+        Plant steps.
+    rows : int
+        Rows the result keeps (``record_every``).
+    bytes : int
+        Memory the result's arrays will hold.
+    """
+
+    steps: int
+    rows: int
+    bytes: int
+
+
+def estimate_run(built: Built) -> RunEstimate:
+    """Steps, rows and memory of a built scenario's run (:func:`scara_pin.result_bytes`).
+
+    Parameters
+    ----------
+    built : Built
+
+    Returns
+    -------
+    RunEstimate
+    """
+    sc = built.scenario
+    steps = max(1, round(sc.duration / sc.dt))
+    every = sc.record_every
+    rows = steps // every + 1 + (1 if steps % every else 0)
+    model = built.plant_model
+    size = result_bytes(rows, model.nq, model.nv, built.plant.n_contacts,
+                        built.controller.log_shapes)
+    return RunEstimate(steps, rows, size)
+
+
+def check_memory(built: Built, limit: float | None = None, copies: int = 1) -> RunEstimate:
+    """Refuse a run whose result would not fit in memory, naming the keys to change.
+
+    Parameters
+    ----------
+    built : Built
+    limit : float, optional
+        Bytes allowed (default: half the available memory, :func:`default_memory_limit`).
+    copies : int, optional
+        Results held at once (2 with ``--compare``).
+
+    Returns
+    -------
+    RunEstimate
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``duration``, ``dt`` and ``record_every`` with the estimate and the limit.
+    """
+    est = estimate_run(built)
+    allowed = default_memory_limit() if limit is None else float(limit)
+    need = est.bytes * copies
+    if need > allowed:
+        sc = built.scenario
+        raise ScenarioError(
+            f"scenario '{sc.name}': duration={sc.duration:g} s at dt={sc.dt:g} s is "
+            f"{est.steps:,} steps; keeping every {sc.record_every} ({est.rows:,} rows"
+            f"{' x 2 runs' if copies > 1 else ''}) needs {need / 1e9:.3g} GB, over the limit "
+            f"of {allowed / 1e9:.3g} GB; raise record_every (e.g. --set record_every="
+            f"{max(2, math.ceil(sc.record_every * need / allowed))}), shorten duration, or "
+            "raise the limit (--max-memory)"
+        )
+    return est
+
+
+def _reserve_folder(folder: Path) -> Path:
+    """Claim a result folder name atomically (``mkdir``), the next free one if taken."""
+    base, i = folder, 1
+    while True:
+        try:
+            folder.mkdir()
+            return folder
+        except FileExistsError:  # taken meanwhile (even an explicit --out): keep the result
+            i += 1
+            folder = base.with_name(f"{base.name}-{i}")
+
+
 def _default_folder(name: str) -> Path:
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("runs") / f"{name}-{stamp}"
-    folder, i = base, 1
-    while folder.exists():
-        i += 1
-        folder = base.with_name(f"{base.name}-{i}")
-    return folder
+    return Path("runs") / f"{name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+class PostprocessingError(ScaraPinError, RuntimeError):
+    """A figure or the replay of a finished run failed; the result folder is kept.
+
+    Parameters
+    ----------
+    message : str
+    folder : pathlib.Path
+        Where the result was written.
+
+    Attributes
+    ----------
+    folder : pathlib.Path
+    """
+
+    def __init__(self, message: str, *, folder: Path) -> None:
+        super().__init__(message)
+        self.folder = folder
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
 
 
 def json_default(obj: Any) -> Any:
@@ -211,6 +328,7 @@ def run_scenario(
     figures: bool = True,
     replay: bool = True,
     progress: bool | None = None,
+    memory_limit: float | None = None,
 ) -> RunOutput:
     """Run a scenario and write its folder: result.npz, summary.json, figures, replay.html.
 
@@ -232,51 +350,88 @@ def run_scenario(
         Write the PNG figures / the meshcat HTML replay.
     progress : bool, optional
         Progress bars.
+    memory_limit : float, optional
+        Largest size of the results [bytes] (default: half the available memory).
 
     Returns
     -------
     RunOutput
+
+    Raises
+    ------
+    PostprocessingError
+        The simulation finished and its folder is written (result.npz, summary.json), but
+        a figure or the replay failed: the error says which, and where the result is.
     """
-    folder = Path(out) if out is not None else _default_folder(scenario.name)
-    if folder.exists():
+    explicit = out is not None
+    folder = Path(out) if explicit else _default_folder(scenario.name)
+    if explicit and folder.exists():
         raise ScaraPinError(
             f"output folder '{folder}' already exists; choose another --out or remove it"
         )
-    result, summary, built = simulate_scenario(
-        scenario, base_dir, discretization=discretization, progress=progress)
-    other = None
-    if compare:
-        disc = summary["discretization"]
-        alt = "explicit" if disc == "implicit" else "implicit"
-        other, other_summary, _ = simulate_scenario(
-            scenario, base_dir, discretization=alt, progress=progress)
-        summary["compare"] = {k: other_summary[k] for k in (
-            "discretization", "tracking_rmse", "steady_max_abs_error", "reaching_time",
-            "final_force", "control_total_variation_per_s",
-            "steady_control_total_variation_per_s", "wall_time_s") if k in other_summary}
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
-    os.chmod(tmp, default_mode(directory=True))
-    files: list[str] = []
     try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
+                                    dir=folder.parent))
+    except OSError as exc:
+        raise ScaraPinError(f"cannot write the result folder in '{folder.parent}': "
+                            f"{exc.strerror or exc}") from None
+    try:
+        os.chmod(tmp, default_mode(directory=True))
+        result, summary, built = simulate_scenario(
+            scenario, base_dir, discretization=discretization, progress=progress,
+            memory_limit=None if memory_limit is None else memory_limit / (1 + compare))
+        other = None
+        if compare:
+            disc = summary["discretization"]
+            alt = "explicit" if disc == "implicit" else "implicit"
+            other, other_summary, _ = simulate_scenario(
+                scenario, base_dir, discretization=alt, progress=progress,
+                memory_limit=None if memory_limit is None else memory_limit / 2)
+            summary["compare"] = {k: other_summary[k] for k in (
+                "discretization", "tracking_rmse", "steady_max_abs_error", "reaching_time",
+                "final_force", "control_total_variation_per_s",
+                "steady_control_total_variation_per_s", "wall_time_s") if k in other_summary}
+        files: list[str] = []
         result.save(tmp / "result.npz")
         files.append("result.npz")
         if other is not None:
             other.save(tmp / f"result_{other.metadata.discretization}.npz")
             files.append(f"result_{other.metadata.discretization}.npz")
+        # what follows the simulation may fail without losing it: the folder is kept
+        failed: dict[str, str] = {}
         if figures:
             names = PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"} else None
-            for p in write_figures(result, tmp, names=names, compare=other):
-                files.append(Path(p).name)
+            try:
+                for p in write_figures(result, tmp, names=names, compare=other):
+                    files.append(Path(p).name)
+            except Exception as exc:
+                failed["figures"] = _one_line(exc)
         if replay:
-            make_replay(result, built.plant_model, html=tmp / "replay.html")
-            files.append("replay.html")
+            try:
+                make_replay(result, built.plant_model, html=tmp / "replay.html")
+                files.append("replay.html")
+            except Exception as exc:
+                failed["replay.html"] = _one_line(exc)
         summary["files"] = files
+        if failed:
+            summary["postprocessing_errors"] = failed
         atomic_write_text(tmp / "summary.json",
                           json.dumps(summary, indent=2, default=json_default) + "\n")
-        os.rename(tmp, folder)
-    except BaseException:
+        folder = _reserve_folder(folder)
+        os.rename(tmp, folder)  # onto the empty folder just reserved: atomic
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             shutil.rmtree(tmp)
+        if isinstance(exc, OSError):
+            where = f" '{exc.filename}'" if exc.filename else ""
+            raise ScaraPinError(f"cannot write the result{where}: "
+                                f"{exc.strerror or exc}") from None
         raise
+    if failed:
+        raise PostprocessingError(
+            f"the run finished and its result is kept in '{folder}' (result.npz, "
+            "summary.json), but writing " + "; ".join(f"{k} failed: {v}"
+                                                   for k, v in failed.items()),
+            folder=folder)
     return RunOutput(folder, summary, result, [folder / f for f in files], other)
