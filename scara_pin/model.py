@@ -7,6 +7,14 @@ split).  Vectors follow the model's joint order (:attr:`RobotModel.joint_names`)
 dynamics methods check shapes and call :mod:`scara_pin.dynamics`, the unchecked functions
 that hot loops call directly, each consumer with its own workspace
 (:meth:`RobotModel.create_data`).
+
+Joints have one degree of freedom each: revolute, prismatic or continuous (a revolute
+joint without limits).  Pinocchio stores a continuous joint's angle as its cosine and sine,
+so the configuration ``q`` (size nq) is longer than the velocity (size nv) when the robot
+has one; :meth:`RobotModel.joint_positions` and :meth:`RobotModel.configuration` convert
+between ``q`` and the joint positions (one per joint, in the velocity order), and
+:func:`positions_from_configuration` / :func:`configuration_from_positions` are their
+unchecked forms for hot loops.
 """
 
 from __future__ import annotations
@@ -25,12 +33,159 @@ from .robots import example_robot_data_dir, example_robot_urdf_path, scara_urdf_
 from .urdf_overrides import read_urdf, urdf_with_overrides
 
 __all__ = [
+    "JOINT_KINDS",
     "STANDARD_GRAVITY",
     "RobotModel",
+    "configuration_from_positions",
+    "configuration_layout",
+    "positions_from_configuration",
+    "wrap_to_pi",
 ]
 
 #: Standard gravity [m/s^2], the value of Table I of the paper (and of ISO 80000-3).
 STANDARD_GRAVITY = 9.80665
+
+#: The joint kinds a :class:`RobotModel` accepts, one degree of freedom each (a continuous
+#: joint is a revolute joint without limits, stored by Pinocchio as cosine and sine).
+JOINT_KINDS = ("revolute", "prismatic", "continuous")
+
+# Pinocchio's names of the joints that are refused, as a URDF or a reader says them
+_REFUSED_KINDS = {
+    "FreeFlyer": "floating (free-flyer)",
+    "Planar": "planar",
+    "Spherical": "spherical",
+    "SphericalZYX": "spherical",
+    "Translation": "translation",
+    "Universal": "universal",
+    "Composite": "composite",
+}
+
+
+def _joint_kind(name: str, joint: Any) -> str:
+    """The kind of one Pinocchio joint, or a ModelError naming it and what is supported."""
+    short = joint.shortname().removeprefix("JointModel")
+    nq, nv = int(joint.nq), int(joint.nv)
+    if nv == 1 and nq == 2 and (short.startswith("RUB") or "RevoluteUnbounded" in short):
+        return "continuous"
+    if nv == 1 and nq == 1:
+        if short in ("RX", "RY", "RZ", "RevoluteUnaligned"):
+            return "revolute"
+        if short in ("PX", "PY", "PZ", "PrismaticUnaligned"):
+            return "prismatic"
+    kind = _REFUSED_KINDS.get(short, short)
+    dof = "degree" if nv == 1 else "degrees"
+    raise ModelError(
+        f"joint {name!r} is a {kind} joint ({nv} {dof} of freedom); expected one of the "
+        f"supported kinds {', '.join(JOINT_KINDS)} (one degree of freedom each)"
+    )
+
+
+def configuration_layout(kinds: Iterable[str]) -> tuple[np.ndarray, np.ndarray, int]:
+    """Where each joint's position sits in a configuration vector, from the joint kinds.
+
+    Joints are stacked in order: one entry for a revolute or prismatic joint, two (cosine,
+    sine) for a continuous one (Pinocchio's layout).
+
+    Parameters
+    ----------
+    kinds : iterable of str
+        The kind of each joint (:data:`JOINT_KINDS`), in the joint order.
+
+    Returns
+    -------
+    first : numpy.ndarray of int, shape (nv,)
+        Index in the configuration of each joint's first entry.
+    continuous : numpy.ndarray of bool, shape (nv,)
+        Which joints are continuous.
+    nq : int
+        Size of the configuration.
+    """
+    kinds = list(kinds)
+    for i, kind in enumerate(kinds):
+        if kind not in JOINT_KINDS:
+            raise ModelError(f"joint kind [{i}] is {kind!r}; expected one of {list(JOINT_KINDS)}")
+    continuous = np.array([k == "continuous" for k in kinds], dtype=bool)
+    width = np.where(continuous, 2, 1)
+    first = np.concatenate(([0], np.cumsum(width)[:-1])).astype(int) if kinds else np.zeros(
+        0, dtype=int)
+    return first, continuous, int(width.sum())
+
+
+def positions_from_configuration(
+    q: np.ndarray, first: np.ndarray, continuous: np.ndarray
+) -> np.ndarray:
+    """Joint positions from configurations, unchecked (for hot loops).
+
+    Parameters
+    ----------
+    q : numpy.ndarray, shape (..., nq)
+        Configurations (one per row for a 2-D array).
+    first : numpy.ndarray of int, shape (n,)
+        Configuration index of each wanted joint's first entry
+        (:attr:`RobotModel.configuration_indices`, or a selection of it).
+    continuous : numpy.ndarray of bool, shape (n,)
+        Which of them are continuous (:attr:`RobotModel.continuous_joints`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., n)
+        A new array: ``q`` at ``first``, and ``atan2(sin, cos)`` in (-pi, pi] for the
+        continuous joints.
+    """
+    out = q[..., first]
+    if continuous.any():
+        c = first[continuous]
+        out[..., continuous] = np.arctan2(q[..., c + 1], q[..., c])
+    return out
+
+
+def configuration_from_positions(
+    positions: np.ndarray, first: np.ndarray, continuous: np.ndarray, nq: int
+) -> np.ndarray:
+    """Configurations from the positions of every joint, unchecked (for hot loops).
+
+    Parameters
+    ----------
+    positions : numpy.ndarray, shape (..., nv)
+        Joint positions, in the joint order.
+    first : numpy.ndarray of int, shape (nv,)
+        Configuration index of each joint's first entry.
+    continuous : numpy.ndarray of bool, shape (nv,)
+        Which joints are continuous.
+    nq : int
+        Size of the configuration.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., nq)
+        A new array: the positions, and ``cos``, ``sin`` of the continuous joints' angles.
+    """
+    positions = np.asarray(positions, dtype=float)
+    out = np.empty((*positions.shape[:-1], nq))
+    out[..., first] = positions
+    if continuous.any():
+        c = first[continuous]
+        angle = positions[..., continuous]
+        out[..., c] = np.cos(angle)
+        out[..., c + 1] = np.sin(angle)
+    return out
+
+
+def wrap_to_pi(x: Any) -> np.ndarray:
+    """Angles wrapped to (-pi, pi].
+
+    Parameters
+    ----------
+    x : array_like
+        Angles [rad].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x + 2 k pi`` in (-pi, pi], elementwise.
+    """
+    r = np.pi - np.mod(np.pi - np.asarray(x, dtype=float), 2.0 * np.pi)
+    return np.where(r <= -np.pi, r + 2.0 * np.pi, r)  # mod may round up to 2 pi
 
 
 def _check_shape(name: str, x: Any, size: int) -> np.ndarray:
@@ -82,6 +237,8 @@ class RobotModel:
             model = pin.buildModelFromXML(urdf_xml)
         except Exception as exc:
             raise URDFError(f"Pinocchio could not build a model from the URDF: {exc}") from None
+        names = list(model.names)[1:]
+        kinds = {n: _joint_kind(n, model.joints[i + 1]) for i, n in enumerate(names)}
         if model.nv == 0:
             raise URDFError("the URDF has no movable joint; expected at least one")
         model.gravity.linear = np.array([0.0, 0.0, -g])
@@ -93,10 +250,20 @@ class RobotModel:
         self.package_dirs = tuple(str(p) for p in package_dirs)
         self.base_dir = None if base_dir is None else str(base_dir)
         self.overrides = dict(overrides or {})
-        names = list(model.names)[1:]
         self._joint_names = tuple(names)
         self._index = {n: int(model.joints[i + 1].idx_v) for i, n in enumerate(names)}
         self._nv_of = {n: int(model.joints[i + 1].nv) for i, n in enumerate(names)}
+        self._kinds = kinds
+        first, continuous, nq = configuration_layout(kinds.values())
+        idx_q = [int(model.joints[i + 1].idx_q) for i in range(len(names))]
+        if nq != model.nq or first.tolist() != idx_q:  # Pinocchio stacks joints in order
+            raise ModelError(
+                f"{self.name}: configuration layout {idx_q} (nq={model.nq}) differs from the "
+                f"joint order {first.tolist()} (nq={nq}); expected joints stacked in order"
+            )
+        self._first_q = first
+        self._continuous = continuous
+        self._has_continuous = bool(continuous.any())
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -234,13 +401,34 @@ class RobotModel:
         return self._joint_names
 
     @property
+    def joint_kinds(self) -> dict[str, str]:
+        """Joint name -> ``"revolute"``, ``"prismatic"`` or ``"continuous"``, in joint order."""
+        return dict(self._kinds)
+
+    @property
+    def has_continuous(self) -> bool:
+        """True when a joint is continuous: then nq > nv and ``q`` is not the joint positions."""
+        return self._has_continuous
+
+    @property
+    def configuration_indices(self) -> np.ndarray:
+        """Index in the configuration of each joint's first entry (shape (nv,), a copy)."""
+        return self._first_q.copy()
+
+    @property
+    def continuous_joints(self) -> np.ndarray:
+        """Which joints are continuous (boolean, shape (nv,), a copy)."""
+        return self._continuous.copy()
+
+    @property
     def gravity_magnitude(self) -> float:
         """Magnitude of gravity along -z [m/s^2]."""
         return self._gravity
 
     @property
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper configuration limits (each of shape (nq,))."""
+        """Lower and upper configuration limits (each of shape (nq,); Pinocchio's +-1.01 on
+        the cosine and sine of a continuous joint)."""
         return (
             np.array(self._model.lowerPositionLimit, dtype=float),
             np.array(self._model.upperPositionLimit, dtype=float),
@@ -348,8 +536,52 @@ class RobotModel:
             raise ModelError(f"{what}: expected finite values {bound}, got {out.tolist()}")
         return out
 
+    def joint_positions(self, q: Any) -> np.ndarray:
+        """The position of each joint (shape (nv,)) from a configuration (shape (nq,)).
+
+        Revolute and prismatic joints: their entry of ``q``; continuous joints: the angle
+        ``atan2(sin, cos)`` in (-pi, pi].
+
+        Parameters
+        ----------
+        q : array_like, shape (nq,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (nv,)
+            A new array (``q``'s values when the robot has no continuous joint).
+        """
+        q = _check_shape("q", q, self.nq)
+        return positions_from_configuration(q, self._first_q, self._continuous)
+
+    def configuration(self, positions: Any) -> np.ndarray:
+        """The configuration (shape (nq,)) that puts each joint at a position (shape (nv,)).
+
+        Continuous joints get the cosine and sine of their angle; the inverse of
+        :meth:`joint_positions` (up to whole turns of the continuous joints).
+
+        Parameters
+        ----------
+        positions : array_like, shape (nv,)
+            One position per joint, in the order of :attr:`joint_names` [rad or m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (nq,)
+            A new array (the positions' values when the robot has no continuous joint).
+        """
+        positions = _check_shape("positions", positions, self.nv)
+        return configuration_from_positions(positions, self._first_q, self._continuous,
+                                            self.nq)
+
     def neutral(self) -> np.ndarray:
-        """The neutral configuration (zeros for revolute and prismatic joints)."""
+        """The neutral configuration (zeros for revolute and prismatic joints, angle 0 for
+        continuous ones: cosine 1, sine 0).
+
+        Returns
+        -------
+        numpy.ndarray, shape (nq,)
+        """
         return np.array(pin.neutral(self._model))
 
     def to_urdf(self) -> str:

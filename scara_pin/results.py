@@ -20,7 +20,13 @@ import numpy as np
 
 from .errors import MetadataError, ScaraPinError
 from .io import atomic_write_bytes
-from .model import STANDARD_GRAVITY, RobotModel
+from .model import (
+    JOINT_KINDS,
+    STANDARD_GRAVITY,
+    RobotModel,
+    configuration_layout,
+    positions_from_configuration,
+)
 
 __all__ = ["RobotInfo", "RunMetadata", "SimResult"]
 
@@ -158,7 +164,8 @@ class RunMetadata:
     friction : dict
         ``{"alpha": [...], "viscous": [...]}`` per joint.
     joint_kinds : dict of str to str
-        Joint name -> ``"revolute"`` or ``"prismatic"``.
+        Joint name -> ``"revolute"``, ``"prismatic"`` or ``"continuous"`` (whose angle is
+        stored in ``q`` as cosine and sine), in the order of the joints.
     controller : tuple of dict
         Descriptions of the control laws (``describe()`` of each).
     discretization : str or None
@@ -279,7 +286,8 @@ class SimResult:
     t : numpy.ndarray, shape (N,)
         Times [s].
     q : numpy.ndarray, shape (N, nq)
-        Configurations.
+        Configurations (Pinocchio's: cosine and sine for a continuous joint; the joint
+        positions are :meth:`joint_positions`).
     v : numpy.ndarray, shape (N, nv)
         Velocities.
     tau : numpy.ndarray, shape (N, nv)
@@ -349,6 +357,65 @@ class SimResult:
         status = "success" if self.success else f"failed: {self.message}"
         span = f"t=[{self.t[0]:g}, {self.t[-1]:g}]" if len(self) else "empty"
         return f"SimResult({len(self)} samples, {span}, joints={list(self.joint_names)}, {status})"
+
+    def joint_positions(self) -> np.ndarray:
+        """The position of each joint over time, one column per joint (``joint_names``).
+
+        Computed from ``q`` and ``metadata.joint_kinds``.  Without continuous joints this
+        is ``q`` itself (the same array).  A continuous joint's angle ``atan2(sin, cos)``
+        is unwrapped over time (``numpy.unwrap``), so that its history is continuous, and
+        put on the branch of its desired position: when ``logs["q_des"]`` has a finite
+        value for the joint, the whole column is shifted by whole turns so that its first
+        such row lies within pi of it (then ``joint_positions() - logs["q_des"]`` is the
+        tracking error); else it starts in (-pi, pi].
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, nv)
+
+        Raises
+        ------
+        MetadataError
+            A joint kind that is not one of ``"revolute"``, ``"prismatic"`` and
+            ``"continuous"``, or kinds that do not match the columns of ``q``.
+        """
+        names = self.joint_names
+        raw = self.metadata.joint_kinds
+        source = "result"
+        _need(isinstance(raw, Mapping), source, "'joint_kinds'", "a mapping of joint name -> "
+              f"one of {list(JOINT_KINDS)}", raw)
+        for name in names:
+            kind = raw.get(name, "revolute")
+            _need(kind in JOINT_KINDS, source, f"'joint_kinds']['{name}'",
+                  f"one of {list(JOINT_KINDS)}", kind)
+        kinds = [raw.get(name, "revolute") for name in names]
+        q = self.q
+        if "continuous" not in kinds:
+            if names and q.ndim == 2 and q.shape[1] != len(names):
+                raise MetadataError(
+                    f"{source}: q has {q.shape[1]} columns but metadata['joint_kinds'] "
+                    f"{dict(raw)} describes {len(names)} joints {list(names)} with one entry "
+                    "each; expected the kind of every joint ('continuous' ones take two)")
+            return q
+        first, continuous, nq = configuration_layout(kinds)
+        if q.ndim != 2 or q.shape[1] != nq:
+            raise MetadataError(
+                f"{source}: q has shape {q.shape} but metadata['joint_kinds'] {dict(raw)} "
+                f"needs {nq} columns; expected (N, {nq})")
+        out = positions_from_configuration(np.asarray(q, dtype=float), first, continuous)
+        q_des = self.logs.get("q_des")
+        des_ok = (q_des is not None and np.ndim(q_des) == 2 and np.shape(q_des)[0] == len(q)
+                  and np.shape(q_des)[1] == len(names))
+        for j in np.flatnonzero(continuous):
+            col = out[:, j]
+            finite = np.isfinite(col)
+            col[finite] = np.unwrap(col[finite])
+            if des_ok:
+                both = np.flatnonzero(finite & np.isfinite(q_des[:, j]))
+                if both.size:
+                    k = both[0]
+                    col += 2.0 * np.pi * np.round((q_des[k, j] - col[k]) / (2.0 * np.pi))
+        return out
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | os.PathLike[str]) -> Path:
