@@ -7,7 +7,9 @@ A :class:`JointLaw` controls some joints ``J`` of a robot.  Each sample it says,
 .. math::  \tau_J = [\mathrm{RNEA}(q, \dot q, a)]_J + \mathrm{extra}, \qquad a_J = a_{ref},
            \ a_{\bar J} = 0,
 
-that is ``M a + C(q, q̇) q̇ + g(q)`` on ``J`` and zero torque elsewhere.  :func:`joint_torque`
+that is ``M a + C(q, q̇) q̇ + g(q)`` on ``J`` and zero torque elsewhere.  The position
+error of a tracking law is :meth:`JointLaw.position_error`: joint positions, with the
+error of a continuous joint's angle wrapped to (-pi, pi].  :func:`joint_torque`
 is that assembly, written once: a law alone and a :class:`~scara_pin.controllers.Stack`
 of laws (one RNEA for all of them, so the inertial coupling between the groups is
 compensated too) both use it.
@@ -24,7 +26,7 @@ import pinocchio as pin
 from scara_pin import dynamics
 from scara_pin.control import Law, LawState
 from scara_pin.errors import ModelError
-from scara_pin.model import RobotModel
+from scara_pin.model import RobotModel, positions_from_configuration, wrap_to_pi
 
 __all__ = ["JointLaw", "gains", "joint_torque", "selector"]
 
@@ -160,6 +162,13 @@ class JointLaw(Law):
         self.nq = model.nq
         self.nv = model.nv
         self.sel = selector(self.joint_idx)
+        # the joints' positions are q[sel] unless the robot has a continuous joint (its
+        # angle is stored as cos, sin); decided once here
+        if model.has_continuous:
+            self._first_q = model.configuration_indices[self.joint_idx]
+            self._continuous = model.continuous_joints[self.joint_idx]
+        else:
+            self._first_q = self._continuous = None
 
     def initial_state(self, period: float) -> LawState:
         """Declared memory (zeros) plus this run's Pinocchio workspace ``state.data``.
@@ -176,6 +185,32 @@ class JointLaw(Law):
         state.data = self.model.create_data()
         state.a = np.zeros(self.nv)
         return state
+
+    def position_error(self, q: np.ndarray, q_desired: np.ndarray) -> np.ndarray:
+        """``e = q_J - q_d``: this law's joints' positions minus their desired positions.
+
+        Without continuous joints this is ``q[J] - q_d``.  A continuous joint's position is
+        its angle ``atan2(sin, cos)`` and its error is wrapped to (-pi, pi], so that a
+        desired angle that winds past pi is tracked the short way round.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (nq,)
+            Configuration.
+        q_desired : numpy.ndarray, shape (n,)
+            Desired positions of the law's joints.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+        """
+        if self._first_q is None:
+            return q[self.sel] - q_desired
+        cont = self._continuous
+        e = positions_from_configuration(q, self._first_q, cont) - q_desired
+        if cont.any():
+            e[cont] = wrap_to_pi(e[cont])
+        return e
 
     def command(
         self, t: float, q: np.ndarray, v: np.ndarray, state: LawState, log: dict

@@ -131,7 +131,9 @@ def check_sliding_conditions(
     trajectory : Trajectory, optional
         Where to evaluate M(q) (default: the tracker's own trajectory).
     q0, v0 : sequence of float, optional
-        Initial state for the reaching-time bound (default: on the trajectory at ``t0``).
+        Initial configuration (nq,) and velocity (nv,) for the reaching-time bound
+        (default: on the trajectory at ``t0``); ``q0`` also gives the positions of the
+        joints the tracker does not move along the trajectory (default: neutral).
     t0 : float, optional
         Initial time.
     horizon : float, optional
@@ -168,13 +170,15 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
     names = ",".join(law.joint_names)
     beta = law.beta
     need = A[idx] + B[idx]
-    # the paper's eigenvalue condition, worst case along the trajectory
-    q = model.neutral() if q0 is None else np.asarray(q0, dtype=float).copy()
+    # the paper's eigenvalue condition, worst case along the trajectory (the tracked joints'
+    # positions set in the joint positions: a continuous joint's angle is cos, sin in q)
+    pos = model.joint_positions(model.neutral() if q0 is None else q0)
     worst = math.inf
     lam_min_all, lam_max_all = math.inf, 0.0
     for t in np.linspace(t0, t0 + horizon, samples):
         qd, _, _ = trajectory(float(t))
-        q[idx] = qd
+        pos[idx] = qd
+        q = model.configuration(pos)
         Minv = np.linalg.inv(model.mass_matrix(q)[np.ix_(idx, idx)])
         eig = np.linalg.eigvalsh(0.5 * (Minv + Minv.T))
         lam_min_all, lam_max_all = min(lam_min_all, eig[0]), max(lam_max_all, eig[-1])
@@ -196,10 +200,12 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
         f"{label} = {val:.4g} (must be <= 1)",
     ))
     # reaching-time bound (13) from the initial state
-    qi = q.copy() if q0 is None else np.asarray(q0, dtype=float)
     vi = np.zeros(model.nv) if v0 is None else np.asarray(v0, dtype=float)
     if q0 is None:
         qd, vd, _ = trajectory(t0)
-        qi[idx], vi[idx] = qd, vd
+        pos[idx], vi[idx] = qd, vd
+        qi = model.configuration(pos)
+    else:
+        qi = np.asarray(q0, dtype=float)
     s0 = law.sliding_variable(t0, qi, vi)
     return math.sqrt(float(s0 @ s0)) / worst if worst > 0 else math.inf

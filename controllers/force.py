@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.control import LawState
+from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel
 
 from .base import gains
@@ -34,7 +35,8 @@ class IntegralSlidingModeForce(SlidingLaw):
     model : RobotModel
         The controller's model.
     joint : str
-        The joint pressing on the spring (``"d1"``).
+        The joint pressing on the spring (``"d1"``), prismatic or revolute (a continuous
+        joint is refused).
     k, d0 : float
         Spring stiffness and rest position (known to the controller, as in the paper).
     f_desired : float
@@ -79,6 +81,13 @@ class IntegralSlidingModeForce(SlidingLaw):
         self.d0 = float(gains(d0, 1, "d0", positive=False)[0])
         self.f_desired = float(gains(f_desired, 1, "f_desired")[0])
         self.s0 = None if s0 is None else float(gains(s0, 1, "s0", positive=False)[0])
+        kind = model.joint_kinds[joint]
+        if kind == "continuous":
+            raise ModelError(
+                f"joint {joint!r} of the force law is {kind}; expected a prismatic or "
+                "revolute joint (the spring acts on its position, which a continuous joint "
+                "does not bound)"
+            )
         self.joint = joint
         jid = model.pin_model.getJointId(joint)
         self._iq = int(model.pin_model.joints[jid].idx_q)

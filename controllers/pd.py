@@ -20,7 +20,8 @@ __all__ = ["ComputedTorquePD"]
 class ComputedTorquePD(JointLaw):
     r"""Computed-torque PD baseline: ``tau = RNEA(q, qdot, qddot_d - Kp e - Kd edot)``.
 
-    It has no memory; it logs ``q_des`` on its joints.
+    ``e`` is :meth:`~scara_pin.controllers.JointLaw.position_error` (a continuous joint's
+    angle error wrapped to (-pi, pi]).  It has no memory; it logs ``q_des`` on its joints.
 
     Parameters
     ----------
@@ -74,7 +75,7 @@ class ComputedTorquePD(JointLaw):
         qd, vd, ad = self.trajectory(t)
         sel = self.sel
         log["q_des"][sel] = qd
-        return ad - self.kp * (q[sel] - qd) - self.kd * (v[sel] - vd), None
+        return ad - self.kp * self.position_error(q, qd) - self.kd * (v[sel] - vd), None
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description.

@@ -21,7 +21,8 @@ __all__ = ["SlidingModeTracker"]
 class SlidingModeTracker(SlidingLaw):
     r"""Sliding-mode trajectory tracking, eq. (9) of the paper, on any joints of any robot.
 
-    ``s = mu e + edot`` (eq. 8) with ``e = q - q_d`` and
+    ``s = mu e + edot`` (eq. 8) with ``e = q - q_d`` (:meth:`position_error`: a
+    continuous joint's angle error wrapped to (-pi, pi]) and
 
     .. math::  \tau = C(q,\dot q)\dot q + g(q) - \beta\,\mathrm{switch}(s)
                - M(q)(\mu \dot e + \lambda s - \ddot q_d)
@@ -98,8 +99,7 @@ class SlidingModeTracker(SlidingLaw):
         numpy.ndarray, shape (n_joints,)
         """
         qd, vd, _ = self.trajectory(t)
-        sel = self.sel
-        return self.mu * (q[sel] - qd) + (v[sel] - vd)
+        return self.mu * self.position_error(q, qd) + (v[self.sel] - vd)
 
     def surface(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
                 log: dict) -> tuple[np.ndarray, np.ndarray, None]:
@@ -122,7 +122,7 @@ class SlidingModeTracker(SlidingLaw):
         qd, vd, ad = self.trajectory(t)
         sel = self.sel
         de = v[sel] - vd
-        s = self.mu * (q[sel] - qd) + de
+        s = self.mu * self.position_error(q, qd) + de
         a_ref = ad - self.mu * de - self.lam * s
         log["q_des"][sel] = qd
         return s, a_ref, None

@@ -138,7 +138,7 @@ def simulate(
         Refuse a ``dt`` beyond :meth:`Plant.max_stable_step` (default True).
     limit_margin : float, optional
         The run is declared diverged when a joint leaves its position limits by more than
-        ``limit_margin`` times the limits' span (default 1.0).
+        ``limit_margin`` times the limits' span (default 1.0); continuous joints have none.
     callback : callable, optional
         ``callback(k, t, q, v)`` at each step ``k`` (e.g. for live plots).
     record_every : int, optional
@@ -191,7 +191,11 @@ def simulate(
                 f"dt={dt!r} is too large for this plant (contact stiffness / smallest inertia "
                 f"/ damping at q0); the largest safe step is {h_max:.3g} s"
             )
-    lo, hi = model.position_limits
+    lo, hi = model.position_limits  # by configuration index
+    if model.has_continuous:  # a continuous joint's cosine and sine: no limits
+        c = model.configuration_indices[model.continuous_joints]
+        lo[c] = lo[c + 1] = -np.inf
+        hi[c] = hi[c + 1] = np.inf
     span = hi - lo
     bounded = np.isfinite(span) & (span > 0) & (span < 1e6)
     lo_far = np.where(bounded, lo - limit_margin * span, -np.inf)
@@ -296,7 +300,7 @@ def simulate(
                 k % 16 == 15 and (np.any(q < lo_far) or np.any(q > hi_far))
             ):
                 t_next = t0 + dt * (k + 1)
-                msg, joint = _divergence(q, v, lo_far, hi_far, names, t_next)
+                msg, joint = _divergence(q, v, lo_far, hi_far, model, t_next)
                 raise diverged(msg, joint, t_next)
             if bar is not None and k % bar_every == 0:
                 bar.update(bar_every)
@@ -353,15 +357,17 @@ def default_memory_limit() -> float:
     return 0.5 * avail
 
 
-def _divergence(q, v, lo_far, hi_far, names, t) -> tuple[str, str]:
+def _divergence(q, v, lo_far, hi_far, model, t) -> tuple[str, str]:
+    names = model.joint_names
     bad_v = ~np.isfinite(v)
     if bad_v.any():
         j = int(np.flatnonzero(bad_v)[0])
         what = f"the velocity of joint '{names[j]}' became {v[j]}"
-    else:
+    else:  # lo_far, hi_far and q by configuration index; names by velocity index
         bad_q = ~np.isfinite(q) | (q < lo_far) | (q > hi_far)
-        j = min(int(np.flatnonzero(bad_q)[0]), len(names) - 1)
-        what = f"joint '{names[j]}' left its limits by far (q={q[j]:.4g})"
+        iq = int(np.flatnonzero(bad_q)[0])
+        j = int(np.searchsorted(model.configuration_indices, iq, side="right")) - 1
+        what = f"joint '{names[j]}' left its limits by far (q={q[iq]:.4g})"
     return f"simulation diverged at t={t:.6g} s: {what}", names[j]
 
 

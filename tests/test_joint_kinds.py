@@ -11,43 +11,60 @@ Reference values
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from scara_pin import ModelError, RobotModel, RunMetadata, SimResult
-from scara_pin.errors import MetadataError
+from scara_pin import (
+    ModelError,
+    Plant,
+    RobotModel,
+    RunMetadata,
+    ShapeError,
+    SimResult,
+    SimulationDiverged,
+    ZeroController,
+    simulate,
+)
+from scara_pin.app.build import build
+from scara_pin.app.cli import main
+from scara_pin.app.scenario import load_scenario
+from scara_pin.controllers import (
+    ComputedTorquePD,
+    IntegralSlidingModeForce,
+    SlidingModeTracker,
+    Trajectory,
+    check_sliding_conditions,
+)
+from scara_pin.errors import MetadataError, ScenarioError
 from scara_pin.model import wrap_to_pi
 
 _LINK = (
     '<link name="{name}"><inertial><origin xyz="{c} 0 0"/><mass value="{m}"/>'
     '<inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>'
 )
+_LIMIT = '<limit lower="-2.5" upper="2.5" effort="50" velocity="10"/>'
 
 
-def arm_urdf(first: str = "continuous", *, revolute_first: bool = False) -> str:
-    """A 2-link arm: joint ``j1`` of kind ``first`` about z, then ``j2`` revolute about y.
+def chain_urdf(*kinds: str) -> str:
+    """A serial arm of joints ``j1, j2, ...`` of the given URDF types.
 
-    With ``revolute_first`` a revolute joint ``j0`` (about z, with limits) comes before
-    ``j1``, so that the configuration and velocity indices of ``j2`` differ by one.
+    ``j1`` turns about z (gravity does not act on it), the others about y, each link
+    0.5 m long.  Revolute and prismatic joints get limits [-2.5, 2.5].
     """
-    limit = '<limit lower="-2.5" upper="2.5" effort="50" velocity="10"/>'
-    links = [_LINK.format(name="l1", c=0.25, m=1.0), _LINK.format(name="l2", c=0.2, m=0.5)]
-    joints = [
-        f'<joint name="j1" type="{first}"><parent link="{"l0" if revolute_first else "base"}"/>'
-        f'<child link="l1"/><axis xyz="0 0 1"/>'
-        f'{limit if first in ("revolute", "prismatic") else ""}</joint>',
-        '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>'
-        f'<origin xyz="0.5 0 0"/><axis xyz="0 1 0"/>{limit}</joint>',
-    ]
-    if revolute_first:
-        links.insert(0, _LINK.format(name="l0", c=0.0, m=0.5))
-        joints.insert(0, '<joint name="j0" type="revolute"><parent link="base"/>'
-                         f'<child link="l0"/><axis xyz="0 0 1"/>{limit}</joint>')
-    return ('<robot name="arm"><link name="base"/>' + "".join(links) + "".join(joints)
-            + "</robot>")
+    links, joints = ['<link name="l0"/>'], []
+    for i, kind in enumerate(kinds, start=1):
+        links.append(_LINK.format(name=f"l{i}", c=0.25, m=1.0 / i))
+        origin = '<origin xyz="0.5 0 0"/>' if i > 1 else ""
+        axis = "0 0 1" if i == 1 else "0 1 0"
+        limit = _LIMIT if kind in ("revolute", "prismatic") else ""
+        joints.append(f'<joint name="j{i}" type="{kind}"><parent link="l{i - 1}"/>'
+                      f'<child link="l{i}"/>{origin}<axis xyz="{axis}"/>{limit}</joint>')
+    return '<robot name="arm">' + "".join(links) + "".join(joints) + "</robot>"
 
 
 # ---------------------------------------------------------------- refused joint kinds
@@ -57,7 +74,7 @@ def arm_urdf(first: str = "continuous", *, revolute_first: bool = False) -> str:
 ])
 def test_multi_dof_joint_refused_at_load(kind, said, dof):
     with pytest.raises(ModelError) as info:
-        RobotModel(arm_urdf(kind))
+        RobotModel(chain_urdf(kind, "revolute"))
     msg = str(info.value)
     assert "\n" not in msg
     assert f"joint 'j1' is a {said} joint ({dof} degrees of freedom)" in msg, msg
@@ -67,34 +84,34 @@ def test_multi_dof_joint_refused_at_load(kind, said, dof):
 # ---------------------------------------------------------------- joint positions
 @pytest.fixture(scope="module")
 def arm() -> RobotModel:
-    return RobotModel(arm_urdf(revolute_first=True), name="arm")
+    """Continuous j1 (about z), revolute j2 and j3: their configuration indices are 2 and 3,
+    their velocity indices 1 and 2."""
+    return RobotModel(chain_urdf("continuous", "revolute", "revolute"), name="arm")
 
 
 def test_layout_of_a_continuous_joint(arm):
     assert (arm.nq, arm.nv) == (4, 3)
     assert arm.has_continuous and not RobotModel.scara().has_continuous
-    assert arm.joint_kinds == {"j0": "revolute", "j1": "continuous", "j2": "revolute"}
-    assert arm.configuration_indices.tolist() == [0, 1, 3]
-    assert arm.continuous_joints.tolist() == [False, True, False]
+    assert arm.joint_kinds == {"j1": "continuous", "j2": "revolute", "j3": "revolute"}
+    assert arm.configuration_indices.tolist() == [0, 2, 3]
+    assert arm.continuous_joints.tolist() == [True, False, False]
 
 
 def test_configuration_and_joint_positions(arm):
-    pos = np.array([0.3, 2.9, -1.2])
+    pos = np.array([2.9, 0.3, -1.2])
     q = arm.configuration(pos)
-    assert q.tolist() == [0.3, math.cos(2.9), math.sin(2.9), -1.2]
+    assert q.tolist() == [math.cos(2.9), math.sin(2.9), 0.3, -1.2]
     assert np.allclose(arm.joint_positions(q), pos, rtol=0, atol=1e-15)
     # an angle past pi comes back in (-pi, pi]: the same joint position, a whole turn less
-    back = arm.joint_positions(arm.configuration([0.0, 4.0, 0.0]))
-    assert back[1] == pytest.approx(4.0 - 2 * math.pi, abs=1e-15)
+    back = arm.joint_positions(arm.configuration([4.0, 0.0, 0.0]))
+    assert back[0] == pytest.approx(4.0 - 2 * math.pi, abs=1e-15)
     # Pinocchio's own motion: integrate advances the angle by v dt across pi
-    q1 = pin.integrate(arm.pin_model, arm.configuration([0.0, 3.0, 0.0]), np.array([0, 0.5, 0]))
-    assert arm.joint_positions(q1)[1] == pytest.approx(3.5 - 2 * math.pi, abs=1e-14)
+    q1 = pin.integrate(arm.pin_model, arm.configuration([3.0, 0.0, 0.0]), np.array([0.5, 0, 0]))
+    assert arm.joint_positions(q1)[0] == pytest.approx(3.5 - 2 * math.pi, abs=1e-14)
     assert np.array_equal(arm.joint_positions(arm.neutral()), np.zeros(3))
 
 
 def test_joint_positions_checked(arm):
-    from scara_pin import ShapeError
-
     with pytest.raises(ShapeError, match=r"q must have shape \(4,\)"):
         arm.joint_positions(np.zeros(3))
     with pytest.raises(ShapeError, match=r"positions must have shape \(3,\)"):
@@ -127,16 +144,16 @@ def _result(q, kinds, names, q_des=None) -> SimResult:
 
 def test_result_joint_positions_unwrapped(arm):
     angle = np.linspace(0.0, 9.0, 40)  # more than a turn: crosses pi and 3 pi
-    pos = np.column_stack([0.1 * angle, angle, -0.5 * np.sin(angle)])
+    pos = np.column_stack([angle, 0.1 * angle, -0.5 * np.sin(angle)])
     q = np.array([arm.configuration(p) for p in pos])
     res = _result(q, arm.joint_kinds, arm.joint_names)
     got = res.joint_positions()
     assert got.shape == (40, 3)
     assert np.allclose(got, pos, rtol=0, atol=1e-12)
     # on the branch of the desired position: a trajectory that starts one turn up
-    turn = np.array([0.0, 2 * math.pi, 0.0])
+    turn = np.array([2 * math.pi, 0.0, 0.0])
     res = _result(q, arm.joint_kinds, arm.joint_names, q_des=pos + turn)
-    assert np.allclose(res.joint_positions()[:, 1], angle + 2 * math.pi, rtol=0, atol=1e-12)
+    assert np.allclose(res.joint_positions()[:, 0], angle + 2 * math.pi, rtol=0, atol=1e-12)
 
 
 def test_result_joint_positions_is_q_without_continuous_joints():
@@ -158,17 +175,199 @@ def test_result_joint_positions_bad_kinds(arm):
 
 
 def test_simulate_records_kinds_and_positions(arm):
-    from scara_pin import Plant, ZeroController, simulate
-
-    # j1 spins freely at 2 rad/s (no friction, no gravity about z): 2.5 turns in 8 s
+    # j1 spins freely at 2 rad/s (no friction, no gravity about z): over 2.5 turns in 8 s
     q0 = arm.configuration([0.0, 0.0, 0.0])
-    res = simulate(Plant(arm), ZeroController(arm.nv), q0, [0.0, 2.0, 0.0], 8.0, dt=1e-3)
-    assert res.metadata.joint_kinds == {"j0": "revolute", "j1": "continuous",
-                                        "j2": "revolute"}
+    res = simulate(Plant(arm), ZeroController(arm.nv), q0, [2.0, 0.0, 0.0], 8.0, dt=1e-3)
+    assert res.metadata.joint_kinds == {"j1": "continuous", "j2": "revolute",
+                                        "j3": "revolute"}
     assert list(res.metadata.joint_kinds) == list(res.joint_names)
     pos = res.joint_positions()
     assert pos.shape == (len(res), 3)
-    # the joint turns continuously; j0 reacts (coupled inertia), so compare the velocity
-    assert np.allclose(np.gradient(pos[:, 1], res.t), res.v[:, 1], atol=1e-2)
-    assert pos[-1, 1] == pytest.approx(np.trapezoid(res.v[:, 1], res.t), abs=1e-3)
-    assert pos[-1, 1] > 2 * 2 * math.pi
+    # the angle's history is continuous: its slope is the velocity, its end the integral
+    assert np.allclose(np.gradient(pos[:, 0], res.t)[1:-1], res.v[1:-1, 0], atol=1e-2)
+    assert pos[-1, 0] == pytest.approx(np.trapezoid(res.v[:, 0], res.t), abs=1e-3)
+    assert pos[-1, 0] > 2 * 2 * math.pi
+    # the revolute joints are their own configuration entries
+    assert np.array_equal(pos[:, 1:], res.q[:, 2:])
+
+
+def test_limits_check_names_the_joint_by_velocity_index(arm):
+    # j2 (configuration index 2, velocity index 1) driven out of [-2.5, 2.5] by far (7.5)
+    push = 200.0
+
+    def controller(t, q, v):
+        return np.array([0.0, push, 0.0])
+
+    with pytest.raises(SimulationDiverged, match=r"joint 'j2' left its limits by far") as info:
+        simulate(Plant(arm), controller, arm.neutral(), np.zeros(3), 5.0, dt=1e-3)
+    assert info.value.joint == "j2"
+
+
+def test_continuous_joint_has_no_limits():
+    # a continuous joint turning many times is no divergence (Pinocchio bounds cos, sin by
+    # +-1.01; the check no longer reads them)
+    model = RobotModel(chain_urdf("continuous"))
+    res = simulate(Plant(model), ZeroController(1), model.neutral(), [20.0], 2.0, dt=1e-3,
+                   limit_margin=0.0)
+    assert res.success and res.joint_positions()[-1, 0] == pytest.approx(40.0, abs=1e-6)
+
+
+# ---------------------------------------------------------------- laws
+def _tracker(model, joints, qd, beta=1.0):
+    return SlidingModeTracker(model, Trajectory.constant(qd), joints=joints, mu=2.0,
+                              lam=1.0, beta=beta)
+
+
+def test_tracker_error_wrapped_for_a_continuous_joint(arm):
+    law = _tracker(arm, None, [3.0, 0.4, -0.2])
+    q = arm.configuration([-3.0, 0.5, -0.3])  # -3 is 2 pi - 3 = 3.283: 0.283 past 3
+    e = law.position_error(q, np.array([3.0, 0.4, -0.2]))
+    assert e == pytest.approx([2 * math.pi - 6.0, 0.1, -0.1], abs=1e-12)
+    # s = mu e + edot (eq. 8), at rest
+    assert law.sliding_variable(0.0, q, np.zeros(3)) == pytest.approx(2.0 * e, abs=1e-12)
+    # a desired angle wound up two turns: the same error
+    e2 = law.position_error(q, np.array([3.0 + 4 * math.pi, 0.4, -0.2]))
+    assert e2 == pytest.approx(e, abs=1e-12)
+
+
+def test_tracker_and_pd_read_positions_by_configuration_index(arm):
+    # on j3 alone (velocity index 2, configuration index 3)
+    q = arm.configuration([1.0, 0.5, -0.3])
+    law = _tracker(arm, ["j3"], [0.0])
+    assert law.position_error(q, np.array([0.0])) == pytest.approx([-0.3], abs=1e-15)
+    pd = ComputedTorquePD(arm, Trajectory.constant([0.0]), joints=["j3"], kp=4.0, kd=1.0)
+    a_ref, _ = pd.command(0.0, q, np.zeros(3), pd.initial_state(1e-3), pd.new_log())
+    assert a_ref == pytest.approx([-4.0 * -0.3], abs=1e-15)  # qdd_d - kp e - kd edot
+
+
+def test_pd_error_wrapped(arm):
+    pd = ComputedTorquePD(arm, Trajectory.constant([3.0]), joints=["j1"], kp=4.0, kd=1.0)
+    q = arm.configuration([-3.0, 0.0, 0.0])
+    a_ref, _ = pd.command(0.0, q, np.zeros(3), pd.initial_state(1e-3), pd.new_log())
+    assert a_ref == pytest.approx([-4.0 * (2 * math.pi - 6.0)], abs=1e-12)
+
+
+def test_force_law_refuses_a_continuous_joint(arm):
+    with pytest.raises(ModelError, match=r"joint 'j1' of the force law is continuous; "
+                                         r"expected a prismatic or revolute joint"):
+        IntegralSlidingModeForce(arm, joint="j1", k=100.0, d0=0.1, f_desired=1.0, mu=1.0,
+                                 lam=1.0, beta=1.0, gamma=1.0)
+    law = IntegralSlidingModeForce(arm, joint="j3", k=100.0, d0=0.1, f_desired=1.0, mu=1.0,
+                                   lam=1.0, beta=1.0, gamma=1.0)
+    _, _, fc = law.surface(0.0, arm.configuration([0.0, 0.0, 0.3]), np.zeros(3),
+                           law.initial_state(1e-3), law.new_log())
+    assert fc == pytest.approx(100.0 * (0.3 - 0.1))  # eq. (16) on j3's own position
+
+
+def test_sliding_conditions_on_a_continuous_arm(arm):
+    law = _tracker(arm, ["j1", "j2"], [3.5, 0.2], beta=50.0)
+    bounds = {"disturbance": 0.1, "friction": 0.1}
+    report = check_sliding_conditions(arm, law, bounds)
+    # M(q) of the tracked joints at the desired positions: the hand-made configuration
+    q = arm.configuration([3.5, 0.2, 0.0])
+    eig = np.linalg.eigvalsh(np.linalg.inv(arm.mass_matrix(q)[:2, :2]))
+    margin = eig[0] * 50.0 - eig[-1] * 0.4
+    assert margin > 0
+    assert report.checks[0].margin == pytest.approx(margin, rel=1e-12)
+    # on the trajectory at t0 with v = 0: s0 = 0, reached at once
+    assert report.reaching_time_bound == 0.0
+    # from 0.1 rad past the desired angle (atan2 says 3.6 - 2 pi): |s0| = mu 0.1, (13)
+    q0 = arm.configuration([3.6, 0.2, 0.0])
+    report = check_sliding_conditions(arm, law, bounds, q0=q0, v0=np.zeros(3))
+    assert report.reaching_time_bound == pytest.approx(2.0 * 0.1 / margin, rel=1e-9)
+
+
+# ---------------------------------------------------------------- scenarios, command line
+def _write(tmp_path: Path, urdf: str, body: str) -> Path:
+    (tmp_path / "arm.urdf").write_text(urdf)
+    path = tmp_path / "arm.toml"
+    path.write_text('name = "arm"\nrobot = { urdf = "arm.urdf" }\n' + body)
+    return path
+
+
+HOLD = """
+duration = 0.1
+dt = 1e-3
+[[controller.laws]]
+type = "hold"
+kp = 100.0
+kd = 20.0
+"""
+
+
+@pytest.mark.parametrize(("kind", "said"), [("floating", "floating (free-flyer)"),
+                                            ("planar", "planar")])
+def test_cli_refuses_a_multi_dof_joint(tmp_path, capsys, kind, said):
+    path = _write(tmp_path, chain_urdf(kind, "revolute"), HOLD)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("scara-pin: error: "), err
+    assert f"joint 'j1' is a {said} joint" in err, err
+    assert "revolute, prismatic, continuous" in err, err
+    assert not out.exists()
+
+
+def test_initial_positions_per_joint_and_hold(tmp_path):
+    path = _write(tmp_path, chain_urdf("continuous", "revolute", "revolute"), HOLD + """
+[initial]
+q = { j1 = 3.5, j3 = -0.4 }
+""")
+    scenario, _ = load_scenario(str(path))
+    built = build(scenario, path.parent)
+    assert built.q0 == pytest.approx([math.cos(3.5), math.sin(3.5), 0.0, -0.4], abs=1e-15)
+    hold = built.laws[0]
+    assert hold.trajectory(0.0)[0].tolist() == [3.5, 0.0, -0.4]
+    # held where it starts: no error although atan2 says 3.5 - 2 pi
+    assert hold.position_error(built.q0, hold.trajectory(0.0)[0]) == pytest.approx(
+        [0.0, 0.0, 0.0], abs=1e-12)
+    with pytest.raises(ScenarioError, match=r"initial.q: expected 3 values"):
+        build(load_scenario(str(_write(tmp_path, chain_urdf("continuous", "revolute",
+                                                             "revolute"),
+                                       HOLD + "[initial]\nq = [1.0, 0.0, 0.0, 0.0]\n")))[0],
+              tmp_path)
+
+
+ARM_SCENARIO = """
+description = "continuous j1 about z, revolute j2 about y: j1 winds up past pi"
+duration = 6.0
+dt = 1e-3
+control_period = 1e-3
+seed = 0
+
+[plant]
+friction = { j1 = 0.2, j2 = 0.2 }
+
+[plant.disturbance]
+j1 = { type = "sinusoid", amplitude = 0.2, omega = 3.0 }
+
+[initial]
+q = { j1 = 0.0, j2 = 0.0 }
+
+[controller]
+discretization = "implicit"
+
+[[controller.laws]]
+type = "sliding_mode"
+mu = 10.0
+lam = 20.0
+beta = 1.0
+switching = "sign"
+trajectory = { type = "waypoints", times = [0.0, 3.0], positions = [[0.0, 0.0], [8.0, 0.5]] }
+"""
+
+
+def test_end_to_end_continuous_arm(tmp_path):
+    path = _write(tmp_path, chain_urdf("continuous", "revolute"), ARM_SCENARIO)
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures",
+                 "--no-replay"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["success"] and summary["tracked_joints"] == ["j1", "j2"]
+    res = SimResult.load(out / "result.npz")
+    assert res.q.shape[1] == 3 and res.metadata.joint_kinds["j1"] == "continuous"
+    pos = res.joint_positions()
+    assert pos[-1, 0] == pytest.approx(8.0, abs=1e-2)  # 8 rad: more than a turn past 0
+    half = res.t >= 3.0
+    err = np.abs(pos[half] - res.logs["q_des"][half])
+    assert err.max() < 1e-3, err.max(axis=0)

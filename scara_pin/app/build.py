@@ -57,7 +57,9 @@ class Built:
     laws : list
         The laws, in the scenario's order.
     q0 : numpy.ndarray
-        Initial configuration.
+        Initial configuration (nq,): the scenario's ``initial.q``, one position per joint,
+        through :meth:`RobotModel.configuration` (cosine and sine of a continuous joint's
+        angle).
     v0 : numpy.ndarray
         Initial velocity.
     control_period : float
@@ -165,7 +167,11 @@ def build(
         estimation = implicit
     # the laws take the run's control period (simulate's), given once
     common = dict(discretization=disc, disturbance_estimation=bool(estimation and implicit))
-    q0 = _joint_vector(plant_model, scenario.initial.q, "initial.q", plant_model.neutral())
+    # initial.q is one position per joint (angles of continuous joints too), q0 the
+    # configuration (a continuous joint's cos, sin)
+    pos0 = _joint_vector(plant_model, scenario.initial.q, "initial.q",
+                         plant_model.joint_positions(plant_model.neutral()))
+    q0 = plant_model.configuration(pos0)
     v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
     claimed: set[str] = set()
     for law in scenario.controller.laws:
@@ -182,7 +188,7 @@ def build(
                     raise ScenarioError("a 'hold' law has no joint left to hold")
                 idx = ctrl_model.joint_indices(joints)
                 laws.append(ComputedTorquePD(
-                    ctrl_model, Trajectory.constant(q0[idx]), joints=joints, kp=law.kp,
+                    ctrl_model, Trajectory.constant(pos0[idx]), joints=joints, kp=law.kp,
                     kd=law.kd))
                 continue
             if law.type == "sliding_mode":
