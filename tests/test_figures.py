@@ -10,9 +10,18 @@ import pytest
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.results import RunMetadata, SimResult
-from scara_pin.viz.figures import summary_table, write_figures
+from scara_pin.viz.figures import (
+    force_figure,
+    format_seconds,
+    joint_figure,
+    metric_title,
+    run_caption,
+    summary_table,
+    write_figures,
+)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"  # PNG specification, section 5.2
+JOINT_SIZE = (7.0, 11.0)  # inches of a joint figure
 PAPER_NAMES = {"q1": "fig3_q1.png", "q2": "fig4_q2.png", "q3": "fig5_q3.png",
                "d1": "fig6_d1.png", "force": "fig7_force.png"}
 
@@ -75,7 +84,7 @@ def test_scara_default_names_and_png(tmp_path):
                                        "joint_d1.png", "force.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
     for p in paths[:4]:
-        assert_png(p, size=(7.0, 9.0))
+        assert_png(p, size=JOINT_SIZE)
     assert_png(paths[4])
 
 
@@ -83,7 +92,7 @@ def test_paper_names_and_dpi(tmp_path):
     paths = write_figures(scara_like(), tmp_path / "new" / "dir", names=PAPER_NAMES, dpi=60)
     assert [p.name for p in paths] == list(PAPER_NAMES.values())
     for p in paths[:4]:
-        assert_png(p, dpi=60, size=(7.0, 9.0))
+        assert_png(p, dpi=60, size=JOINT_SIZE)
 
 
 def test_six_joints_no_contact_no_force_figure(tmp_path):
@@ -93,7 +102,7 @@ def test_six_joints_no_contact_no_force_figure(tmp_path):
     assert [p.name for p in paths] == [f"joint_{n}.png" for n in result.joint_names[:4]]
     assert not (tmp_path / "force.png").exists()
     for p in paths:
-        assert_png(p, size=(7.0, 9.0))
+        assert_png(p, size=JOINT_SIZE)
 
 
 def test_no_logs_plots_every_joint(tmp_path):
@@ -231,3 +240,210 @@ def test_summary_table_edge_cases():
     assert len(many.splitlines()) <= 21 and "more metric" in many
     with pytest.raises(ScaraPinError, match="expected a dict"):
         summary_table([1, 2])  # type: ignore[arg-type]
+
+
+# -------------------------------------------------------------------------- what the figures show
+BLUE, ORANGE = (31, 119, 180), (255, 127, 14)  # matplotlib's tab:blue and tab:orange
+
+
+def chattering_pair(n: int = 4000) -> tuple[SimResult, SimResult]:
+    """An 'implicit' run with a small smooth error, and an 'explicit' one whose e, s and
+    tau chatter in bands that cover the implicit curves entirely."""
+    smooth = scara_like(n, discretization="implicit", chatter=0.0)
+    rough = scara_like(n, discretization="explicit", chatter=0.0)
+    sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None]
+    rough.q = rough.q + 0.3 * sign * np.array([1.0, 1.0, 1.0, 0.0])
+    rough.logs["s"] = rough.logs["s"] + 20.0 * sign
+    rough.tau = rough.tau + 5.0 * sign
+    return smooth, rough
+
+
+def panel(fig, prefix: str, label: str | None = None):
+    """The axes whose left title starts with ``prefix`` (and ends with ``label``)."""
+    found = [ax for ax in fig.axes if ax.get_title(loc="left").startswith(prefix)
+             and (label is None or ax.get_title(loc="left").endswith(label))]
+    assert len(found) == 1, [ax.get_title(loc="left") for ax in fig.axes]
+    return found[0]
+
+
+def render(fig) -> np.ndarray:
+    """The figure's pixels (RGB), drawn once with its legends removed."""
+    for a in fig.axes:
+        if a.get_legend() is not None:
+            a.get_legend().remove()
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
+
+
+def colour_pixels(img: np.ndarray, ax, rgb: tuple[int, int, int], tol: int = 25) -> int:
+    """Pixels of colour ``rgb`` inside ``ax`` (its frame excluded) of a rendered figure."""
+    box = ax.get_window_extent()
+    h = img.shape[0]
+    crop = img[int(h - box.y1) + 2 : int(h - box.y0) - 2, int(box.x0) + 2 : int(box.x1) - 2]
+    return int(np.sum(np.all(np.abs(crop - np.array(rgb)) <= tol, axis=2)))
+
+
+@pytest.mark.parametrize("smooth_first", [True, False])
+def test_compare_draws_the_smoother_run_on_top(smooth_first):
+    smooth, rough = chattering_pair()
+    runs = (smooth, rough) if smooth_first else (rough, smooth)
+    fig = joint_figure(runs[0], "q3", compare=runs[1])
+    img = render(fig)
+    smooth_colour = BLUE if smooth_first else ORANGE
+    for prefix in ("(a)", "(b)", "(c)"):
+        # the smooth curve lies inside the rough band: seen only if drawn over it, opaque
+        # (in (a) the dashed desired trajectory covers part of it)
+        assert colour_pixels(img, panel(fig, prefix), smooth_colour) > 250, prefix
+
+
+@pytest.mark.parametrize("smooth_first", [True, False])
+def test_compare_draws_s_and_tau_side_by_side(smooth_first):
+    smooth, rough = chattering_pair()
+    runs = (smooth, rough) if smooth_first else (rough, smooth)
+    fig = joint_figure(runs[0], "q3", compare=runs[1])
+    img = render(fig)
+    colours = (BLUE, ORANGE)
+    for prefix in ("(d)", "(e)"):
+        for run, colour, other in zip(runs, colours, colours[::-1], strict=True):
+            ax = panel(fig, prefix, run.metadata.discretization)
+            assert colour_pixels(img, ax, colour) > 250, (prefix, run.metadata.discretization)
+            assert colour_pixels(img, ax, other) == 0
+        # each on its own y-range: the smooth run's is far narrower than the rough one's
+        lo_s, hi_s = panel(fig, prefix, "implicit").get_ylim()
+        lo_r, hi_r = panel(fig, prefix, "explicit").get_ylim()
+        assert hi_s - lo_s < 0.5 * (hi_r - lo_r)
+
+
+def _notes(ax) -> list[str]:
+    return [t.get_text() for t in ax.texts]
+
+
+def test_s_and_tau_are_ranged_after_the_transient():
+    result = scara_like(2000, chatter=0.01)  # s and tau decay from a large start
+    fig = joint_figure(result, "q1")
+    t = result.t
+    after = t >= t[0] + 0.1 * (t[-1] - t[0])
+    for prefix, y in (("(d)", result.logs["s"][:, 0]), ("(e)", result.tau[:, 0])):
+        ax = panel(fig, prefix)
+        lo, hi = ax.get_ylim()
+        assert lo <= y[after].min() and y[after].max() <= hi  # all of the steady part shows
+        assert hi - lo < 0.3 * np.ptp(y)  # ... on a range that the transient does not set
+        peak = y[np.argmax(np.abs(y))]
+        (note,) = _notes(ax)
+        assert "clipped" in note and f"{peak:.3g}" in note and "t < 1 s" in note
+    # a signal with no transient keeps its whole range and gets no note
+    steady = scara_like(2000)
+    steady.logs["s"][:, 0] = np.sin(steady.t)
+    ax = panel(joint_figure(steady, "q1"), "(d)")
+    assert _notes(ax) == []
+    lo, hi = ax.get_ylim()
+    assert lo < -0.99 and hi > 0.99
+
+
+def test_log_error_panel_shows_small_steady_errors():
+    result = scara_like(2000)
+    t = result.t
+    e = 0.5 * np.exp(-3.0 * t) + 3e-5 * (1.5 + np.sin(7.0 * t))  # steady 1.5e-5 .. 7.5e-5
+    result.q[:, 2] = result.logs["q_des"][:, 2] + e
+    fig = joint_figure(result, "q3")
+    ax = panel(fig, "(c)")
+    assert ax.get_yscale() == "log"
+    lo, hi = ax.get_ylim()
+    assert lo < 1.5e-5 and hi > 0.5
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), np.abs(e))
+    # on the linear panel the same steady error is below one pixel of its 0.5 rad range
+    lo, hi = panel(fig, "(b)").get_ylim()
+    assert 7.5e-5 / (hi - lo) < 1e-3
+    # a joint without a desired trajectory says so in (c) too
+    del result.logs["q_des"]
+    assert _notes(panel(joint_figure(result, "q3"), "(c)")) == ["no desired trajectory"]
+
+
+def test_force_figure_has_a_logarithmic_error_panel():
+    result = scara_like(2000)
+    fig = force_figure(result)
+    ax = panel(fig, "(b)")
+    assert ax.get_yscale() == "log"
+    (line,) = ax.get_lines()
+    f = result.contact_force[:, 0]
+    err = np.abs(f - 5.0)
+    np.testing.assert_allclose(line.get_ydata(), np.where(err > 0, err, np.nan))
+    with pytest.raises(ScaraPinError, match="no contact"):
+        force_figure(six_joint())
+
+
+CONTROLLER = (
+    {"law": "SlidingModeTracker", "joints": ["q1", "q2", "q3"], "switching": "unit_vector",
+     "discretization": "implicit"},
+    {"law": "IntegralSlidingModeForce", "joints": ["d1"], "switching": "sign",
+     "discretization": "implicit"},
+)
+
+
+def test_titles_say_how_the_run_was_made():
+    result = scara_like(discretization="implicit")
+    result.metadata = result.metadata.replace(dt=1e-3, control_period=2e-3,
+                                              controller=CONTROLLER,
+                                              contacts=({"joint": "d1", "k": 500.0, "d0": 0.5},))
+    title = joint_figure(result, "q1").get_suptitle()
+    assert title == ("Rotational joint q1\nimplicit, unit_vector switching, dt = 1 ms, "
+                     "control period = 2 ms")
+    assert "sign switching" in joint_figure(result, "d1").get_suptitle()
+    assert "sign switching" in force_figure(result).get_suptitle()  # the contact joint's law
+    # compared runs: what they share is said once, what differs with "vs"
+    other = scara_like(discretization="explicit")
+    other.metadata = other.metadata.replace(dt=5e-4, control_period=2e-3,
+                                            controller=CONTROLLER)
+    title = joint_figure(result, "q1", compare=other).get_suptitle()
+    assert title.splitlines()[1] == ("implicit vs explicit, unit_vector switching, "
+                                     "dt = 1 ms vs 0.5 ms, control period = 2 ms")
+    # metadata that says nothing: the title says nothing either
+    bare = scara_like(discretization=None)
+    assert joint_figure(bare, "q1").get_suptitle() == "Rotational joint q1"
+    assert force_figure(bare).get_suptitle() == "Contact force of the end effector"
+
+
+def test_run_caption_and_format_seconds():
+    meta = RunMetadata(dt=1e-3, controller=CONTROLLER)
+    # no metadata.discretization: the laws' (the same for both) is said
+    assert run_caption(meta) == ("implicit, switching unit_vector (q1, q2, q3), sign (d1), "
+                                 "dt = 1 ms")
+    assert run_caption(meta, joints=["q2"]) == "implicit, unit_vector switching, dt = 1 ms"
+    assert run_caption(RunMetadata()) == ""
+    assert run_caption(RunMetadata(dt=1e-3), RunMetadata()) == "dt = 1 ms vs unknown"
+    with pytest.raises(ScaraPinError, match=r"others\[0\] is a dict"):
+        run_caption(meta, {"dt": 1e-3})  # type: ignore[arg-type]
+    assert [format_seconds(x) for x in (2.5, 1e-3, 5e-4, 2e-5, 0.0)] == [
+        "2.5 s", "1 ms", "0.5 ms", "20 µs", "0 s"]
+
+
+@pytest.mark.parametrize(
+    ("key", "kinds", "title"),
+    [
+        ("steady_max_abs_error.q3", None, "steady max |e| q3 [rad]"),
+        ("steady_max_abs_error.d1", {"d1": "prismatic"}, "steady max |e| d1 [m]"),
+        ("tracking_rmse.q1", {"d1": "prismatic"}, "tracking RMSE q1 [rad]"),
+        ("control_total_variation_per_s.d1", {"d1": "prismatic"},
+         "control total variation d1 [N/s]"),
+        ("steady_control_total_variation_per_s.q2", None,
+         "steady control total variation q2 [N·m/s]"),
+        ("sampling_band.q1", None, "sampling band q1 [rad/s]"),
+        ("final_force", None, "final force [N]"),
+        ("steady_max_force_error", None, "steady max |f − f_d| [N]"),
+        ("reaching_time", None, "reaching time [s]"),
+        ("contact_losses", None, "contact losses"),
+        ("vary.plant.mass", None, "plant.mass (varied)"),
+        ("holds.force beta > A+B (d1)", None, "force beta > A+B (d1) holds"),
+        ("some_new_metric.q1", None, "some new metric q1"),
+    ],
+)
+def test_metric_title(key, kinds, title):
+    assert metric_title(key, kinds) == title
+
+
+def test_metric_title_errors():
+    with pytest.raises(ScaraPinError, match=r"joint_kinds\['q1'\] is 'ball'"):
+        metric_title("tracking_rmse.q1", {"q1": "ball"})
+    with pytest.raises(ScaraPinError, match="expected a str"):
+        metric_title(3)  # type: ignore[arg-type]

@@ -17,14 +17,25 @@ if __name__ != "scara_pin.viz":  # the folder is installed as scara_pin/viz
         "'from scara_pin.viz import ...', not as a top-level 'viz'"
     )
 
-from .figures import summary_table, write_figures
+from .figures import (
+    force_figure,
+    joint_figure,
+    metric_title,
+    run_caption,
+    summary_table,
+    write_figures,
+)
 from .meshcat_replay import MeshcatServerError, ReplayError, ReplayInfo, replay
 
 __all__ = [
     "MeshcatServerError",
     "ReplayError",
     "ReplayInfo",
+    "force_figure",
+    "joint_figure",
+    "metric_title",
     "replay",
+    "run_caption",
     "summary_table",
     "write_figures",
 ]

@@ -1,16 +1,30 @@
 """Matplotlib figures of a finished run, in the layout of the paper's Figures 3–7.
 
 Each joint that is controlled (it has a desired trajectory ``q_des`` or a sliding variable
-``s`` in the controller logs) gets one figure of four stacked panels sharing the time axis:
+``s`` in the controller logs) gets one figure of five stacked panels sharing the time axis:
 
 (a) tracking, ``q`` against ``q_des``;
 (b) position error ``e = q - q_des``;
-(c) sliding variable ``s``;
-(d) control input ``tau``.
+(c) ``|e|`` on a logarithmic axis, where steady errors of 1e-5 to 1e-3 rad can be read;
+(d) sliding variable ``s``;
+(e) control input ``tau``.
+
+The y-range of (d) and (e) is taken from the data after the first 10 % of the run
+(:data:`TRANSIENT_FRACTION`), so that the reaching transient does not flatten what
+follows; when the transient goes beyond that range the panel says so in a note.
 
 A run with unilateral contacts also gets a force figure (the paper's Figure 7): the contact
-force against the desired force.  A second result can be overlaid on every panel, e.g. the
-explicit and the implicit discretisation of the same controller.
+force against the desired force, and ``|f - f_des|`` on a logarithmic axis.
+
+A second result can be compared with the first, e.g. the explicit and the implicit
+discretisation of the same controller: it is overlaid on (a)–(c) and on the force figure
+-- the run whose control input (in the force figure: contact force) varies more per
+second, the chattering one, drawn underneath and translucent, the smoother one on top --
+and (d) and (e) are drawn side by side, one column per run, each on its own y-range,
+since the two may differ by orders of magnitude.
+
+Every figure's title says how the run was made (:func:`run_caption`: discretisation,
+switching, plant step and control period, from ``result.metadata``).
 
 The module only reads :class:`scara_pin.results.SimResult`; it never simulates.  Figures
 are plain :class:`matplotlib.figure.Figure` objects drawn by the Agg canvas, so no pyplot
@@ -23,8 +37,8 @@ import io
 import math
 import os
 import re
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,26 +47,43 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_bytes
 from scara_pin.results import RunMetadata, SimResult
 
-__all__ = ["summary_table", "write_figures"]
+__all__ = [
+    "TRANSIENT_FRACTION",
+    "force_figure",
+    "format_seconds",
+    "joint_figure",
+    "metric_title",
+    "run_caption",
+    "summary_table",
+    "write_figures",
+]
 
 FORCE_KEY = "force"
 """Key of the force figure in the ``names`` mapping of :func:`write_figures`."""
 
-_JOINT_FIGSIZE = (7.0, 9.0)
+#: Fraction of the run, from its start, that the y-range of the s and tau panels ignores.
+TRANSIENT_FRACTION = 0.1
+
+_JOINT_FIGSIZE = (7.0, 11.0)
 _UNITS = {
     # kind: (position, sliding variable, control input)
     "revolute": ("rad", "rad/s", "N·m"),
     "prismatic": ("m", "m/s", "N"),
 }
 _KIND_ALIASES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
-_DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.1}
+_DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.1, "zorder": 4}
 _RUN_COLORS = ("tab:blue", "tab:orange")
-_RUN_WIDTHS = (1.5, 1.0)  # the overlaid run thinner, so that equal curves both show
+# drawing style of a run: alone / on top (the smoother run) / underneath (the rougher one)
+_ALONE = {"linewidth": 1.3, "alpha": 1.0, "zorder": 3}
+_ON_TOP = {"linewidth": 1.3, "alpha": 1.0, "zorder": 3}
+_UNDERNEATH = {"linewidth": 1.0, "alpha": 0.55, "zorder": 2}
+_NOTE_STYLE = {"fontsize": 7, "color": "0.25", "style": "italic"}
 # Long chattering signals can overflow Agg's path rasteriser; chunking avoids it.
 _RC = {"agg.path.chunksize": 20_000}
 
@@ -73,6 +104,8 @@ class _Run:
     joint_names: tuple[str, ...]
     kinds: dict[str, str]
     success: bool
+    metadata: RunMetadata
+    color: str = _RUN_COLORS[0]
 
     def column(self, name: str) -> int | None:
         """Column of joint ``name``, or None if the run has no such joint."""
@@ -167,6 +200,7 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
         joint_names=names,
         kinds=_joint_kinds(role, meta.joint_kinds, names),
         success=bool(result.success),
+        metadata=meta,
     )
 
 
@@ -178,9 +212,199 @@ def _default_file(name: str) -> str:
     return "joint_" + re.sub(r"[^A-Za-z0-9_.-]+", "_", name) + ".png"
 
 
+# ---------------------------------------------------------------------------- captions
+def format_seconds(value: float) -> str:
+    """A duration with a readable unit: ``0.001`` -> ``"1 ms"``, ``2e-05`` -> ``"20 µs"``.
+
+    Parameters
+    ----------
+    value : float
+        Seconds.
+
+    Returns
+    -------
+    str
+        Six significant digits at most, in s (>= 1 s), ms (>= 0.1 ms) or µs.
+    """
+    x = float(value)
+    size = abs(x)
+    if size >= 1.0 or size == 0.0 or not math.isfinite(x):
+        return f"{x:.6g} s"
+    if size >= 1e-4:
+        return f"{x * 1e3:.6g} ms"
+    return f"{x * 1e6:.6g} µs"
+
+
+def _laws_of(metadata: RunMetadata, joints: Sequence[str] | None) -> list[Mapping[str, Any]]:
+    laws = [law for law in metadata.controller if isinstance(law, Mapping)]
+    if joints is None:
+        return laws
+    wanted = set(joints)
+    return [law for law in laws if wanted & {str(j) for j in law.get("joints") or ()}]
+
+
+def _unique(values: Sequence[Any]) -> list[str]:
+    out: list[str] = []
+    for v in values:
+        if v is not None and str(v) not in out:
+            out.append(str(v))
+    return out
+
+
+def _caption_values(metadata: RunMetadata, joints: Sequence[str] | None) -> dict[str, str]:
+    """What :func:`run_caption` says of one run, by field; fields the metadata lacks are absent."""
+    laws = _laws_of(metadata, joints)
+    out: dict[str, str] = {}
+    disc = _unique([metadata.discretization] if metadata.discretization
+                   else [law.get("discretization") for law in laws])
+    if disc:
+        out["discretization"] = ", ".join(disc)
+    switching = _unique([law.get("switching") for law in laws])
+    if len(switching) == 1:
+        out["switching"] = switching[0]
+    elif switching:
+        out["switching"] = ", ".join(
+            f"{law['switching']} ({', '.join(str(j) for j in law.get('joints') or ())})"
+            for law in laws if law.get("switching")
+        )
+    if metadata.dt is not None:
+        out["dt"] = format_seconds(metadata.dt)
+    if metadata.control_period is not None:
+        out["control period"] = format_seconds(metadata.control_period)
+    return out
+
+
+def run_caption(
+    metadata: RunMetadata, *others: RunMetadata, joints: Sequence[str] | None = None
+) -> str:
+    """How a run was made, in one line: discretisation, switching, dt and control period.
+
+    Only what ``metadata`` records is said: a field it lacks is left out (nothing is
+    guessed).  The discretisation is ``metadata.discretization`` (else that of the control
+    laws), the switching that of the laws in ``metadata.controller`` (those acting on
+    ``joints`` when given).  With ``others``, runs that agree on a field have it said once,
+    and runs that differ have their values joined by "vs" (``"unknown"`` for a run that
+    lacks it), e.g. ``"implicit vs explicit, unit_vector switching, dt = 1 ms,
+    control period = 1 ms"``.
+
+    Parameters
+    ----------
+    metadata : RunMetadata
+        The run's metadata.
+    *others : RunMetadata
+        Runs compared with it.
+    joints : sequence of str, optional
+        Only the control laws acting on these joints tell the switching.
+
+    Returns
+    -------
+    str
+        The caption; empty when the metadata records none of the fields.
+
+    Raises
+    ------
+    ScaraPinError
+        If ``metadata`` or one of ``others`` is not a :class:`RunMetadata`.
+    """
+    runs = (metadata, *others)
+    for i, m in enumerate(runs):
+        if not isinstance(m, RunMetadata):
+            role = "metadata" if i == 0 else f"others[{i - 1}]"
+            raise ScaraPinError(f"{role} is a {type(m).__name__}; expected a RunMetadata")
+    values = [_caption_values(m, joints) for m in runs]
+    parts = []
+    for key in ("discretization", "switching", "dt", "control period"):
+        got = [v.get(key) for v in values]
+        if all(g is None for g in got):
+            continue
+        text = got[0] if len(set(got)) == 1 else " vs ".join(g or "unknown" for g in got)
+        if key == "switching":
+            parts.append(f"{text} switching" if "(" not in text else f"switching {text}")
+        elif key == "discretization":
+            parts.append(str(text))
+        else:
+            parts.append(f"{key} = {text}")
+    return ", ".join(parts)
+
+
+_METRICS: dict[str, tuple[str, str | int | None]] = {
+    # key: (title, unit); an int is the column of _UNITS for the joint's kind, "/s" added
+    # for the rate of the control input (column 3)
+    "tracking_rmse": ("tracking RMSE", 0),
+    "steady_max_abs_error": ("steady max |e|", 0),
+    "sampling_band": ("sampling band", 1),
+    "control_total_variation_per_s": ("control total variation", 3),
+    "steady_control_total_variation_per_s": ("steady control total variation", 3),
+    "reaching_time": ("reaching time", "s"),
+    "reaching_time_bound": ("reaching-time bound", "s"),
+    "first_contact_time": ("first contact", "s"),
+    "peak_contact_force": ("peak contact force", "N"),
+    "final_force": ("final force", "N"),
+    "force_settling_time": ("force settling time (2 %)", "s"),
+    "steady_max_force_error": ("steady max |f − f_d|", "N"),
+    "contact_losses": ("contact losses", None),
+    "wall_time_s": ("wall time", "s"),
+    "dt": ("dt", "s"),
+    "control_period": ("control period", "s"),
+    "duration": ("duration", "s"),
+    "steps": ("steps", None),
+    "seed": ("seed", None),
+}
+
+
+def metric_title(key: str, joint_kinds: Mapping[str, str] | None = None) -> str:
+    """A readable title with units for a metric key of ``summary.json`` or a sweep table.
+
+    ``"steady_max_abs_error.q3"`` -> ``"steady max |e| q3 [rad]"``,
+    ``"control_total_variation_per_s.d1"`` with ``{"d1": "prismatic"}`` ->
+    ``"control total variation d1 [N/s]"``, ``"final_force"`` -> ``"final force [N]"``,
+    ``"vary.plant.mass"`` -> ``"plant.mass (varied)"``, ``"holds.x"`` -> ``"x holds"``.
+    A key it does not know keeps its words (underscores as spaces) and gets no unit.
+
+    Parameters
+    ----------
+    key : str
+        A metric name, with ``.<joint>`` for per-joint metrics (the sweep's column names).
+    joint_kinds : mapping of str to str, optional
+        Joint name -> ``"revolute"`` or ``"prismatic"`` (``result.metadata.joint_kinds``);
+        a joint it does not name is revolute, as in :func:`write_figures`.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ScaraPinError
+        If ``key`` is not a string or a joint kind is unknown.
+    """
+    if not isinstance(key, str):
+        raise ScaraPinError(f"metric key {key!r} is a {type(key).__name__}; expected a str")
+    if key.startswith("vary."):
+        return f"{key[len('vary.'):]} (varied)"
+    if key.startswith("holds."):
+        return f"{key[len('holds.'):]} holds"
+    base, _, joint = key.partition(".")
+    if base not in _METRICS:
+        return " ".join([base.replace("_", " "), joint]).strip()
+    title, unit = _METRICS[base]
+    if isinstance(unit, int):
+        raw = (joint_kinds or {}).get(joint, "revolute")
+        kind = _KIND_ALIASES.get(str(raw).lower())
+        if kind is None:
+            raise ScaraPinError(
+                f"joint_kinds[{joint!r}] is {raw!r}; expected 'revolute' or 'prismatic'"
+            )
+        unit = _UNITS[kind][2] + "/s" if unit == 3 else _UNITS[kind][unit]
+    text = f"{title} {joint}" if joint else title
+    return f"{text} [{unit}]" if unit else text
+
+
 # ---------------------------------------------------------------------------- drawing
 def _new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
-    fig = Figure(figsize=figsize, dpi=dpi)
+    # constrained layout gives each row the room its own labels need (the narrow
+    # side-by-side panels, the suptitle's caption line)
+    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
@@ -188,7 +412,6 @@ def _new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
 def _png_bytes(fig: Figure, dpi: int) -> bytes:
     buf = io.BytesIO()
     with matplotlib.rc_context(_RC):
-        fig.tight_layout()
         fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
@@ -220,99 +443,315 @@ def _curve_label(quantity: str, run: _Run, overlay: bool) -> str:
     return f"{quantity} ({run.label})" if overlay else quantity
 
 
+def _variation_per_s(t: np.ndarray, y: np.ndarray) -> float:
+    """Total variation of ``y`` per second (NaN samples ignored)."""
+    span = float(t[-1] - t[0]) if t.shape[0] > 1 else 0.0
+    tv = float(np.nansum(np.abs(np.diff(y))))
+    return tv / span if span > 0.0 else tv
+
+
+def _styles(variations: Sequence[float]) -> list[dict[str, Any]]:
+    """Drawing styles of the runs: the one that varies more underneath, translucent."""
+    if len(variations) == 1:
+        return [_ALONE]
+    rough = 0 if variations[0] > variations[1] else 1  # ties: the compared run underneath
+    return [_UNDERNEATH if i == rough else _ON_TOP for i in range(len(variations))]
+
+
+def _title(ax: Axes, text: str) -> None:
+    ax.set_title(text, loc="left", fontsize=9)
+
+
+def _steady_range(
+    ax: Axes, series: Sequence[tuple[np.ndarray, np.ndarray]], t_cut: float, unit: str
+) -> None:
+    """Range ``ax`` on the samples at ``t >= t_cut``; shade and note a clipped transient.
+
+    The range is that of the samples after ``t_cut``, padded by 8 % (and a quarter more
+    above, for the note); nothing changes (the axes autoscale) when the earlier samples
+    fit in the padded range too.
+    """
+    steady = [y[(t >= t_cut) & np.isfinite(y)] for t, y in series]
+    every = [y[np.isfinite(y)] for _, y in series]
+    if not any(a.size for a in steady):
+        return
+    after, full = np.concatenate(steady), np.concatenate(every)
+    lo, hi = float(after.min()), float(after.max())
+    span = hi - lo
+    if span <= 1e-12 * max(1.0, abs(lo), abs(hi)):  # flat after the transient
+        span = max(abs(hi), abs(lo), 1e-12)
+    lo, hi = lo - 0.08 * span, hi + 0.08 * span
+    f_lo, f_hi = float(full.min()), float(full.max())
+    if f_lo >= lo and f_hi <= hi:
+        return
+    beyond = f_hi if f_hi - hi >= lo - f_lo else f_lo
+    t_start = min(float(t[0]) for t, _ in series)
+    ax.axvspan(t_start, t_cut, color="0.9", zorder=0, linewidth=0)
+    ax.set_ylim(lo, hi + 0.25 * (hi - lo))  # room for the note above the curve
+    ax.text(0.98, 0.95, f"t < {t_cut:.3g} s clipped (reaches {beyond:.3g} {unit})",
+            transform=ax.transAxes, ha="right", va="top", zorder=10,
+            bbox={"facecolor": "white", "edgecolor": "0.75", "alpha": 0.85, "pad": 1.5},
+            **_NOTE_STYLE)
+
+
+def _log_panel(
+    ax: Axes, curves: Sequence[tuple[np.ndarray, np.ndarray, _Run, dict[str, Any], str]],
+    t_cut: float, ylabel: str, title: str, missing: str,
+) -> None:
+    """``|y|`` of each curve on a logarithmic axis (zeros left out), or a note."""
+    ax.set_ylabel(ylabel)
+    _title(ax, title)
+    floors = []
+    for t, y, run, style, label in curves:
+        mag = np.abs(y)
+        mag = np.where(mag > 0.0, mag, np.nan)
+        if not np.any(np.isfinite(mag)):
+            continue
+        ax.plot(t, mag, color=run.color, label=label, **style)
+        later = mag[(t >= t_cut) & np.isfinite(mag)]
+        if later.size:
+            floors.append(float(np.quantile(later, 0.01)) / 2.0)
+    if not ax.get_lines():
+        _note(ax, missing)
+        _finish(ax)
+        return
+    ax.set_yscale("log")
+    if floors:  # zero crossings dive to any depth: keep the bottom near the steady level
+        ax.set_ylim(bottom=min(floors))
+    _finish(ax)
+
+
+def _hide_x_labels(*axes: Axes) -> None:
+    for ax in axes:
+        ax.tick_params(labelbottom=False)
+
+
+def _figure_title(
+    fig: Figure, title: str, runs: Sequence[_Run], joints: Sequence[str] | None
+) -> None:
+    if not runs[0].success:
+        title += " (run stopped early)"
+    caption = run_caption(*(r.metadata for r in runs), joints=joints)
+    if caption:
+        title += "\n" + caption
+    fig.suptitle(title, fontsize=11)
+
+
 def _joint_figure(name: str, runs: list[_Run], dpi: int) -> Figure:
-    """The four-panel figure of joint ``name`` (Figures 3–6 of the paper)."""
+    """The five-panel figure of joint ``name`` (Figures 3–6 of the paper, and |e|)."""
     main = runs[0]
     kind = main.kinds[name]
     pos_unit, s_unit, tau_unit = _UNITS[kind]
     overlay = len(runs) > 1
     fig = _new_figure(_JOINT_FIGSIZE, dpi)
-    axes = fig.subplots(4, 1, sharex=True)
-    ax_q, ax_e, ax_s, ax_u = axes
+    grid = fig.add_gridspec(5, len(runs))
+    ax_q = fig.add_subplot(grid[0, :])
+    ax_e = fig.add_subplot(grid[1, :], sharex=ax_q)
+    ax_log = fig.add_subplot(grid[2, :], sharex=ax_q)
+    # one column per run: (d) and (e) share their time axis by column only, so that the
+    # narrow panels can have fewer ticks
+    s_axes = [fig.add_subplot(grid[3, i]) for i in range(len(runs))]
+    u_axes = [fig.add_subplot(grid[4, i], sharex=s_axes[i]) for i in range(len(runs))]
+    _hide_x_labels(ax_q, ax_e, ax_log, *s_axes)
+    if overlay:
+        ax_log.set_xlabel("t [s]")
+        ax_log.tick_params(labelbottom=True)
+        for ax in u_axes:
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
 
-    any_error = any_s = False
-    for run, color, lw in zip(runs, _RUN_COLORS, _RUN_WIDTHS, strict=False):
-        j = run.column(name)
+    t0 = min(float(r.t[0]) for r in runs)
+    t1 = max(float(r.t[-1]) for r in runs)
+    t_cut = t0 + TRANSIENT_FRACTION * (t1 - t0)
+    cols = [run.column(name) for run in runs]
+    styles = _styles([
+        -math.inf if j is None else _variation_per_s(run.t, run.tau[:, j])
+        for run, j in zip(runs, cols, strict=True)
+    ])
+
+    any_error = False
+    errors = []
+    for run, j, style in zip(runs, cols, styles, strict=True):
         if j is None:
             continue
-        t = run.t
-        ax_q.plot(t, run.q[:, j], color=color, linewidth=lw,
-                  label=_curve_label(name, run, overlay))
+        ax_q.plot(run.t, run.q[:, j], color=run.color,
+                  label=_curve_label(name, run, overlay), **style)
         if _has_values(run.q_des, j):
-            ax_e.plot(t, run.q[:, j] - run.q_des[:, j], color=color, linewidth=lw,
-                      label=_curve_label("e", run, overlay))
+            e = run.q[:, j] - run.q_des[:, j]
+            ax_e.plot(run.t, e, color=run.color, label=_curve_label("e", run, overlay),
+                      **style)
+            errors.append((run.t, e, run, style, _curve_label("|e|", run, overlay)))
             any_error = True
-        if _has_values(run.s, j):
-            ax_s.plot(t, run.s[:, j], color=color, linewidth=lw,
-                      label=_curve_label("s", run, overlay))
-            any_s = True
-        ax_u.plot(t, run.tau[:, j], color=color, linewidth=lw,
-                  label=_curve_label("τ", run, overlay))
 
     # The desired trajectory: the main run's, or the overlaid run's if the main has none.
-    for run in runs:
-        j = run.column(name)
+    for run, j in zip(runs, cols, strict=True):
         if j is not None and _has_values(run.q_des, j):
             ax_q.plot(run.t, run.q_des[:, j], label=f"{name} desired", **_DESIRED_STYLE)
             break
 
     ax_q.set_ylabel(f"{name} [{pos_unit}]")
-    ax_q.set_title("(a) tracking", loc="left", fontsize=9)
+    _title(ax_q, "(a) tracking")
     _finish(ax_q)
-
     _zero_panel(ax_e, f"e [{pos_unit}]", "(b) position error e = q − q_des", any_error,
                 "no desired trajectory")
-    _zero_panel(ax_s, f"s [{s_unit}]", "(c) sliding surface", any_s, "no sliding variable")
+    _log_panel(ax_log, errors, t_cut, f"|e| [{pos_unit}]", "(c) |e|, logarithmic",
+               "no desired trajectory")
 
-    ax_u.set_ylabel(f"τ [{tau_unit}]")
-    ax_u.set_title("(d) control input", loc="left", fontsize=9)
-    ax_u.set_xlabel("t [s]")
-    _finish(ax_u)
+    for i, (run, j) in enumerate(zip(runs, cols, strict=True)):
+        which = f", {run.label}" if overlay else ""
+        ax_s, ax_u = s_axes[i], u_axes[i]
+        has_s = j is not None and _has_values(run.s, j)
+        if has_s:
+            ax_s.plot(run.t, run.s[:, j], color=run.color, **_ALONE)
+            _steady_range(ax_s, [(run.t, run.s[:, j])], t_cut, s_unit)
+        _zero_panel(ax_s, f"s [{s_unit}]" if i == 0 else "", f"(d) sliding surface{which}",
+                    has_s, "no sliding variable" if j is not None else f"no joint {name}")
+        if j is not None:
+            ax_u.plot(run.t, run.tau[:, j], color=run.color, **_ALONE)
+            _steady_range(ax_u, [(run.t, run.tau[:, j])], t_cut, tau_unit)
+        else:
+            _note(ax_u, f"no joint {name}")
+        ax_u.set_ylabel(f"τ [{tau_unit}]" if i == 0 else "")
+        _title(ax_u, f"(e) control input{which}")
+        ax_u.set_xlabel("t [s]")
+        _finish(ax_u)
 
-    t0 = min(float(r.t[0]) for r in runs)
-    t1 = max(float(r.t[-1]) for r in runs)
     if t1 > t0:
-        ax_u.set_xlim(t0, t1)
+        for ax in (ax_q, *s_axes):
+            ax.set_xlim(t0, t1)
     word = "Rotational" if kind == "revolute" else "Translational"
-    title = f"{word} joint {name}"
-    if not main.success:
-        title += " (run stopped early)"
-    fig.suptitle(title, fontsize=12)
+    _figure_title(fig, f"{word} joint {name}", runs, [name])
     return fig
 
 
-def _force_figure(runs: list[_Run], contact_names: list[str], dpi: int) -> Figure:
-    """Contact force against the desired force (Figure 7 of the paper), one panel a contact."""
+def _force_figure(runs: list[_Run], dpi: int) -> Figure:
+    """Contact force against the desired force (Figure 7 of the paper) and its error on a
+    logarithmic axis, two panels a contact."""
     main = runs[0]
     nc = main.contact_force.shape[1]
+    contact_names = _contact_names(main.metadata, nc)
     overlay = len(runs) > 1
-    fig = _new_figure((7.0, 1.0 + 2.8 * nc), dpi)
-    axes = np.atleast_1d(fig.subplots(nc, 1, sharex=True, squeeze=False)[:, 0])
-    for c, ax in enumerate(axes):
-        for run, color, lw in zip(runs, _RUN_COLORS, _RUN_WIDTHS, strict=False):
-            if c < run.contact_force.shape[1]:
-                ax.plot(run.t, run.contact_force[:, c], color=color, linewidth=lw,
-                        label=_curve_label("contact force", run, overlay))
-        for run in runs:
-            if c < run.contact_force.shape[1] and _has_values(run.f_des, c):
+    fig = _new_figure((7.0, 1.2 + 4.6 * nc), dpi)
+    axes = fig.subplots(2 * nc, 1, sharex=True, squeeze=False)[:, 0]
+    t0, t1 = float(main.t[0]), float(main.t[-1])
+    t_cut = t0 + TRANSIENT_FRACTION * (t1 - t0)
+    for c in range(nc):
+        ax, ax_log = axes[2 * c], axes[2 * c + 1]
+        present = [run for run in runs if c < run.contact_force.shape[1]]
+        styles = _styles([_variation_per_s(r.t, r.contact_force[:, c]) for r in present])
+        errors = []
+        for run, style in zip(present, styles, strict=True):
+            ax.plot(run.t, run.contact_force[:, c], color=run.color,
+                    label=_curve_label("contact force", run, overlay), **style)
+            if _has_values(run.f_des, c):
+                errors.append((run.t, run.contact_force[:, c] - run.f_des[:, c], run, style,
+                               _curve_label("|f − f_des|", run, overlay)))
+        for run in present:
+            if _has_values(run.f_des, c):
                 ax.plot(run.t, run.f_des[:, c], label="desired force", **_DESIRED_STYLE)
                 break
+        where = f", {contact_names[c]}" if nc > 1 else ""
         ax.set_ylabel("f [N]")
-        if nc > 1:
-            ax.set_title(contact_names[c], loc="left", fontsize=9)
+        _title(ax, f"({chr(ord('a') + 2 * c)}) contact force{where}")
         _finish(ax)
+        _log_panel(ax_log, errors, t_cut, "|f − f_des| [N]",
+                   f"({chr(ord('a') + 2 * c + 1)}) force error, logarithmic{where}",
+                   "no desired force")
     axes[-1].set_xlabel("t [s]")
-    t0, t1 = float(main.t[0]), float(main.t[-1])
     if t1 > t0:
         axes[-1].set_xlim(t0, t1)
+    joints = [str(c["joint"]) for c in main.metadata.contacts
+              if isinstance(c, Mapping) and "joint" in c]
     title = "Contact force of the end effector" if nc == 1 else "Contact forces"
-    if not main.success:
-        title += " (run stopped early)"
-    fig.suptitle(title, fontsize=12)
+    _figure_title(fig, title, runs, joints or None)
     return fig
 
 
 # ---------------------------------------------------------------------------- public API
+def _runs(result: SimResult, compare: SimResult | None, dpi: Any) -> list[_Run]:
+    """The checked runs of a figure: the result, and the compared run if any."""
+    if not isinstance(dpi, int | np.integer) or isinstance(dpi, bool) or dpi <= 0:
+        raise ScaraPinError(f"dpi is {dpi!r}; expected a positive integer")
+    main = _check(result, "result", "run")
+    if compare is None:
+        return [main]
+    other = _check(compare, "compare", "compare")
+    if not set(other.joint_names) & set(main.joint_names):
+        raise ScaraPinError(
+            f"compare has joints {list(other.joint_names)}, none of the result's "
+            f"{list(main.joint_names)}"
+        )
+    if other.label == main.label:
+        other = replace(other, label=f"{other.label} (compare)")
+    return [main, replace(other, color=_RUN_COLORS[1])]
+
+
+def joint_figure(
+    result: SimResult, joint: str, *, compare: SimResult | None = None, dpi: int = 100
+) -> Figure:
+    """The five-panel figure of one joint, as :func:`write_figures` draws it.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (see :func:`write_figures`).
+    joint : str
+        One of ``result.joint_names``.
+    compare : SimResult, optional
+        A second run, compared as in :func:`write_figures`.
+    dpi : int, optional
+        Resolution of the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Drawn by the Agg canvas (no pyplot state); its axes carry the panel titles
+        ``"(a) tracking"`` ... ``"(e) control input"``.
+
+    Raises
+    ------
+    ScaraPinError
+        As :func:`write_figures`, and if ``joint`` is not a joint of ``result``.
+    """
+    runs = _runs(result, compare, dpi)
+    if joint not in runs[0].joint_names:
+        raise ScaraPinError(
+            f"joint {joint!r} is not a joint of the result; joints are "
+            f"{list(runs[0].joint_names)}"
+        )
+    return _joint_figure(joint, runs, dpi)
+
+
+def force_figure(
+    result: SimResult, *, compare: SimResult | None = None, dpi: int = 100
+) -> Figure:
+    """The force figure (contact force and its error, per contact), as :func:`write_figures`.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with at least one contact (a column of ``contact_force``).
+    compare : SimResult, optional
+        A second run, overlaid.
+    dpi : int, optional
+        Resolution of the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ScaraPinError
+        As :func:`write_figures`, and if the result has no contact.
+    """
+    runs = _runs(result, compare, dpi)
+    if runs[0].contact_force.shape[1] == 0:
+        raise ScaraPinError(
+            "the result has no contact (contact_force has 0 columns); it has no force figure"
+        )
+    return _force_figure(runs, dpi)
+
+
 def write_figures(
     result: SimResult,
     out_dir: str | os.PathLike[str],
@@ -324,12 +763,15 @@ def write_figures(
     """Write the paper-style figures of a finished run as PNG files.
 
     One figure per joint that has a desired trajectory (a column of ``logs["q_des"]`` that
-    is not all NaN) or a sliding variable (likewise in ``logs["s"]``), with four stacked
-    panels: (a) ``q`` and ``q_des``, (b) ``e = q - q_des``, (c) ``s``, (d) ``tau``.  A result
-    without either log (an uncontrolled run) gets a figure for every joint.  If the result
-    has contacts (``contact_force`` with at least one column), a force figure shows the
-    contact force against ``logs["f_des"]``.  Panels whose data are missing say so instead
-    of failing.
+    is not all NaN) or a sliding variable (likewise in ``logs["s"]``), with five stacked
+    panels: (a) ``q`` and ``q_des``, (b) ``e = q - q_des``, (c) ``|e|`` on a logarithmic
+    axis, (d) ``s``, (e) ``tau``; (d) and (e) are ranged on the samples after the first
+    :data:`TRANSIENT_FRACTION` of the run, with a note when the transient is clipped.  A
+    result without either log (an uncontrolled run) gets a figure for every joint.  If the
+    result has contacts (``contact_force`` with at least one column), a force figure shows
+    the contact force against ``logs["f_des"]`` and ``|f - f_des|`` on a logarithmic axis.
+    Panels whose data are missing say so instead of failing.  Each title says how the run
+    was made (:func:`run_caption`).
 
     Parameters
     ----------
@@ -344,8 +786,11 @@ def write_figures(
         figure.  Defaults are ``joint_<name>.png`` and ``force.png``.  Keys of joints that
         get no figure are ignored.
     compare : SimResult, optional
-        A second run overlaid on every panel (matched by joint name).  Legend labels are
-        ``metadata["discretization"]`` of each run (defaults ``"run"`` and ``"compare"``).
+        A second run (matched by joint name): overlaid on (a)–(c) and on the force
+        figure, the run whose control input (in the force figure: contact force) varies
+        more per second drawn underneath and translucent; (d) and (e) side by side, one
+        column per run, each on its own y-range.  Legend labels are
+        ``metadata.discretization`` of each run (defaults ``"run"`` and ``"compare"``).
     dpi : int, optional
         Resolution of the PNG files.
 
@@ -362,20 +807,8 @@ def write_figures(
         shares no joint with ``result``, if a joint kind is unknown, or if ``names`` has a
         key that is neither a joint nor ``"force"`` or maps two figures to one file.
     """
-    if not isinstance(dpi, int | np.integer) or isinstance(dpi, bool) or dpi <= 0:
-        raise ScaraPinError(f"dpi is {dpi!r}; expected a positive integer")
-    main = _check(result, "result", "run")
-    runs = [main]
-    if compare is not None:
-        other = _check(compare, "compare", "compare")
-        if not set(other.joint_names) & set(main.joint_names):
-            raise ScaraPinError(
-                f"compare has joints {list(other.joint_names)}, none of the result's "
-                f"{list(main.joint_names)}"
-            )
-        if other.label == main.label:
-            other = _relabel(other, f"{other.label} (compare)")
-        runs.append(other)
+    runs = _runs(result, compare, dpi)
+    main = runs[0]
 
     names = dict(names or {})
     unknown = sorted(set(names) - set(main.joint_names) - {FORCE_KEY})
@@ -405,20 +838,15 @@ def write_figures(
     if clashes:
         raise ScaraPinError(f"names maps several figures to the same file(s) {clashes}")
 
-    contact_names = _contact_names(result.metadata, nc)
     out = Path(out_dir)
     written = []
     for file_name, joint in jobs:
         if joint is None:
-            fig = _force_figure(runs, contact_names, dpi)
+            fig = _force_figure(runs, dpi)
         else:
             fig = _joint_figure(joint, runs, dpi)
         written.append(atomic_write_bytes(out / file_name, _png_bytes(fig, dpi)))
     return written
-
-
-def _relabel(run: _Run, label: str) -> _Run:
-    return _Run(**{**run.__dict__, "label": label})
 
 
 def _contact_names(metadata: RunMetadata, nc: int) -> list[str]:
