@@ -192,12 +192,11 @@ def simulate(
                 f"/ damping at q0); the largest safe step is {h_max:.3g} s"
             )
     lo, hi = model.position_limits  # by configuration index
-    if model.has_continuous:  # a continuous joint's cosine and sine: no limits
-        c = model.configuration_indices[model.continuous_joints]
-        lo[c] = lo[c + 1] = -np.inf
-        hi[c] = hi[c + 1] = np.inf
     span = hi - lo
     bounded = np.isfinite(span) & (span > 0) & (span < 1e6)
+    if model.has_continuous:  # a continuous joint's cosine and sine: no limits
+        c = model.configuration_indices[model.continuous_joints]
+        bounded[c] = bounded[c + 1] = False
     lo_far = np.where(bounded, lo - limit_margin * span, -np.inf)
     hi_far = np.where(bounded, hi + limit_margin * span, np.inf)
 

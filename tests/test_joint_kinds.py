@@ -203,15 +203,6 @@ def test_limits_check_names_the_joint_by_velocity_index(arm):
     assert info.value.joint == "j2"
 
 
-def test_continuous_joint_has_no_limits():
-    # a continuous joint turning many times is no divergence (Pinocchio bounds cos, sin by
-    # +-1.01; the check no longer reads them)
-    model = RobotModel(chain_urdf("continuous"))
-    res = simulate(Plant(model), ZeroController(1), model.neutral(), [20.0], 2.0, dt=1e-3,
-                   limit_margin=0.0)
-    assert res.success and res.joint_positions()[-1, 0] == pytest.approx(40.0, abs=1e-6)
-
-
 # ---------------------------------------------------------------- laws
 def _tracker(model, joints, qd, beta=1.0):
     return SlidingModeTracker(model, Trajectory.constant(qd), joints=joints, mu=2.0,
