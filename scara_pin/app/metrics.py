@@ -1,4 +1,8 @@
-"""Summary metrics of a run (the keys of ``summary.json``)."""
+"""Summary metrics of a run (the keys of ``summary.json``) and its verdict.
+
+The verdict (``summary["objectives"]``, :func:`judge_objectives`) is computed here, once,
+from the scenario's tolerances (``[objectives]``); a sweep's report only reads it.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +12,24 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.controllers import IntegralSlidingModeForce
 from scara_pin.results import SimResult
 
-__all__ = ["sampling_band", "summarize", "versions"]
+from .schema import ObjectivesSpec
+
+__all__ = [
+    "CRITERIA",
+    "judge_objectives",
+    "objectives_not_run",
+    "sampling_band",
+    "summarize",
+    "versions",
+]
+
+#: The criteria of a verdict, in the order they are reported: the run reached its final
+#: time; the steady tracking error, the steady force error and the contact of every force
+#: law are within the scenario's ``[objectives]``.
+CRITERIA = ("ran to the end", "tracking", "force", "contact")
 
 
 def versions() -> dict[str, str]:
@@ -35,6 +54,114 @@ def versions() -> dict[str, str]:
 def _first(mask: np.ndarray, t: np.ndarray) -> float | None:
     idx = np.flatnonzero(mask)
     return float(t[idx[0]]) if idx.size else None
+
+
+def _steady(t: np.ndarray) -> np.ndarray:
+    """The steady window of a run, ``t >= t0 + duration / 2``."""
+    return t >= t[0] + float(t[-1] - t[0]) / 2
+
+
+def _tracking_errors(result: SimResult, laws) -> tuple[list[int], np.ndarray | None]:
+    """The tracked joints' indices and ``q - q_d`` on them (None without a trajectory)."""
+    index = {name: i for i, name in enumerate(result.joint_names)}
+    tracked = sorted(index[n] for law in laws for n in law.tracked_joints)
+    q_des = result.logs.get("q_des")
+    if q_des is None or not tracked:
+        return tracked, None
+    return tracked, result.q[:, tracked] - q_des[:, tracked]
+
+
+def _force_laws(result: SimResult, laws) -> list[tuple[str, np.ndarray, float]]:
+    """``(joint, f, f_d)`` of each force law: the force of the plant's spring on its joint
+    (zero throughout when the plant has none there) and its desired force."""
+    springs = [c.get("joint") for c in result.metadata.contacts]
+    out = []
+    for law in laws:
+        if isinstance(law, IntegralSlidingModeForce):
+            f = (result.contact_force[:, springs.index(law.joint)] if law.joint in springs
+                 else np.zeros(len(result)))
+            out.append((law.joint, f, float(law.f_desired)))
+    return out
+
+
+def _number(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def objectives_not_run() -> dict[str, Any]:
+    """The verdict of a run that produced no result (it failed before its final time).
+
+    Same keys as :func:`judge_objectives`; the measured values are None.
+
+    Returns
+    -------
+    dict
+    """
+    return {"holds": False, "failed": ["ran to the end"],
+            "tracking": {"tolerance": None, "worst": None, "joint": None, "holds": False},
+            "force": {"tolerance": None, "worst": None, "joint": None, "holds": False},
+            "contact": {"holds": False, "lost": []}}
+
+
+def judge_objectives(result: SimResult, laws, objectives: ObjectivesSpec) -> dict[str, Any]:
+    """Did the run hold its objectives?  The verdict ``summary["objectives"]``.
+
+    Measured over the steady window ``t >= t0 + duration / 2``:
+
+    * ``tracking``: the largest ``|q - q_d|`` over every tracked joint is at most
+      ``objectives.tracking`` (holds when no joint is tracked);
+    * ``force``: the largest ``|f - f_d|`` of every force law is at most
+      ``objectives.force`` (holds when there is no force law);
+    * ``contact``: no force law loses its contact, i.e. its force is never 0 in the
+      window and the run's final force is not 0 (a force law on a joint without a
+      spring has lost it throughout);
+    * ``ran to the end``: the run reached its final time.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    laws : list of JointLaw
+        The control laws (their ``tracked_joints``; the force laws' joint and ``f_desired``).
+    objectives : ObjectivesSpec
+        The tolerances (the scenario's ``[objectives]``).
+
+    Returns
+    -------
+    dict
+        ``{"holds", "failed", "tracking", "force", "contact"}``: ``failed`` lists the
+        criteria that fail, in the order of :data:`CRITERIA`; ``tracking`` and ``force``
+        are ``{"tolerance", "worst", "joint", "holds"}`` (``worst`` None when nothing is
+        measured, ``joint`` where the worst error is); ``contact`` is ``{"holds", "lost"}``
+        with the joints of the force laws that lost it.
+    """
+    steady = _steady(result.t)
+    names = list(result.joint_names)
+    tracked, e = _tracking_errors(result, laws)
+    tracking: dict[str, Any] = {"tolerance": float(objectives.tracking), "worst": None,
+                                "joint": None, "holds": True}
+    if e is not None and steady.any():
+        worst = np.max(np.abs(e[steady]), axis=0)
+        j = int(np.argmax(np.where(np.isfinite(worst), worst, np.inf)))
+        tracking.update(worst=_number(worst[j]), joint=names[tracked[j]],
+                        holds=bool(worst[j] <= objectives.tracking))
+    force: dict[str, Any] = {"tolerance": float(objectives.force), "worst": None,
+                             "joint": None, "holds": True}
+    lost = []
+    for joint, f, fd in _force_laws(result, laws):
+        err = float(np.max(np.abs(f[steady] - fd)))
+        if force["worst"] is None or not err <= force["worst"]:
+            force.update(worst=_number(err), joint=joint)
+        if not err <= objectives.force:
+            force["holds"] = False
+        if np.any(f[steady] <= 0.0) or f[-1] <= 0.0:
+            lost.append(joint)
+    contact = {"holds": not lost, "lost": lost}
+    held = {"ran to the end": bool(result.success), "tracking": tracking["holds"],
+            "force": force["holds"], "contact": contact["holds"]}
+    failed = [c for c in CRITERIA if not held[c]]
+    return {"holds": not failed, "failed": failed, "tracking": tracking, "force": force,
+            "contact": contact}
 
 
 def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: float):
@@ -93,11 +220,16 @@ def summarize(
     bounds_a: np.ndarray,
     bounds_b: np.ndarray,
     sliding_conditions: dict[str, Any],
+    objectives: ObjectivesSpec | None = None,
 ) -> dict[str, Any]:
     """The summary of a run, as written to ``summary.json``.
 
     Arrays follow the joint order (``joint_names``); tracking metrics cover the joints
-    with a desired trajectory from a tracking law (``tracked_joints``).
+    with a desired trajectory from a tracking law (``tracked_joints``).  On a robot
+    without contact the contact metrics (``first_contact_time``, ``peak_contact_force``,
+    ``final_force``, ``force_settling_time``, ``contact_losses``,
+    ``steady_max_force_error``) are None: not measured, rather than 0.  ``objectives`` is
+    the verdict (:func:`judge_objectives`).
 
     Parameters
     ----------
@@ -117,6 +249,8 @@ def summarize(
         Disturbance and friction bounds.
     sliding_conditions : dict
         :meth:`SlidingReport.to_dict` of the gains.
+    objectives : ObjectivesSpec, optional
+        The tolerances of the verdict (default: the schema's, ``ObjectivesSpec()``).
 
     Returns
     -------
@@ -125,8 +259,7 @@ def summarize(
     t = result.t
     duration = float(t[-1] - t[0])
     names = list(result.joint_names)
-    index = {name: i for i, name in enumerate(names)}
-    tracked = sorted(index[n] for law in laws for n in law.tracked_joints)
+    tracked, e = _tracking_errors(result, laws)
     out: dict[str, Any] = {
         "scenario": scenario,
         "discretization": discretization,
@@ -140,10 +273,8 @@ def summarize(
         "success": bool(result.success),
         "message": result.message,
     }
-    q_des = result.logs.get("q_des")
-    if q_des is not None and tracked:
-        e = result.q[:, tracked] - q_des[:, tracked]
-        half = t >= t[0] + duration / 2
+    if e is not None:
+        half = _steady(t)
         out["tracking_rmse"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
         out["steady_max_abs_error"] = np.max(np.abs(e[half]), axis=0).tolist()
     else:
@@ -175,7 +306,7 @@ def summarize(
             off = np.abs(f - fd) > 0.02 * fd
             idx = np.flatnonzero(off)
             out["force_settling_time"] = float(t[idx[-1]]) if idx.size else float(t[0])
-            out["steady_max_force_error"] = float(np.max(np.abs(f[t >= t[0] + duration / 2] - fd)))
+            out["steady_max_force_error"] = float(np.max(np.abs(f[_steady(t)] - fd)))
         else:
             out["force_settling_time"] = None
         if first is not None:
@@ -185,14 +316,16 @@ def summarize(
         else:
             out["contact_losses"] = 0
     else:
-        out.update(first_contact_time=None, peak_contact_force=0.0, final_force=0.0,
-                   force_settling_time=None, contact_losses=0)
+        out.update(first_contact_time=None, peak_contact_force=None, final_force=None,
+                   force_settling_time=None, steady_max_force_error=None, contact_losses=None)
     dtau = np.abs(np.diff(result.tau, axis=0))
     out["control_total_variation_per_s"] = (np.sum(dtau, axis=0) / duration).tolist()
     half = t[1:] >= t[0] + duration / 2
     out["steady_control_total_variation_per_s"] = (
         np.sum(dtau[half], axis=0) / (duration / 2)).tolist()
     out["sliding_conditions"] = sliding_conditions
+    out["objectives"] = judge_objectives(
+        result, laws, objectives if objectives is not None else ObjectivesSpec())
     out["versions"] = versions()
     out["seed"] = int(seed)
     return out

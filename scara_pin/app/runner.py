@@ -166,7 +166,7 @@ def simulate_scenario(
         result, scenario=scenario.name, discretization=disc,
         control_period=built.control_period, seed=scenario.seed, wall_time_s=wall,
         laws=built.laws, model=built.controller_model, bounds_a=A, bounds_b=B,
-        sliding_conditions=report.to_dict(),
+        sliding_conditions=report.to_dict(), objectives=scenario.objectives,
     )
     diff = _mismatch(scenario)
     if diff:

@@ -7,23 +7,35 @@ job each:
   (:func:`plan_sweep`), so the table is the same whatever executes it;
 * :mod:`.run`: one sample in a worker (:func:`run_sample`) and the sweep on a process
   pool or Dask, resumable (:func:`run_sweep`);
-* :mod:`.report`: the table's columns, whether a sample held, the text report;
+* :mod:`.report`: the table's columns, whether a sample held (its summary's verdict,
+  ``objectives``), the text report;
 * :mod:`.figure`: the figure; :mod:`.outputs`: writing the files;
-* :mod:`.command`: ``scara-pin sweep`` (:func:`sweep_main`).
+* :mod:`.command`: ``scara-pin sweep`` (:func:`sweep_main`), its default folder
+  (:func:`default_out`, found again by the same command).
 """
 
 from __future__ import annotations
 
-from .command import sweep_main
+from .command import default_out, sweep_main
 from .figure import sweep_figure
 from .outputs import write_outputs
-from .plan import Distribution, SweepPlan, parse_vary, plan_sweep, toml_value
-from .report import holds, sweep_report, table_columns
+from .plan import (
+    Distribution,
+    SweepPlan,
+    check_sweep_memory,
+    parse_vary,
+    plan_sweep,
+    toml_value,
+)
+from .report import failed_criteria, holds, sweep_report, table_columns
 from .run import run_sample, run_sweep
 
 __all__ = [
     "Distribution",
     "SweepPlan",
+    "check_sweep_memory",
+    "default_out",
+    "failed_criteria",
     "holds",
     "parse_vary",
     "plan_sweep",

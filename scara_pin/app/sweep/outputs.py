@@ -19,6 +19,9 @@ __all__ = ["write_outputs"]
 def write_outputs(plan: SweepPlan, rows: list[dict[str, Any]], out: Path) -> None:
     """Write the table, the text report and the figure of a sweep into ``out``.
 
+    In ``table.csv`` a list (the failed criteria, ``objectives.failed``) is written as
+    its items joined by ``"; "``, empty when none.
+
     Parameters
     ----------
     plan : SweepPlan
@@ -32,8 +35,9 @@ def write_outputs(plan: SweepPlan, rows: list[dict[str, Any]], out: Path) -> Non
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     writer.writeheader()
-    for row in rows:
-        writer.writerow({k: row.get(k, "") for k in cols})
+    for row in rows:  # a list (objectives.failed) as "force; contact"
+        writer.writerow({k: "; ".join(map(str, v)) if isinstance(v := row.get(k, ""), list)
+                         else v for k in cols})
     atomic_write_text(out / "table.csv", buf.getvalue())
     report = sweep_report(plan, rows)
     atomic_write_text(out / "report.txt", report + "\n")

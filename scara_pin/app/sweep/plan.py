@@ -7,24 +7,34 @@ whatever executes it.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import re
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from scara_pin.errors import ScenarioError
+from scara_pin.errors import ResourceError, ScenarioError
+from scara_pin.simulate import default_memory_limit
 
 from ..build import build
+from ..runner import RunEstimate, estimate_run
 from ..scenario import load_scenario, validate_scenario
 from ..setlang import apply_set, parse_value
 
-__all__ = ["Distribution", "SweepPlan", "parse_vary", "plan_sweep", "toml_value"]
+__all__ = [
+    "Distribution",
+    "SweepPlan",
+    "check_sweep_memory",
+    "parse_vary",
+    "plan_sweep",
+    "toml_value",
+]
 
 _DIST = re.compile(r"^\s*(uniform|normal|choice|linspace)\s*\((.*)\)\s*$")
 
@@ -140,6 +150,9 @@ class SweepPlan:
         Seed of the sampling.
     samples : tuple of dict
         ``{"index", "seed", "values"}`` per sample.
+    scenario_sha256 : str
+        SHA-256 of the scenario file's bytes when planned (a resume of an edited scenario
+        is refused).
     """
 
     scenario_path: str
@@ -147,6 +160,7 @@ class SweepPlan:
     vary: tuple[Distribution, ...]
     seed: int
     samples: tuple[dict[str, Any], ...]
+    scenario_sha256: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (stored beside the results to check a resume).
@@ -155,9 +169,39 @@ class SweepPlan:
         -------
         dict
         """
-        return {"scenario": self.scenario_path, "sets": list(self.sets),
-                "vary": [f"{d.key}={d}" for d in self.vary], "seed": self.seed,
-                "samples": list(self.samples)}
+        return {"scenario": self.scenario_path, "scenario_sha256": self.scenario_sha256,
+                "sets": list(self.sets), "vary": self._vary_texts(),
+                "seed": self.seed, "samples": list(self.samples)}
+
+    def _vary_texts(self) -> list[str]:
+        return [f"{d.key}={d}" for d in self.vary]
+
+    def to_json(self) -> str:
+        """The text of ``plan.json``: a resume compares it byte for byte.
+
+        Returns
+        -------
+        str
+        """
+        return json.dumps(self.to_dict(), indent=1, sort_keys=True)
+
+    def command_key(self) -> str:
+        """A short hash of what the command asked for: the scenario, ``--set``,
+        ``--vary``, ``--seed`` and the number of samples (not the scenario's content).
+
+        The same command gives the same key, hence the same default folder, and a rerun
+        finds the sweep to resume.
+
+        Returns
+        -------
+        str
+            12 hexadecimal digits.
+        """
+        asked = {"scenario": self.scenario_path, "sets": list(self.sets),
+                 "vary": self._vary_texts(), "seed": self.seed,
+                 "samples": len(self.samples)}
+        text = json.dumps(asked, sort_keys=True)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
 
 def toml_value(value: Any) -> str:
@@ -177,6 +221,14 @@ def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     return repr(value)
+
+
+def _base_data(path: Path, sets: Sequence[str]) -> dict[str, Any]:
+    """The scenario file's data with the fixed ``--set`` assignments applied."""
+    base = tomllib.loads(path.read_text(encoding="utf-8"))
+    for a in sets:
+        base = apply_set(base, a)
+    return base
 
 
 def plan_sweep(
@@ -210,10 +262,7 @@ def plan_sweep(
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"--vary names a key twice: {keys}")
     _, path = load_scenario(scenario, sets)  # the base scenario must itself be valid
-
-    base = tomllib.loads(path.read_text(encoding="utf-8"))
-    for a in sets:
-        base = apply_set(base, a)
+    base = _base_data(path, sets)
 
     for d in vary:  # each key must be settable and give a valid scenario: try one value
         value = d.grid()[0] if d.is_grid else d.draw(np.random.default_rng(0))
@@ -235,4 +284,81 @@ def plan_sweep(
                 values[d.key] = d.draw(rng)
             plan.append({"index": len(plan), "seed": int(rng.integers(2**31 - 1)),
                          "values": values})
-    return SweepPlan(str(path), tuple(sets), tuple(vary), int(seed), tuple(plan))
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return SweepPlan(str(path), tuple(sets), tuple(vary), int(seed), tuple(plan), digest)
+
+
+#: The scenario keys a result's size depends on (with the robot, contacts and laws).
+_SIZE_KEYS = ("duration", "dt", "record_every")
+
+
+def check_sweep_memory(plan: SweepPlan, concurrent: int,
+                       limit: float | None = None) -> RunEstimate:
+    """Refuse a sweep whose samples running at once would not fit in memory.
+
+    Each sample's result is estimated by :func:`scara_pin.app.runner.estimate_run`, on
+    the robot, contacts and laws of the base scenario, with the sample's own
+    ``duration``, ``dt`` and ``record_every`` when they vary.  ``concurrent`` of the
+    largest must fit within ``limit``.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    concurrent : int
+        Samples running at once (the local workers).
+    limit : float, optional
+        Bytes the sweep's results may hold at once (default: half the available memory,
+        :func:`scara_pin.simulate.default_memory_limit`).
+
+    Returns
+    -------
+    RunEstimate
+        The largest sample's (the base scenario's when no sample is valid).
+
+    Raises
+    ------
+    ResourceError
+        Naming the largest sample, the workers, ``record_every`` and ``--max-memory``.
+    """
+    path = Path(plan.scenario_path)
+    scenario, _ = load_scenario(path, plan.sets)
+    built = build(scenario, path.parent)
+    sizing = [d.key for d in plan.vary if d.key in _SIZE_KEYS]
+    largest, where = estimate_run(built), None
+    if sizing:
+        base = _base_data(path, plan.sets)
+        largest, seen = None, set()
+        for sample in plan.samples:
+            values = tuple(sample["values"][k] for k in sizing)
+            if values in seen:
+                continue
+            seen.add(values)
+            data = base
+            for k, v in zip(sizing, values, strict=True):
+                data = apply_set(data, f"{k}={toml_value(v)}")
+            try:
+                sized = validate_scenario(data)
+            except ScenarioError:
+                continue  # an invalid sample is a failed row of its own
+            est = estimate_run(replace(built, scenario=sized))
+            if largest is None or est.bytes > largest.bytes:
+                largest, where = est, sample
+    if largest is None:
+        return estimate_run(built)
+    allowed = default_memory_limit() if limit is None else float(limit)
+    need = largest.bytes * max(1, concurrent)
+    if need > allowed:
+        which = "" if where is None else f", #{where['index']} with " + ", ".join(
+            f"{k}={where['values'][k]:g}" for k in sizing)
+        fit = int(allowed // largest.bytes) if largest.bytes else concurrent
+        fewer = (f"run at most {fit} at once (--workers {fit}), " if 0 < fit < concurrent
+                 else "")
+        raise ResourceError(
+            f"the sweep would hold {need / 1e9:.3g} GB at once: {max(1, concurrent)} "
+            f"sample{'s' * (concurrent > 1)} of up to {largest.bytes / 1e9:.3g} GB each "
+            f"(the largest{which}: {largest.steps:,} steps, {largest.rows:,} rows kept), "
+            f"over the limit of {allowed / 1e9:.3g} GB; {fewer}keep fewer rows "
+            f"(--set record_every=N), or raise the limit (--max-memory GB)",
+            needed=need, limit=allowed, steps=largest.steps)
+    return largest

@@ -1,13 +1,23 @@
-"""Reading a sweep's rows: the table's columns, whether a sample held, the text report."""
+"""Reading a sweep's rows: the table's columns, whether a sample held, the text report.
+
+The verdict of each sample is its summary's (``objectives``, computed once by
+:func:`scara_pin.app.metrics.judge_objectives`); a row carries it flattened:
+``objectives.holds``, ``objectives.failed`` (the criteria that failed), the tolerances
+and the worst errors.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+from ..metrics import CRITERIA
 from .plan import SweepPlan
 
-__all__ = ["holds", "sweep_report", "table_columns"]
+__all__ = ["failed_criteria", "holds", "sweep_report", "table_columns"]
+
+#: Samples named one by one in the report; the others are in table.csv.
+_LISTED = 12
 
 
 def table_columns(rows: Iterable[Mapping[str, Any]]) -> list[str]:
@@ -30,64 +40,119 @@ def table_columns(rows: Iterable[Mapping[str, Any]]) -> list[str]:
     return cols
 
 
-def holds(row: Mapping[str, Any], tolerance: float = 1e-2) -> bool:
-    """Did the sample keep its objectives?  Ran to the end, tracking error within
-    ``tolerance`` (rad or m) and, with a force law, the final force within 2 %.
+def holds(row: Mapping[str, Any]) -> bool:
+    """Did the sample hold its objectives?  Its summary's verdict (``objectives.holds``).
 
     Parameters
     ----------
     row : mapping
         One row of the sweep (see :func:`scara_pin.app.sweep.run_sample`).
-    tolerance : float, optional
-        Largest steady tracking error that still holds (rad or m).
 
     Returns
     -------
     bool
+        False for a row without a verdict.
     """
-    if not row.get("ok"):
-        return False
-    errs = [v for k, v in row.items() if k.startswith("steady_max_abs_error.")]
-    if errs and max(errs) > tolerance:
-        return False
-    mf = row.get("steady_max_force_error")
-    fd = row.get("final_force")
-    return not (mf is not None and fd and mf > 0.02 * max(abs(fd), 1e-9) and mf > 0.1)
+    return row.get("objectives.holds") is True
+
+
+def failed_criteria(row: Mapping[str, Any]) -> list[str]:
+    """The criteria a sample failed (``objectives.failed``), in the order of
+    :data:`scara_pin.app.metrics.CRITERIA`.
+
+    Parameters
+    ----------
+    row : mapping
+        One row of the sweep.
+
+    Returns
+    -------
+    list of str
+        Empty when the sample held.
+    """
+    return list(row.get("objectives.failed") or ())
+
+
+def _tolerance(rows: Sequence[Mapping[str, Any]], key: str, unit: str) -> str:
+    values = sorted({r[key] for r in rows if isinstance(r.get(key), int | float)})
+    if not values:
+        return "?"
+    if len(values) == 1:
+        return f"{values[0]:g} {unit}"
+    return f"{values[0]:g} to {values[-1]:g} {unit} (varied)"
+
+
+def _best_split(plan: SweepPlan, rows: Sequence[Mapping[str, Any]],
+                fails: Sequence[bool]) -> tuple[float, str, str, float] | None:
+    """The one-parameter threshold that best tells the failing rows from the others:
+    ``(share explained, key, side, threshold)``, fails when ``key side threshold``."""
+    best = None
+    n = len(rows)
+    for d in plan.vary:
+        vals = [r.get(f"vary.{d.key}") for r in rows]
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
+            continue
+        for thr in sorted(set(vals)):
+            for side in (">", "<="):
+                pred = [(v > thr) if side == ">" else (v <= thr) for v in vals]
+                acc = sum(p == f for p, f in zip(pred, fails, strict=True)) / n
+                if best is None or acc > best[0]:
+                    best = (acc, d.key, side, thr)
+    return best
 
 
 def sweep_report(plan: SweepPlan, rows: list[dict[str, Any]]) -> str:
-    """A short text report: success rate and, for failures, the best one-parameter split.
+    """A short text report: the tolerances, the success rate, which criterion failed in
+    which sample and, per criterion, the one-parameter split that best explains it.
 
     Parameters
     ----------
     plan : SweepPlan
+        The sweep's plan (what varied).
     rows : list of dict
+        The rows, in sample order.
 
     Returns
     -------
     str
     """
-    ok = [holds(r) for r in rows]
     n = len(rows)
-    lines = [f"tracking holds in {100 * sum(ok) / n:.0f} % of {n} samples"]
+    ok = [holds(r) for r in rows]
+    ran = [r for r in rows if r.get("ok")]
+    lines = [
+        "objectives (t >= duration/2): steady tracking error <= "
+        + _tolerance(ran, "objectives.tracking.tolerance", "rad or m")
+        + ", steady force error <= " + _tolerance(ran, "objectives.force.tolerance", "N")
+        + ", contact kept",
+        f"objectives hold in {100 * sum(ok) / n:.0f} % of {n} samples",
+    ]
     crashed = [r for r in rows if not r.get("ok")]
     if crashed:
         lines.append(f"{len(crashed)} samples failed to run, e.g. #{crashed[0]['index']}: "
                      f"{crashed[0]['error']}")
-    if 0 < sum(ok) < n:
-        best = None
-        for d in plan.vary:
-            vals = [r.get(f"vary.{d.key}") for r in rows]
-            if not all(isinstance(v, int | float) for v in vals):
+    failing = [r for r, o in zip(rows, ok, strict=True) if not o]
+    if failing:
+        counts = {c: sum(c in failed_criteria(r) for r in rows) for c in CRITERIA}
+        lines.append("failed criteria: " + ", ".join(
+            f"{c} in {k} sample{'s' * (k > 1)}" for c, k in counts.items() if k))
+        listed = [f"#{r['index']} ({', '.join(failed_criteria(r)) or 'no verdict'})"
+                  for r in failing[:_LISTED]]
+        more = len(failing) - _LISTED
+        lines.append("failing samples: " + ", ".join(listed) + (
+            f" and {more} more (table.csv, column objectives.failed)" if more > 0 else ""))
+        for c in CRITERIA:
+            # a run that stopped early says nothing of its tracking, force or contact
+            judged = rows if c == "ran to the end" else ran
+            fails = [c in failed_criteria(r) for r in judged]
+            if not any(fails):
                 continue
-            for thr in sorted(set(vals)):
-                for side in (">", "<="):
-                    pred = [(v > thr) if side == ">" else (v <= thr) for v in vals]
-                    acc = sum(p == (not o) for p, o in zip(pred, ok, strict=True)) / n
-                    if best is None or acc > best[0]:
-                        best = (acc, d.key, side, thr)
-        if best is not None:
-            acc, key, side, thr = best
-            lines.append(f"fails when {key} {side} {thr:.4g} (this split explains "
-                         f"{100 * acc:.0f} % of the outcomes)")
+            if all(fails):
+                lines.append(f"{c} fails in every sample that ran" if judged is ran
+                             else f"{c} fails in every sample")
+                continue
+            best = _best_split(plan, judged, fails)
+            if best is not None:
+                acc, key, side, thr = best
+                lines.append(f"{c} fails when {key} {side} {thr:.4g} (this split explains "
+                             f"{100 * acc:.0f} % of the {len(judged)} samples)")
     return "\n".join(lines)

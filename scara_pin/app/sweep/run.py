@@ -2,17 +2,21 @@
 
 Only scenario data and summaries cross process boundaries.  Finished samples are appended
 to ``samples.jsonl`` as they arrive: an interrupted sweep keeps them, and running the same
-plan again into the same folder resumes it.
+plan again into the same folder resumes it (a corrupt line is reported and its sample run
+again).  An interrupted sweep stops its local worker processes; a worker whose sweep
+process has died (killed) exits by itself.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import contextlib
 import json
 import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,13 +25,27 @@ from tqdm import tqdm
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_text
+from scara_pin.simulate import default_memory_limit
 
+from ..metrics import objectives_not_run
 from ..runner import json_default, simulate_scenario
 from ..scenario import load_scenario
 from .outputs import write_outputs
-from .plan import SweepPlan, toml_value
+from .plan import SweepPlan, check_sweep_memory, toml_value
 
 __all__ = ["run_sample", "run_sweep"]
+
+#: How often a worker checks that its sweep process is still alive [s].
+_PARENT_POLL = 0.5
+
+
+def _nested(prefix: str, value: Mapping[str, Any], out: dict[str, Any]) -> None:
+    """``{"a": {"b": 1}}`` as ``out["prefix.a.b"] = 1`` (lists kept whole)."""
+    for key, val in value.items():
+        if isinstance(val, Mapping):
+            _nested(f"{prefix}.{key}", val, out)
+        else:
+            out[f"{prefix}.{key}"] = val
 
 
 def _flatten(summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -38,7 +56,9 @@ def _flatten(summary: Mapping[str, Any]) -> dict[str, Any]:
         if key in ("versions", "sliding_conditions", "files", "joint_names", "tracked_joints",
                    "message", "compare", "model_mismatch", "scenario", "wall_time_s"):
             continue
-        if isinstance(val, list):
+        if key == "objectives":  # the verdict: objectives.holds, objectives.failed, ...
+            _nested(key, val, out)
+        elif isinstance(val, list):
             labels = tracked if len(val) == len(tracked) and key in (
                 "tracking_rmse", "steady_max_abs_error") else names
             if len(val) != len(labels):
@@ -53,7 +73,8 @@ def _flatten(summary: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any]) -> dict:
+def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any],
+               memory_limit: float | None = None) -> dict:
     """Run one sample of a sweep and reduce it to a row (never raises for a bad sample).
 
     Parameters
@@ -63,6 +84,9 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
         Fixed assignments.
     sample : mapping
         ``{"index", "seed", "values"}`` from the plan.
+    memory_limit : float, optional
+        Largest result of this sample [bytes] (default: half the memory available to the
+        worker); a larger one is a failed row.
 
     Returns
     -------
@@ -76,9 +100,11 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
     assigns += [f"{k}={toml_value(v)}" for k, v in sample["values"].items()]
     try:
         scenario, path = load_scenario(scenario_path, assigns)
-        _, summary, _ = simulate_scenario(scenario, path.parent, progress=False)
+        _, summary, _ = simulate_scenario(scenario, path.parent, progress=False,
+                                          memory_limit=memory_limit)
     except ScaraPinError as exc:
         row.update(ok=False, error=str(exc).replace("\n", " "))
+        _nested("objectives", objectives_not_run(), row)
         return row
     row.update(ok=bool(summary["success"]), error="" if summary["success"] else summary["message"])
     row.update(_flatten(summary))
@@ -86,7 +112,76 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
     return json.loads(json.dumps(row, default=json_default))  # plain types only
 
 
+# ---------------------------------------------------------------- the workers
+def _exit_with_parent(parent: int) -> None:
+    """Exit this worker as soon as the sweep process ``parent`` is gone (killed)."""
+    while os.getppid() == parent:
+        time.sleep(_PARENT_POLL)
+    os._exit(1)  # nothing of the worker's is to be saved: its sample is run again
+
+
+def _worker_init(parent: int) -> None:
+    """Start a local worker: the sweep process handles Ctrl-C (and stops the workers),
+    and the worker does not outlive it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True,
+                     name="exit-with-parent").start()
+
+
+def _stop_local_workers(executor: cf.Executor, before: set[Any]) -> None:
+    """Cancel the samples not started and end the pool's processes (those started since
+    ``before``, the children that existed when the pool was made)."""
+    executor.shutdown(wait=False, cancel_futures=True)
+    mine = [p for p in mp.active_children() if p not in before]
+    for p in mine:
+        p.terminate()
+    for p in mine:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5)
+
+
+def _read_samples(log: Path, plan: SweepPlan) -> dict[int, dict]:
+    """The finished rows of ``samples.jsonl``; corrupt lines are reported and dropped."""
+    seeds = {s["index"]: s["seed"] for s in plan.samples}
+    done: dict[int, dict] = {}
+    if not log.exists():
+        return done
+    text = log.read_text(encoding="utf-8", errors="replace")
+    good, bad = [], []
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            row = None
+        index = row.get("index") if isinstance(row, dict) else None
+        if not (isinstance(index, int) and not isinstance(index, bool)
+                and seeds.get(index, None) == row.get("seed")):
+            bad.append(number)
+            continue
+        done[index] = row
+        good.append(line)
+    if bad:
+        listed = ", ".join(str(n) for n in bad[:20]) + (", ..." if len(bad) > 20 else "")
+        sys.stderr.write(
+            f"scara-pin: warning: {log}: {len(bad)} corrupt line{'s' * (len(bad) > 1)} "
+            f"(line{'s' * (len(bad) > 1)} {listed}) dropped; those samples will be re-run\n")
+    if bad or (text and not text.endswith("\n")):  # appending must start on a fresh line
+        atomic_write_text(log, "".join(line + "\n" for line in good))
+    return done
+
+
 # ---------------------------------------------------------------- the sweep
+def _local_workers(workers: int | None) -> int:
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if n < 1:
+        raise ScaraPinError(f"--workers {n}: expected at least 1")
+    return n
+
+
 def _executor(workers: int | None, scheduler: str | None) -> tuple[cf.Executor, Any]:
     if scheduler:
         try:
@@ -101,10 +196,9 @@ def _executor(workers: int | None, scheduler: str | None) -> tuple[cf.Executor, 
             raise ScaraPinError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         return client.get_executor(), client
 
-    n = workers or os.cpu_count() or 1
-    if n < 1:
-        raise ScaraPinError(f"--workers {n}: expected at least 1")
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")), None
+    n = _local_workers(workers)
+    return cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                                  initializer=_worker_init, initargs=(os.getpid(),)), None
 
 
 def run_sweep(
@@ -115,8 +209,13 @@ def run_sweep(
     scheduler: str | None = None,
     executor: cf.Executor | None = None,
     progress: bool | None = None,
+    memory_limit: float | None = None,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a sweep into folder ``out``; return the rows in sample order.
+
+    On local workers, a sweep whose samples running at once would not fit in memory is
+    refused before it starts (:func:`check_sweep_memory`), and each sample may hold its
+    share of the limit.
 
     Parameters
     ----------
@@ -132,41 +231,52 @@ def run_sweep(
         Any executor to use instead (e.g. one made by a test).
     progress : bool, optional
         Progress bar (default: on a terminal).
+    memory_limit : float, optional
+        Bytes the results of the samples running at once may hold, on local workers
+        (default: half the available memory); with Dask or ``executor``, the limit of each
+        sample (default: half the memory available to its worker).
 
     Returns
     -------
     list of dict
+
+    Raises
+    ------
+    ResourceError
+        On local workers: the largest sample times the workers exceeds the limit.
     """
-    out.mkdir(parents=True, exist_ok=True)
     plan_file = out / "plan.json"
-    plan_json = json.dumps(plan.to_dict(), indent=1, sort_keys=True)
-    if plan_file.exists():
-        if plan_file.read_text() != plan_json:
-            raise ScaraPinError(
-                f"'{out}' holds another sweep (its plan.json differs); choose another --out"
-            )
-    else:
-        atomic_write_text(plan_file, plan_json)
-    done: dict[int, dict] = {}
+    plan_json = plan.to_json()
+    if plan_file.exists() and plan_file.read_text() != plan_json:
+        raise ScaraPinError(
+            f"'{out}' holds another sweep (its plan.json differs); choose another --out"
+        )
     log = out / "samples.jsonl"
-    if log.exists():
-        for line in log.read_text().splitlines():
-            with contextlib.suppress(json.JSONDecodeError):
-                row = json.loads(line)
-                done[row["index"]] = row
+    done = _read_samples(log, plan)
     todo = [s for s in plan.samples if s["index"] not in done]
+    per_sample = memory_limit
+    own = executor is None
+    if todo and own and not scheduler:  # the samples that run at once share this machine
+        concurrent = min(_local_workers(workers), len(todo))
+        check_sweep_memory(plan, concurrent, memory_limit)  # before anything is written
+        total = default_memory_limit() if memory_limit is None else memory_limit
+        per_sample = total / concurrent
+    out.mkdir(parents=True, exist_ok=True)
+    if not plan_file.exists():
+        atomic_write_text(plan_file, plan_json)
     if todo:
-        own = executor is None
         client = None
+        before = set(mp.active_children())
         if own:
             executor, client = _executor(workers, scheduler)
         bar = None
         if progress or (progress is None and sys.stderr.isatty()):
             bar = tqdm(total=len(plan.samples), initial=len(done), unit="run", file=sys.stderr)
+        futures: list[cf.Future] = []
         try:
             with open(log, "a", encoding="utf-8") as fh:
-                futures = [executor.submit(run_sample, plan.scenario_path, plan.sets, s)
-                           for s in todo]
+                futures = [executor.submit(run_sample, plan.scenario_path, plan.sets, s,
+                                           per_sample) for s in todo]
                 for fut in cf.as_completed(futures):
                     row = fut.result()
                     fh.write(json.dumps(row) + "\n")
@@ -174,6 +284,20 @@ def run_sweep(
                     done[row["index"]] = row
                     if bar is not None:
                         bar.update(1)
+        except cf.BrokenExecutor:
+            if own and client is None:
+                _stop_local_workers(executor, before)
+            raise ScaraPinError(
+                f"a worker process of the sweep in '{out}' died (killed, or out of memory?); "
+                f"{len(done)} of {len(plan.samples)} samples are kept: run the same command "
+                "again to resume") from None
+        except BaseException:  # interrupted (Ctrl-C, SIGTERM) or failed: stop the workers
+            if own and client is None:
+                _stop_local_workers(executor, before)
+            else:
+                for fut in futures:
+                    fut.cancel()
+            raise
         finally:
             if bar is not None:
                 bar.close()
