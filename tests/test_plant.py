@@ -222,8 +222,13 @@ def test_nan_torque_diverges():
         def __call__(self, t, q, v):
             return np.array([np.nan]) if t > 0.05 else np.zeros(1)
 
-    with pytest.raises(SimulationDiverged, match=r"velocity of joint 'j' became nan"):
+    with pytest.raises(SimulationDiverged, match=r"the controller returned tau\[0\] = nan "
+                                                 r"for joint 'j'"):
         simulate(Plant(wheel()), Bad([0.0]), [0.0], [0.0], 1.0, dt=1e-2)
+    # a NaN that enters through the plant (here a disturbance) shows in the velocity
+    nan_later = Plant(wheel(), disturbance=lambda t: np.array([np.nan if t > 0.05 else 0.0]))
+    with pytest.raises(SimulationDiverged, match=r"velocity of joint 'j' became nan"):
+        simulate(nan_later, ZeroController(1), [0.0], [0.0], 1.0, dt=1e-2)
 
 
 def test_bad_shapes():
