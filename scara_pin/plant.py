@@ -262,6 +262,11 @@ class Plant:
         self._contact_idx = []
         for c in self.contacts:
             iv = int(model.joint_indices([c.joint])[0])
+            if model.joint_kinds[c.joint] == "continuous":
+                raise ModelError(
+                    f"UnilateralSpring on '{c.joint}': the joint is continuous; expected a "
+                    "prismatic or revolute joint (a spring acts on a joint position)"
+                )
             jid = pm.getJointId(c.joint)
             self._contact_idx.append((int(pm.joints[jid].idx_q), iv, c.k, c.d0))
         self._disturbance_signals: tuple[tuple[int, Callable[[float], float]], ...] = ()

@@ -362,3 +362,14 @@ def test_end_to_end_continuous_arm(tmp_path):
     half = res.t >= 3.0
     err = np.abs(pos[half] - res.logs["q_des"][half])
     assert err.max() < 1e-3, err.max(axis=0)
+    # the summary measures the same error, on joint positions (not on cos/sin entries)
+    assert max(summary["steady_max_abs_error"]) < 1e-3, summary["steady_max_abs_error"]
+    assert summary["objectives"]["tracking"]["holds"]
+
+
+def test_a_spring_on_a_continuous_joint_is_refused(tmp_path):
+    from scara_pin import ModelError, Plant, RobotModel, UnilateralSpring
+
+    model = RobotModel.from_urdf(chain_urdf("continuous", "revolute"))
+    with pytest.raises(ModelError, match=r"UnilateralSpring on 'j1': the joint is continuous"):
+        Plant(model, contacts=[UnilateralSpring("j1", 100.0, 0.5)])

@@ -68,7 +68,8 @@ def _tracking_errors(result: SimResult, laws) -> tuple[list[int], np.ndarray | N
     q_des = result.logs.get("q_des")
     if q_des is None or not tracked:
         return tracked, None
-    return tracked, result.q[:, tracked] - q_des[:, tracked]
+    # joint positions, not configuration entries: a continuous joint's (cos, sin) is an angle
+    return tracked, result.joint_positions()[:, tracked] - q_des[:, tracked]
 
 
 def _force_laws(result: SimResult, laws) -> list[tuple[str, np.ndarray, float]]:
