@@ -1,9 +1,11 @@
 """Make ``docs/replay.png``: the meshcat replay of a SCARA run, shot in headless Chromium.
 
-The run is synthetic (no simulation): the SCARA sweeps its arm and lowers the tool until
-it presses the spring surface d0 = 0.5 m (k = 500 N/m) around t = 1 s.  The picture is
-taken at the largest contact force, so it shows the robot, the contact surface, the force
-arrow and the desired (green) and actual (orange) tool paths.
+The run is synthetic (no simulation): the SCARA sweeps its arm while it lowers the tool
+onto the spring surface d0 = 0.5 m (k = 500 N/m), overshoots to about 37 N and settles at
+the desired 5 N.  The picture is taken at the last frame, in the steady contact, so it
+shows the robot, the contact surface, the force arrow beside the tool, the desired
+(dashed green) and actual (orange) tool paths, and the overlay with the time, the force
+and the legend.
 
 Needs the ``chromium`` executable (Debian: ``apt-get install chromium``) and the
 ``playwright`` package (its browser download is not needed)::
@@ -33,7 +35,7 @@ CHROMIUM_ARGS = [
 
 
 def synthetic_run(model: RobotModel, t_end: float = 2.0, dt: float = 0.002) -> SimResult:
-    """The arm sweeps an arc and presses the surface d0 = 0.5 m around t = 1 s.
+    """The arm sweeps an arc and presses the surface d0 = 0.5 m, settling at 5 N.
 
     Parameters
     ----------
@@ -48,25 +50,30 @@ def synthetic_run(model: RobotModel, t_end: float = 2.0, dt: float = 0.002) -> S
     """
     t = np.arange(0.0, t_end + dt / 2, dt)
     s = t / t_end
+    z, w = 0.55, 8.0  # d1 settles at 0.51 m (5 N) after one overshoot
+    wd = w * np.sqrt(1.0 - z * z)
+    d1 = 0.51 * (1.0 - np.exp(-z * w * t) * (np.cos(wd * t)
+                                             + z / np.sqrt(1.0 - z * z) * np.sin(wd * t)))
     q = np.column_stack([
         -0.9 + 1.5 * s,
         1.1 - 0.5 * s + 0.25 * np.sin(2.0 * np.pi * s),
         0.5 * np.sin(2.0 * np.pi * s),
-        0.53 * np.sin(np.pi * s) ** 2,
+        d1,
     ])
     force = 500.0 * np.clip(q[:, 3] - 0.5, 0.0, None)
     q_des = q + np.array([0.04, -0.06, 0.0, 0.0]) * np.sin(np.pi * s)[:, None]
-    q_des[:, 3] = np.nan
-    z = np.zeros_like(q)
+    q_des[:, 3] = 0.51
+    z0 = np.zeros_like(q)
     return SimResult(
-        t=t, q=q, v=z, tau=z, contact_force=force[:, None], friction=z, disturbance=z,
-        logs={"q_des": q_des}, joint_names=model.joint_names,
+        t=t, q=q, v=z0, tau=z0, contact_force=force[:, None], friction=z0, disturbance=z0,
+        logs={"q_des": q_des, "f_des": np.full((t.shape[0], 1), 5.0)},
+        joint_names=model.joint_names,
         metadata=RunMetadata(contacts=({"joint": "d1", "k": 500.0, "d0": 0.5},)),
     )
 
 
 def main(out: Path) -> Path:
-    """Replay the synthetic run, shoot it at the largest contact force, save ``out``.
+    """Replay the synthetic run, shoot its last frame (steady 5 N), save ``out``.
 
     Parameters
     ----------
@@ -81,7 +88,6 @@ def main(out: Path) -> Path:
 
     model = RobotModel.scara()
     result = synthetic_run(model)
-    t_shot = float(result.t[int(np.argmax(result.contact_force[:, 0]))])
     with tempfile.TemporaryDirectory() as tmp:
         info = replay(result, model, html=Path(tmp) / "replay.html")
         with sync_playwright() as p:
@@ -107,7 +113,7 @@ def main(out: Path) -> Path:
                         await new Promise(r => requestAnimationFrame(
                             () => requestAnimationFrame(r)));
                     }""",
-                    t_shot / info.speed,
+                    info.duration,
                 )
                 png = page.screenshot()
             finally:

@@ -15,8 +15,12 @@ import io
 import json
 import os
 import re
+import selectors
 import shutil
+import signal
+import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -47,14 +51,29 @@ from scara_pin.app.replay_run import replay_run
 from scara_pin.results import SimResult
 from scara_pin.viz import ReplayError, ReplayInfo, meshcat_server, replay
 from scara_pin.viz.meshcat_server import MeshcatServer, MeshcatServerError
-from scara_pin.viz.replay_html import TARGET_MARKER, with_orbit_target
-from scara_pin.viz.replay_plan import contact_specs, plan_replay, resolved_urdf
+from scara_pin.viz.replay_html import (
+    OVERLAY_ID,
+    REPLAY_MARKER,
+    TARGET_MARKER,
+    is_replay_html,
+    with_orbit_target,
+)
+from scara_pin.viz.replay_plan import (
+    CAMERA_DIRECTION,
+    MissingMeshWarning,
+    contact_specs,
+    geometry_model,
+    plan_replay,
+    resolved_urdf,
+)
 from scara_pin.viz.replay_scene import (
+    ARROW_COLOR,
     CAMERA_PATH,
     ROOT,
     TINY,
     arrow_parts,
     camera_local,
+    dashes,
     visual_shapes,
 )
 
@@ -122,6 +141,32 @@ def ur5_result(ur5: RobotModel) -> SimResult:
     t = np.linspace(0.0, T_END, 401)
     q = ur5.neutral()[None, :] + (t / T_END)[:, None] * np.linspace(0.8, -0.8, ur5.nq)
     return make_result(ur5, q, t)
+
+
+def pressing_steadily(t: np.ndarray) -> np.ndarray:
+    """The SCARA lowers its tool onto the surface d0 = 0.5 m and settles at 5 N (d1 =
+    0.51 m, k = 500 N/m) after an overshoot of about 37 N, while its arm moves slowly."""
+    z, w = 0.55, 8.0
+    wd = w * np.sqrt(1.0 - z * z)
+    d1 = 0.51 * (1.0 - np.exp(-z * w * t) * (np.cos(wd * t)
+                                             + z / np.sqrt(1.0 - z * z) * np.sin(wd * t)))
+    s = t / T_END
+    return np.column_stack([-0.6 + 0.8 * s, 1.2 - 0.4 * s, 0.3 * np.sin(np.pi * s), d1])
+
+
+@pytest.fixture(scope="module")
+def steady_result(scara: RobotModel) -> SimResult:
+    t = np.arange(0.0, T_END + DT / 2, DT)
+    q = pressing_steadily(t)
+    force = K * np.clip(q[:, 3] - D0, 0.0, None)
+    q_des = q + np.array([0.03, -0.03, 0.0, 0.0])
+    q_des[:, 3] = 0.51
+    return make_result(
+        scara, q, t, contact_force=force[:, None],
+        logs={"q_des": q_des, "f_des": np.full((t.shape[0], 1), 5.0)},
+        metadata=RunMetadata(contacts=({"joint": "d1", "k": K, "d0": D0},), dt=DT,
+                             control_period=DT, discretization="implicit"),
+    )
 
 
 _COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
@@ -247,11 +292,63 @@ def test_html_draws_surface_arrow_and_tool_paths(scara_html):
     depth = objects[surface]["geometries"][0]["depth"]
     assert T[2, 3] + depth / 2 == pytest.approx(0.65 - D0)
     assert info.contacts == ({"joint": "d1", "d0": D0, "k": K, "column": 0},)
-    for name in ("desired", "actual"):
-        line = objects[ROOT + "/tool_path/" + name]
-        assert line["object"]["type"] == "Line"
+    # the actual path is a solid line, the desired one dashed: segments of equal length
+    # (every other arc-length step of the path), in another colour
+    actual = objects[ROOT + "/tool_path/actual"]
+    desired = objects[ROOT + "/tool_path/desired"]
+    assert actual["object"]["type"] == "Line" and desired["object"]["type"] == "LineSegments"
+    materials = (actual["materials"][0], desired["materials"][0])
+    assert len({m["color"] for m in materials}) == 2
+    # both drawn over the translucent plate they run through (see replay_scene.draw)
+    assert all(m["depthTest"] is False and m["transparent"] is True for m in materials)
+    dashes = np.frombuffer(
+        desired["geometries"][0]["data"]["attributes"]["position"]["array"].data, np.float32,
+    ).reshape(-1, 2, 3)
+    lengths = np.linalg.norm(dashes[:, 1] - dashes[:, 0], axis=1)
+    assert len(dashes) > 10 and np.ptp(lengths[:-1]) < 0.2 * lengths.max()
     arrow = [p for p in objects if "/force/" in p]
     assert len(arrow) == 2  # shaft and head
+
+
+_OVERLAY_DATA = re.compile(r"var data = (\{.*?\});\n")
+
+
+def test_html_is_marked_and_has_the_overlay(scara_html, scara, scara_result, tmp_path):
+    path, info, _ = scara_html
+    html = path.read_text(encoding="utf-8")
+    assert f"<!-- {REPLAY_MARKER}:" in html[:4096] and is_replay_html(path)
+    for label in ("desired tool path", "actual tool path", "contact force on the tool",
+                  "contact surface"):
+        assert f"</span> {label}</div>" in html
+    assert f'id="{OVERLAY_ID}-time"' in html and f'id="{OVERLAY_ID}-force-0"' in html
+    # the overlay's numbers are the frames' times and forces
+    data = json.loads(_OVERLAY_DATA.search(html).group(1))
+    plan = plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=None,
+                       tool_frame=None, arrow_length=0.3)
+    assert data["fps"] == 30.0 and len(data["t"]) == info.n_frames
+    np.testing.assert_allclose(data["t"], plan.frame_times, rtol=1e-8)
+    np.testing.assert_allclose(data["forces"][0]["f"], plan.contacts[0].force, rtol=1e-4,
+                               atol=1e-9)
+    assert data["forces"][0]["fd"] == [None] * info.n_frames  # no f_des log
+    assert external_references(html) == []  # still self-contained
+    # what is not a replay
+    mine = tmp_path / "notes.html"
+    mine.write_text("<!DOCTYPE html><html><body>my notes</body></html>")
+    assert not is_replay_html(mine) and not is_replay_html(tmp_path)
+    assert not is_replay_html(tmp_path / "missing.html")
+    # a replay written before the marker existed is still recognised (orbit-target script)
+    older = tmp_path / "older.html"
+    older.write_text(html.replace(f"<!-- {REPLAY_MARKER}:", "<!-- "), encoding="utf-8")
+    assert is_replay_html(older)
+
+
+def test_dashes_are_equal_steps_along_the_path():
+    path = np.column_stack([np.linspace(0.0, 1.0, 7), np.zeros(7), np.zeros(7)])
+    seg = dashes(path, 0.1).reshape(-1, 2, 3)
+    np.testing.assert_allclose(seg[:, 0, 0], np.arange(0.0, 1.0, 0.2), atol=1e-12)
+    np.testing.assert_allclose(seg[:, 1, 0] - seg[:, 0, 0], 0.1, atol=1e-12)
+    short = dashes(path[:2] * 0.1, 0.1)  # shorter than two dashes: one dash
+    np.testing.assert_allclose(short, path[:2] * 0.1)
 
 
 def test_desired_path_uses_actual_q_where_q_des_is_nan(scara, scara_result):
@@ -268,20 +365,32 @@ def test_desired_path_uses_actual_q_where_q_des_is_nan(scara, scara_result):
     assert np.all(np.isfinite(plan.desired_path))
 
 
-def test_arrow_length_is_proportional_to_force(scara, scara_result):
+def test_arrow_follows_the_force_visibly_and_beside_the_tool(scara, scara_result):
     plan = plan_replay(scara_result, scara, speed=1.0, fps=30.0, contacts=None,
                        tool_frame=None, arrow_length=0.25)
     c = plan.contacts[0]
-    head = 4.0 * plan.arrow_radius
+    head = plan.arrow_head
     lengths = []
-    for f in c.force:
-        shaft, head_pos, head_scale = arrow_parts(f * plan.arrow_scale, head)
+    for f in c.arrow_lengths:
+        shaft, head_pos, head_scale = arrow_parts(f, head)
         lengths.append(head_pos[2] + head_scale[0] * head)
         assert shaft[2] == pytest.approx(max(head_pos[2], TINY))
-    np.testing.assert_allclose(lengths, c.force * 0.25 / c.force.max(), atol=2e-6)
+    # proportional to the force, but never shorter than the minimum while in contact
+    expected = np.where(c.force > 0, np.maximum(c.force * 0.25 / c.force.max(),
+                                                plan.arrow_min_length), 0.0)
+    np.testing.assert_allclose(lengths, expected, atol=2e-6)
+    np.testing.assert_allclose(c.arrow_lengths, expected, atol=1e-12)
+    assert plan.arrow_min_length >= 2.0 * head  # a head and a shaft as long
+    small = (c.force > 0) & (c.force * 0.25 / c.force.max() < plan.arrow_min_length)
+    assert small.any()  # the run has small forces that the minimum makes visible
     # the force on the tool points up, against d1 (axis -z)
     np.testing.assert_allclose(c.arrow_poses[:, :3, 2], np.tile([0, 0, 1.0], (len(c.force), 1)),
                                atol=1e-12)
+    # beside the tool: clear of the tool's end cap (radius 0.02 m) and of the arrow's head
+    side = c.arrow_poses[:, :3, 3] - plan.tool_positions
+    np.testing.assert_allclose(side[:, 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(side, axis=1), plan.arrow_offset)
+    assert plan.arrow_offset > 0.02 + 2.0 * plan.arrow_radius
 
 
 @pytest.mark.parametrize(("speed", "fps"), [(1.0, 30.0), (2.0, 30.0), (0.5, 10.0), (1.0, 24.2)])
@@ -355,11 +464,14 @@ def test_relative_mesh_paths_resolved_against_base_dir(tmp_path, ur5):
     assert mesh.lower({})["format"] == "stl"
     np.testing.assert_allclose(np.diag(mesh_intrinsic), [2, 2, 2, 1])
     assert sphere.lower({})["type"] == "SphereGeometry"
-    # without base_dir the relative path cannot be found: a clear error naming the mesh
+    # without base_dir the relative path cannot be found: a warning naming the mesh and
+    # why, and the robot without that visual
     bare = RobotModel(model.to_urdf())
-    with pytest.raises(ReplayError, match=r"meshes/base\.stl"):
-        plan_replay(make_result(bare, t[:, None], t), bare, speed=1.0, fps=10.0,
-                    contacts=None, tool_frame=None, arrow_length=0.3)
+    with pytest.warns(MissingMeshWarning, match=r"'meshes/base\.stl' of link 'a'.*relative "
+                      r"and the model records no base_dir"):
+        plan = plan_replay(make_result(bare, t[:, None], t), bare, speed=1.0, fps=10.0,
+                           contacts=None, tool_frame=None, arrow_length=0.3)
+    assert [v.name for v in plan.visuals] == ["00_b_0"]
 
 
 # -------------------------------------------------------------------------- clear errors
@@ -568,6 +680,82 @@ def test_resolved_urdf_joins_only_relative_mesh_paths(tmp_path):
     assert resolved_urdf(RobotModel(urdf)) == RobotModel(urdf).to_urdf()  # no base_dir
 
 
+def test_missing_meshes_are_warnings_and_the_run_still_replays(tmp_path):
+    """A mesh that went missing after the run (or was never found) is a warning naming
+    it and where it was looked for; the replay draws the rest of the robot."""
+    robot = tmp_path / "robot"
+    (robot / "meshes").mkdir(parents=True)
+    urdf = PENDULUM_URDF.replace(
+        '<geometry><mesh filename="meshes/box.stl"/></geometry></visual>',
+        '<geometry><mesh filename="meshes/box.stl"/></geometry></visual>'
+        '<visual><geometry><sphere radius="0.05"/></geometry></visual>'
+        '<visual><geometry><mesh filename="package://gone/arm.dae"/></geometry></visual>',
+    )
+    (robot / "r.urdf").write_text(urdf)
+    (robot / "meshes" / "box.stl").write_bytes(box_stl(0.05))
+    model = RobotModel.from_urdf(robot / "r.urdf", package_dirs=[tmp_path / "share"])
+    t = np.linspace(0.0, 0.5, 51)
+    result = make_result(model, 0.3 * np.sin(t)[:, None], t,
+                         metadata=RunMetadata(robot=RobotInfo.from_model(model)))
+    run = tmp_path / "run"
+    result.save(run / "result.npz")
+    (robot / "meshes" / "box.stl").unlink()  # the mesh is gone after the run
+
+    with pytest.warns(MissingMeshWarning) as caught:
+        out = replay_run(run)
+    messages = [str(w.message) for w in caught if w.category is MissingMeshWarning]
+    assert len(messages) == 2
+    box = robot / "meshes" / "box.stl"
+    assert "mesh 'meshes/box.stl' of link 'arm'" in messages[0]
+    assert f"at '{box}' (relative to base_dir '{robot}'" in messages[0]
+    assert "no such file" in messages[0] and "without this visual" in messages[0]
+    assert "mesh 'package://gone/arm.dae' of link 'arm'" in messages[1]
+    assert f"as 'gone/arm.dae' under the package_dirs ['{tmp_path / 'share'}']" in messages[1]
+    cmds = embedded_commands(out.read_text(encoding="utf-8"))
+    kinds = [c["object"]["geometries"][0]["type"] for c in cmds if c["type"] == "set_object"
+             and c["path"].startswith(ROOT + "/robot/")]
+    assert kinds == ["SphereGeometry"]  # the sphere, and no mesh
+    # the same visual geometry as Pinocchio builds without the missing visuals
+    with pytest.warns(MissingMeshWarning):
+        assert geometry_model(model).ngeoms == 1
+    # a mesh file that exists but cannot be read is a warning too
+    box.write_bytes(b"not a mesh")
+    with pytest.warns(MissingMeshWarning) as caught:
+        assert geometry_model(model).ngeoms == 1
+    assert re.search(r"'meshes/box\.stl' .*could not be loaded \((?!no such file)",
+                     str(caught[0].message))
+
+
+def _saved_run(folder: Path, scara: RobotModel, scara_result: SimResult) -> Path:
+    meta = scara_result.metadata.replace(robot=RobotInfo.from_model(scara))
+    res = make_result(scara, scara_result.q, scara_result.t,
+                      contact_force=scara_result.contact_force, logs=scara_result.logs,
+                      metadata=meta)
+    res.save(folder / "result.npz")
+    return folder
+
+
+def test_replay_run_does_not_overwrite_a_file_that_is_not_a_replay(tmp_path, scara,
+                                                                    scara_result):
+    run = _saved_run(tmp_path / "run", scara, scara_result)
+    mine = tmp_path / "mine.html"
+    mine.write_text("<!DOCTYPE html><html><body>my notes</body></html>")
+    with pytest.raises(ReplayError, match=rf"'{re.escape(str(mine))}' exists and is not a "
+                       r"replay written by scara-pin.*pass --force"):
+        replay_run(run, html=mine)
+    assert mine.read_text() == "<!DOCTYPE html><html><body>my notes</body></html>"
+    (run / "replay.html").write_text("not a replay")  # the default target too
+    with pytest.raises(ReplayError, match=r"replay\.html' exists and is not a replay"):
+        replay_run(run)
+    assert (run / "replay.html").read_text() == "not a replay"
+    assert replay_run(run, html=mine, force=True) == mine and is_replay_html(mine)
+    before = mine.stat().st_mtime_ns
+    assert replay_run(run, html=mine) == mine  # a replay: overwritten without force
+    assert mine.stat().st_mtime_ns >= before and is_replay_html(mine)
+    with pytest.raises(ReplayError, match=r"is a folder"):
+        replay_run(run, html=tmp_path, force=True)
+
+
 # -------------------------------------------------------------------------- the server
 
 
@@ -668,6 +856,104 @@ def test_wait_for_interrupt_returns_on_ctrl_c_and_raises_if_server_dies(monkeypa
 
     with pytest.raises(MeshcatServerError, match="exited unexpectedly"):
         MeshcatServer.wait_for_interrupt(Dead())
+
+
+def _cli() -> list[str]:
+    exe = Path(sys.executable).with_name("scara-pin")
+    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "scara_pin.app.cli"]
+
+
+def _children_of(pid: int, marker: bytes) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            with contextlib.suppress(OSError):
+                stat = Path(f"/proc/{entry}/stat").read_text()
+                cmd = Path(f"/proc/{entry}/cmdline").read_bytes()
+                if int(stat.rsplit(")", 1)[1].split()[1]) == pid and marker in cmd:
+                    out.append(int(entry))
+    return out
+
+
+def _ended(pid: int) -> bool:
+    """The process is gone, or a zombie (ended, waiting for its new parent to reap it)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return True
+    return state in ("Z", "X")
+
+
+def _read_line(stream, marker: str, seconds: float) -> str:
+    deadline = time.monotonic() + seconds
+    buf = b""
+    with selectors.DefaultSelector() as sel:
+        sel.register(stream, selectors.EVENT_READ)
+        while marker.encode() not in buf:
+            left = deadline - time.monotonic()
+            if left <= 0 or not sel.select(left):
+                raise AssertionError(f"no {marker!r} within {seconds} s; got {buf!r}")
+            chunk = os.read(stream.fileno(), 4096)
+            if not chunk:
+                raise AssertionError(f"the process ended before {marker!r}; got {buf!r}")
+            buf += chunk
+    return buf.decode()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the processes")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL],
+                         ids=["SIGTERM", "SIGINT", "SIGKILL"])
+def test_cli_serve_stops_its_meshcat_server_on_signals(tmp_path, scara, scara_result, sig):
+    """`scara-pin replay RUN --serve` ends its meshcat server on SIGTERM as on Ctrl-C
+    (exit status 0), and the server ends by itself when the command is killed."""
+    run = _saved_run(tmp_path / "run", scara, scara_result)
+    proc = subprocess.Popen([*_cli(), "replay", str(run), "--serve"], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        said = _read_line(proc.stdout, "(Ctrl-C or SIGTERM to stop)", 60.0)
+        url = re.search(r"http://127\.0\.0\.1:\d+/\S*", said).group(0)
+        assert b"main.min.js" in urllib.request.urlopen(url, timeout=10).read()
+        servers = _children_of(proc.pid, b"meshcat")
+        assert len(servers) == 1, servers
+        os.kill(proc.pid, sig)
+        code = proc.wait(timeout=30)
+        if sig == signal.SIGKILL:
+            assert code == -signal.SIGKILL
+            deadline = time.monotonic() + 10.0  # the server notices its parent is gone
+            while not _ended(servers[0]) and time.monotonic() < deadline:
+                time.sleep(0.1)
+        else:
+            assert code == 0, proc.stderr.read()
+        assert _ended(servers[0])  # for SIGTERM and SIGINT: already when the command ends
+        with pytest.raises(OSError):
+            urllib.request.urlopen(url, timeout=5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        proc.stdout.close()
+        proc.stderr.close()
+
+
+def test_wait_for_interrupt_returns_on_sigterm_and_restores_the_handler():
+    def reached_us(signum, frame):  # what a SIGTERM the wait did not catch would do
+        raise AssertionError("SIGTERM reached the handler outside wait_for_interrupt")
+
+    original = signal.signal(signal.SIGTERM, reached_us)
+    try:
+        with MeshcatServer() as server:
+            timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM))
+            timer.start()
+            t0 = time.perf_counter()
+            server.wait_for_interrupt()  # returns
+            timer.join()
+            assert time.perf_counter() - t0 < 5.0
+            assert signal.getsignal(signal.SIGTERM) is reached_us  # restored
+            assert server.running  # the caller's cleanup ends it: here the with block
+            pid = server.pid
+        assert not server.running and (_ended(pid) or not Path("/proc").is_dir())
+    finally:
+        signal.signal(signal.SIGTERM, original)
 
 
 # -------------------------------------------------------------------------- meshcat 0.3.2 guards
@@ -917,3 +1203,77 @@ def test_browser_plays_the_replay(tmp_path, scara_html, scara, scara_result, mon
     assert time.perf_counter() - t_start < 60.0
     print(f"browser test: {time.perf_counter() - t_start:.1f} s; robot/empty "
           f"{robot_vs_empty:.3f}, first/last {first_vs_last:.3f}", file=sys.stderr)
+
+
+def _arrow_pixels(img: np.ndarray) -> tuple[int, float]:
+    """Pixels of the force arrow's red (any shade: red high, green and blue far lower) in
+    the middle of the picture, around the tool the camera looks at (not the overlay), and
+    their mean horizontal distance from the picture's centre (the tool) [px].
+
+    The orange tool path (g/r = 0.53) and the robot's orange link (0.58) are not counted.
+    """
+    h, w = img.shape[:2]
+    x0 = w // 4
+    mid = img[h // 6 : h - h // 6, x0 : w - w // 4]
+    r, g, b = mid[..., 0], mid[..., 1], mid[..., 2]
+    _, xs = np.nonzero((r > 100) & (g < 0.3 * r) & (b < 0.3 * r))
+    return int(xs.size), float(abs(np.mean(xs) + x0 - w / 2.0)) if xs.size else 0.0
+
+
+_LOOK_AT = """async ([eye, target]) => {
+    viewer.camera.position.set(eye[0], eye[1], eye[2]);
+    viewer.controls.target.set(target[0], target[1], target[2]);
+    viewer.controls.update(); viewer.set_dirty();
+    await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r))); }"""
+
+
+def test_browser_shows_the_steady_force_and_the_overlay(tmp_path, scara, steady_result):
+    """At the steady 5 N (an eighth of the run's peak force) the arrow is seen beside the
+    tool, and the overlay says the time and the force of the frame shown."""
+    sync_playwright = _playwright_or_skip()
+    info = replay(steady_result, scara, html=tmp_path / "steady.html")
+    plan = plan_replay(steady_result, scara, speed=1.0, fps=30.0, contacts=None,
+                       tool_frame=None, arrow_length=0.3)
+    force = plan.contacts[0].force
+    assert force[-1] < force.max() / 6.0  # steady force far below the peak
+    assert ARROW_COLOR[:3] == (0.90, 0.05, 0.05)  # what _arrow_pixels counts
+    tool = plan.tool_positions[-1]
+    eye = tool + 0.45 * np.asarray(CAMERA_DIRECTION) / np.linalg.norm(CAMERA_DIRECTION)
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(tmp_path / "profile"), executable_path=shutil.which("chromium"),
+            args=CHROMIUM_ARGS, headless=True, viewport={"width": 800, "height": 600},
+        )
+        try:
+            ctx.route("**/*", lambda route: route.continue_() if route.request.url.startswith(
+                ("file:", "data:")) else route.abort())
+            page = ctx.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            _open(page, info.html, animated=True)
+            page.evaluate(_LOOK_AT, [camera_local(eye), camera_local(tool)])
+            page.evaluate(_SEEK, info.duration)  # the last frame: steady contact
+            last = _png(page)
+            texts = [page.inner_text(f"#{OVERLAY_ID}-time"),
+                     page.inner_text(f"#{OVERLAY_ID}-force-0")]
+            frame = page.get_attribute(f"#{OVERLAY_ID}", "data-frame")
+            page.evaluate(_SEEK, 1.0)  # the overlay follows the animation clock
+            middle = [page.inner_text(f"#{OVERLAY_ID}-time"),
+                      page.get_attribute(f"#{OVERLAY_ID}", "data-frame")]
+            page.evaluate(_SEEK, 0.0)  # before the contact: no arrow
+            first = _png(page)
+            legend = page.inner_text(f"#{OVERLAY_ID}")
+            assert errors == []
+        finally:
+            ctx.close()
+    n = plan.n_frames - 1
+    assert texts == ["t = 2.000 s", f"contact force = {force[-1]:.2f} N (desired 5.00 N)"]
+    assert frame == str(n) and middle == ["t = 1.000 s", "30"]
+    for label in ("desired tool path", "actual tool path", "contact force on the tool"):
+        assert label in legend
+    (red_last, aside), (red_first, _) = _arrow_pixels(last), _arrow_pixels(first)
+    print(f"arrow pixels: {red_last} at 5 N ({aside:.0f} px beside the tool), {red_first} "
+          "before contact", file=sys.stderr)
+    assert red_last > 1200  # 0.25 % of the picture: a shaft and a head, not a speck
+    assert aside > 25  # beside the tool's shaft, not hidden in it
+    assert red_first < 0.02 * red_last

@@ -25,10 +25,17 @@ from .figures import (
     summary_table,
     write_figures,
 )
-from .meshcat_replay import MeshcatServerError, ReplayError, ReplayInfo, replay
+from .meshcat_replay import (
+    MeshcatServerError,
+    MissingMeshWarning,
+    ReplayError,
+    ReplayInfo,
+    replay,
+)
 
 __all__ = [
     "MeshcatServerError",
+    "MissingMeshWarning",
     "ReplayError",
     "ReplayInfo",
     "force_figure",

@@ -6,7 +6,9 @@ it was computed with; it never simulates.  It plans the frames
 paths, camera), starts a meshcat server on 127.0.0.1
 (:mod:`scara_pin.viz.meshcat_server`), draws the scene and its animation into it
 (:mod:`scara_pin.viz.replay_scene`), and writes meshcat's static export
-(:mod:`scara_pin.viz.replay_html`) and/or serves it live until Ctrl-C.
+(:mod:`scara_pin.viz.replay_html`: with an overlay that shows the time, the contact
+forces and the legend of the scene's colours) and/or serves it live until Ctrl-C or
+SIGTERM.
 """
 
 from __future__ import annotations
@@ -18,14 +20,15 @@ from pathlib import Path
 from typing import Any
 
 from scara_pin.model import RobotModel
-from scara_pin.results import SimResult
+from scara_pin.results import RunMetadata, SimResult
 
+from .figures import run_caption
 from .meshcat_server import MeshcatServer, MeshcatServerError
-from .replay_html import write_html
-from .replay_plan import ReplayError, plan_replay
-from .replay_scene import draw, visual_shapes
+from .replay_html import Overlay, OverlayForce, write_html
+from .replay_plan import MissingMeshWarning, ReplayError, ReplayPlan, plan_replay
+from .replay_scene import draw, legend, visual_shapes
 
-__all__ = ["MeshcatServerError", "ReplayError", "ReplayInfo", "replay"]
+__all__ = ["MeshcatServerError", "MissingMeshWarning", "ReplayError", "ReplayInfo", "replay"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,22 @@ class ReplayInfo:
     server_pid: int | None = None
 
 
+def _overlay(plan: ReplayPlan, result: SimResult) -> Overlay:
+    """The page's overlay: time, forces, legend, and how the run was made."""
+    meta = getattr(result, "metadata", None)
+    many = len(plan.contacts) > 1
+    return Overlay(
+        fps=plan.fps, times=plan.frame_times, speed=plan.speed,
+        forces=tuple(
+            OverlayForce(label=f"contact force ({c.joint})" if many else "contact force",
+                         values=c.force, desired=c.desired_force)
+            for c in plan.contacts
+        ),
+        legend=tuple(legend(plan)),
+        caption=run_caption(meta) if isinstance(meta, RunMetadata) else "",
+    )
+
+
 def replay(
     result: SimResult,
     model: RobotModel,
@@ -98,9 +117,12 @@ def replay(
         resolve against ``model.package_dirs`` and ``model.base_dir``).
     html : path, optional
         Write a self-contained HTML file (meshcat's static export; plays in a browser
-        with no server and no network), atomically.
+        with no server and no network), atomically.  Its overlay shows the simulated
+        time, each contact force and its desired value (``logs["f_des"]``) as the
+        animation plays, and the legend of the scene's colours.
     serve : bool, optional
-        Serve the replay live on 127.0.0.1, print the URL and block until Ctrl-C.
+        Serve the replay live on 127.0.0.1, print the URL and block until Ctrl-C or
+        SIGTERM (the live viewer has no overlay).
     speed : float, optional
         Playback speed; 1 is real time, 0.5 half speed.
     fps : float, optional
@@ -113,18 +135,26 @@ def replay(
         Pinocchio frame of the tool (arrow origin, tool paths); default the last
         ``BODY`` frame of the model (the end of a serial chain).
     arrow_length : float, optional
-        Length [m] of the force arrow at the largest contact force of the run.
+        Length [m] of the force arrow at the largest contact force of the run; smaller
+        forces get proportionally shorter arrows, but never shorter than a visible
+        minimum while there is contact (see
+        :func:`~scara_pin.viz.replay_plan.arrow_lengths`).
 
     Returns
     -------
     ReplayInfo
         The HTML path, the URL, frame count, duration, tool frame, contacts, camera.
 
+    Warns
+    -----
+    MissingMeshWarning
+        A mesh file that cannot be found or read: the robot is drawn without it.
+
     Raises
     ------
     ReplayError
         A missing or malformed result field, a joint-name mismatch, an unknown tool
-        frame or contact joint, a mesh that cannot be found or drawn, nothing to do.
+        frame or contact joint, a visual that cannot be drawn, nothing to do.
     MeshcatServerError
         The meshcat server could not start or stopped answering.
     """
@@ -143,7 +173,8 @@ def replay(
             vis = server.visualizer()
             draw(vis, plan, shapes)
             if html is not None:
-                html_path = write_html(html, vis.static_html(), plan.camera_target)
+                html_path = write_html(html, vis.static_html(), plan.camera_target,
+                                       _overlay(plan, result))
         info = ReplayInfo(
             html=html_path,
             url=server.web_url if serve else None,
@@ -161,6 +192,7 @@ def replay(
             server_pid=server.pid,
         )
         if serve:
-            print(f"meshcat replay at {server.web_url} (Ctrl-C to stop)", flush=True)
+            print(f"meshcat replay at {server.web_url} (Ctrl-C or SIGTERM to stop)",
+                  flush=True)
             server.wait_for_interrupt()
     return info

@@ -6,6 +6,11 @@ module in a subprocess with the web server bound to 127.0.0.1 (:data:`SERVER_COD
 terminates it on exit.  ``Visualizer.close()`` of 0.3.2 raises ``AttributeError``
 (``ViewerWindow`` has no ``close``): :meth:`MeshcatServer.close` closes the ZeroMQ socket
 itself.  Each of these is guarded by a test in ``tests/test_replay.py``.
+
+The server process never outlives the process that started it: it is terminated on
+exit, on Ctrl-C and on SIGTERM (:meth:`MeshcatServer.wait_for_interrupt` returns on
+either), and if its parent dies without cleaning up (SIGKILL) it notices within half a
+second and exits by itself.
 """
 
 from __future__ import annotations
@@ -15,9 +20,11 @@ import contextlib
 import io
 import os
 import selectors
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -32,10 +39,28 @@ __all__ = ["SERVER_CODE", "MeshcatServer", "MeshcatServerError"]
 
 #: Python code the server subprocess runs: meshcat 0.3.2's own server module, with
 #: tornado's web server bound to 127.0.0.1 (meshcat binds ZeroMQ to 127.0.0.1 already,
-#: but calls ``Application.listen(port)``, which would listen on every interface).
+#: but calls ``Application.listen(port)``, which would listen on every interface), and a
+#: thread that ends the process when its parent (the pid in ``argv[1]``) is gone.
 SERVER_CODE = """\
+import os
 import sys
+import threading
+import time
+
 import tornado.web
+
+# argv[1]: the process id of the parent; exit as soon as it is gone (even if killed)
+_parent = int(sys.argv[1]) if len(sys.argv) > 1 else None
+
+
+def _watch_parent():
+    while os.getppid() == _parent:
+        time.sleep(0.5)
+    os._exit(0)
+
+
+if _parent is not None:
+    threading.Thread(target=_watch_parent, daemon=True).start()
 
 _listen = tornado.web.Application.listen
 
@@ -103,7 +128,7 @@ class MeshcatServer:
         self._stderr = tempfile.TemporaryFile()
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-u", "-c", SERVER_CODE],
+                [sys.executable, "-u", "-c", SERVER_CODE, str(os.getpid())],
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.PIPE,
                 stderr=self._stderr,
@@ -216,17 +241,33 @@ class MeshcatServer:
             ) from None
 
     def wait_for_interrupt(self) -> None:
-        """Block until Ctrl-C (then return); raise if the server process dies first.
+        """Block until Ctrl-C or SIGTERM (then return); raise if the server process dies first.
+
+        While it waits (in the main thread), SIGTERM stops the wait as Ctrl-C does, so that
+        the caller's cleanup -- the ``with`` block's :meth:`close` -- terminates the server
+        either way; the previous SIGTERM handler is restored on return.
 
         Raises
         ------
         MeshcatServerError
-            The server exited before Ctrl-C.
+            The server exited before Ctrl-C or SIGTERM.
         """
+        stopped = threading.Event()
+        in_main = threading.current_thread() is threading.main_thread()
+        previous: Any = None
+        if in_main:
+            previous = signal.getsignal(signal.SIGTERM)
+            signal.signal(signal.SIGTERM, lambda signum, frame: stopped.set())
         try:
-            while self.running:
+            while self.running and not stopped.is_set():
                 time.sleep(0.25)
         except KeyboardInterrupt:
+            return
+        finally:
+            if in_main:
+                signal.signal(signal.SIGTERM,
+                              signal.SIG_DFL if previous is None else previous)
+        if stopped.is_set():
             return
         code = None if self.proc is None else self.proc.returncode
         raise MeshcatServerError(f"the meshcat server exited unexpectedly (exit code {code})")

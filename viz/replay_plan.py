@@ -10,8 +10,11 @@ Data of its own, everything :mod:`scara_pin.viz.replay_scene` draws:
   surface, a thin plate through the position of the contact joint's child frame when that
   joint is at ``d0`` (other joints as in the first sample), normal along the joint axis --
   for the SCARA a horizontal plate 0.5 m below the tool tip at d1 = 0 -- and the contact
-  force on the robot as an arrow at the tool tip, along minus the joint axis (the surface
-  pushes the tool back), ``arrow_length`` metres for the largest force of the run;
+  force on the robot as an arrow beside the tool tip, along minus the joint axis (the
+  surface pushes the tool back): ``arrow_length`` metres for the largest force of the run,
+  proportionally shorter for smaller forces but never shorter than a minimum visible
+  length while there is contact (:func:`arrow_lengths`), and offset sideways (as seen
+  from the camera) so that the tool does not hide it;
 * the desired tool path (forward kinematics of the log ``q_des``; NaN entries mean "no
   desired value" and take the actual ``q``) and the actual tool path;
 * a camera that frames all of it.
@@ -28,6 +31,8 @@ The run is resampled to a fixed frame rate ``fps`` of playback, at real time div
 from __future__ import annotations
 
 import math
+import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,10 +49,12 @@ from scara_pin.results import RunMetadata
 __all__ = [
     "CAMERA_DIRECTION",
     "CAMERA_FOV_DEG",
+    "MissingMeshWarning",
     "PlannedContact",
     "PlannedVisual",
     "ReplayError",
     "ReplayPlan",
+    "arrow_lengths",
     "contact_specs",
     "geometry_model",
     "plan_replay",
@@ -110,9 +117,13 @@ class PlannedContact:
     surface_size : tuple of float
         Plate size along the pose's x and y axes [m].
     force : numpy.ndarray, shape (n_frames,)
-        Contact force at every frame.
+        Contact force at every frame [N].
+    desired_force : numpy.ndarray, shape (n_frames,)
+        Desired force at every frame (``logs["f_des"]``; NaN where there is none) [N].
     arrow_poses : numpy.ndarray, shape (n_frames, 4, 4)
-        Arrow placement at the tool, z along the force on the robot.
+        Arrow placement beside the tool (its tail), z along the force on the robot.
+    arrow_lengths : numpy.ndarray, shape (n_frames,)
+        Arrow length at every frame [m] (:func:`arrow_lengths`).
     """
 
     name: str
@@ -123,7 +134,9 @@ class PlannedContact:
     surface_pose: np.ndarray
     surface_size: tuple[float, float]
     force: np.ndarray
+    desired_force: np.ndarray
     arrow_poses: np.ndarray
+    arrow_lengths: np.ndarray
 
 
 @dataclass
@@ -155,6 +168,12 @@ class ReplayPlan:
         Arrow length per unit of contact force [m/N].
     arrow_radius : float
         Radius of the arrow's shaft [m].
+    arrow_head : float
+        Height of the arrow's full-size head [m].
+    arrow_min_length : float
+        Shortest arrow drawn while there is contact [m].
+    arrow_offset : float
+        Distance of the arrow from the tool frame's origin, sideways [m].
     """
 
     frame_times: np.ndarray
@@ -170,6 +189,9 @@ class ReplayPlan:
     camera_target: np.ndarray
     arrow_scale: float
     arrow_radius: float
+    arrow_head: float
+    arrow_min_length: float
+    arrow_offset: float
 
     @property
     def n_frames(self) -> int:
@@ -320,6 +342,42 @@ def _contact_forces(result: Any, n: int, n_contacts: int) -> np.ndarray:
     return np.nan_to_num(f[:, :n_contacts], nan=0.0)
 
 
+def _desired_forces(result: Any, n: int, n_contacts: int) -> np.ndarray:
+    logs = getattr(result, "logs", None) or {}
+    if n_contacts == 0 or "f_des" not in logs:
+        return np.full((n, n_contacts), np.nan)
+    f = np.asarray(logs["f_des"], dtype=float)
+    if f.ndim == 1:
+        f = f[:, None]
+    if f.ndim != 2 or f.shape[0] != n or f.shape[1] < n_contacts:
+        raise ReplayError(
+            f"result.logs['f_des'] has shape {f.shape}; expected ({n}, nc) with nc >= "
+            f"{n_contacts}, one desired force per contact (NaN for 'none')"
+        )
+    return f[:, :n_contacts]
+
+
+def arrow_lengths(force: np.ndarray, scale: float, min_length: float) -> np.ndarray:
+    """Arrow length of each contact force: proportional, but visible whenever it is not 0.
+
+    Parameters
+    ----------
+    force : numpy.ndarray
+        Contact forces [N].
+    scale : float
+        Length per unit of force [m/N].
+    min_length : float
+        Shortest arrow drawn for a non-zero force [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``max(|force| * scale, min_length)`` where ``force != 0``, else 0 (no contact).
+    """
+    f = np.abs(np.asarray(force, dtype=float))
+    return np.where(f > 0.0, np.maximum(f * scale, min_length), 0.0)
+
+
 def _desired_q(result: Any, q: np.ndarray) -> np.ndarray | None:
     logs = getattr(result, "logs", None) or {}
     if "q_des" not in logs:
@@ -389,6 +447,21 @@ def _frame_id(model: pin.Model, name: str) -> int:
     return names.index(name)
 
 
+def _resolved_root(model: RobotModel) -> tuple[Any, dict[Any, str]]:
+    """The URDF as an lxml tree with relative mesh filenames joined to ``base_dir``, and the
+    original filename of every mesh element."""
+    root = etree.fromstring(model.to_urdf().encode("utf-8"))
+    original: dict[Any, str] = {}
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename")
+        if not name:
+            continue
+        original[mesh] = name
+        if model.base_dir is not None and "://" not in name and not Path(name).is_absolute():
+            mesh.set("filename", str(Path(model.base_dir) / name))
+    return root, original
+
+
 def resolved_urdf(model: RobotModel) -> str:
     """The model's URDF text with relative mesh filenames made paths under ``base_dir``.
 
@@ -407,18 +480,58 @@ def resolved_urdf(model: RobotModel) -> str:
         URDF text.
     """
     text = model.to_urdf()
-    if model.base_dir is None:
-        return text
-    root = etree.fromstring(text.encode("utf-8"))
-    changed = False
-    for mesh in root.iter("mesh"):
-        name = mesh.get("filename")
-        if name and "://" not in name and not Path(name).is_absolute():
-            mesh.set("filename", str(Path(model.base_dir) / name))
-            changed = True
-    if not changed:
+    root, original = _resolved_root(model)
+    if all(mesh.get("filename") == name for mesh, name in original.items()):
         return text
     return etree.tostring(root, encoding="unicode")
+
+
+class MissingMeshWarning(UserWarning):
+    """A mesh file of the robot's visuals that cannot be found or read.
+
+    The replay draws the robot without that visual; the message names the mesh, its link
+    and where it was looked for.
+    """
+
+
+def _where_looked(name: str, resolved: str, model: RobotModel) -> str:
+    """Where Pinocchio looks for the mesh ``name`` (as the URDF writes it), for messages."""
+    if name.startswith("package://"):
+        dirs = [str(d) for d in model.package_dirs]
+        ros = os.environ.get("ROS_PACKAGE_PATH")
+        extra = f" and $ROS_PACKAGE_PATH ({ros})" if ros else ""
+        return f"as '{name[len('package://'):]}' under the package_dirs {dirs}{extra}"
+    if "://" in name or Path(name).is_absolute():
+        return f"at '{resolved}'"
+    if model.base_dir is None:
+        return ("nowhere: the path is relative and the model records no base_dir (the "
+                "folder of its URDF file) to resolve it against")
+    return f"at '{resolved}' (relative to base_dir '{model.base_dir}', the URDF's folder)"
+
+
+def _load_problem(visual: Any, dirs: list[str]) -> str | None:
+    """Why Pinocchio cannot load this ``<visual>`` on its own, or None if it can."""
+    probe = etree.Element("robot", name="probe")
+    link = etree.SubElement(probe, "link", name="probe")
+    copy = etree.fromstring(etree.tostring(visual))
+    for material in copy.findall("material"):  # may name a material of the whole robot
+        copy.remove(material)
+    link.append(copy)
+    text = etree.tostring(probe, encoding="unicode")
+    try:
+        pin.buildGeomFromUrdfString(pin.buildModelFromXML(text), text,
+                                    pin.GeometryType.VISUAL, package_dirs=dirs)
+    except (ValueError, RuntimeError) as exc:
+        message = " ".join(str(exc).split())
+        if "could not be found" in message or "Unable to open file" in message:
+            return "no such file"
+        return message if len(message) <= 300 else message[:297] + "..."
+    return None
+
+
+def _build_geometry(model: RobotModel, urdf: str, dirs: list[str]) -> pin.GeometryModel:
+    return pin.buildGeomFromUrdfString(model.pin_model, urdf, pin.GeometryType.VISUAL,
+                                       package_dirs=dirs)
 
 
 def geometry_model(model: RobotModel) -> pin.GeometryModel:
@@ -426,7 +539,9 @@ def geometry_model(model: RobotModel) -> pin.GeometryModel:
 
     ``package://`` mesh paths are resolved against ``model.package_dirs`` (each a folder
     that contains the package), relative paths against ``model.base_dir``
-    (:func:`resolved_urdf`).
+    (:func:`resolved_urdf`).  A visual whose mesh file cannot be found or read is left
+    out, with a :class:`MissingMeshWarning` naming the mesh, its link and where it was
+    looked for: a finished run still replays, without that part of the robot.
 
     Parameters
     ----------
@@ -436,22 +551,50 @@ def geometry_model(model: RobotModel) -> pin.GeometryModel:
     -------
     pinocchio.GeometryModel
 
+    Warns
+    -----
+    MissingMeshWarning
+        For every visual left out.
+
     Raises
     ------
     ReplayError
-        A mesh that cannot be found or read (the message names it and the folders).
+        The visual geometry cannot be loaded for another reason than its mesh files.
     """
     dirs = [str(d) for d in model.package_dirs]
+    root, original = _resolved_root(model)
     try:
-        return pin.buildGeomFromUrdfString(
-            model.pin_model, resolved_urdf(model), pin.GeometryType.VISUAL, package_dirs=dirs
-        )
+        return _build_geometry(model, etree.tostring(root, encoding="unicode"), dirs)
     except (ValueError, RuntimeError) as exc:
-        raise ReplayError(
-            f"the visual geometry of '{model.name}' could not be loaded: {exc} (package:// "
-            f"paths are resolved against package_dirs {dirs}, relative paths against "
-            f"base_dir {model.base_dir!r}, the folder of the URDF file)"
-        ) from None
+        first = exc
+    dropped = 0
+    for visual in list(root.iter("visual")):
+        mesh = visual.find("geometry/mesh")
+        if mesh is None or mesh not in original:
+            continue
+        problem = _load_problem(visual, dirs)
+        if problem is None:
+            continue
+        link = visual.getparent()
+        link.remove(visual)
+        dropped += 1
+        where = _where_looked(original[mesh], mesh.get("filename"), model)
+        warnings.warn(
+            f"mesh '{original[mesh]}' of link '{link.get('name')}' of '{model.name}' could "
+            f"not be loaded ({problem}); it was looked for {where}; the replay draws the "
+            "robot without this visual",
+            MissingMeshWarning, stacklevel=2,
+        )
+    try:
+        if dropped:
+            return _build_geometry(model, etree.tostring(root, encoding="unicode"), dirs)
+    except (ValueError, RuntimeError) as exc:
+        first = exc
+    raise ReplayError(
+        f"the visual geometry of '{model.name}' could not be loaded: {first} (package:// "
+        f"paths are resolved against package_dirs {dirs}, relative paths against "
+        f"base_dir {model.base_dir!r}, the folder of the URDF file)"
+    ) from None
 
 
 def _joint_axis_local(model: pin.Model, jid: int) -> np.ndarray:
@@ -475,6 +618,16 @@ def _frame_with_z(origin: np.ndarray, z: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, origin
     return T
+
+
+def _sideways(z: np.ndarray, view: np.ndarray) -> np.ndarray:
+    """Unit vector normal to ``z`` and to the viewing direction ``view`` (any normal to
+    ``z`` if the two are parallel)."""
+    side = np.cross(z, view)
+    norm = np.linalg.norm(side)
+    if norm < 1e-9:
+        return _frame_with_z(np.zeros(3), z)[:3, 0]
+    return side / norm
 
 
 def _safe(name: str) -> str:
@@ -536,6 +689,7 @@ def plan_replay(
     t, q = _check_result(result, model)
     specs = contact_specs(result, model, contacts)
     forces = _contact_forces(result, t.shape[0], len(specs))
+    desired_forces = _desired_forces(result, t.shape[0], len(specs))
     q_des = _desired_q(result, q)
     pm = model.pin_model
     data = pm.createData()
@@ -545,6 +699,7 @@ def plan_replay(
     times = _frame_times(t, fps, speed)
     q_frames = _resample_q(model, t, q, times)
     f_frames = _resample_columns(t, forces, times)
+    fd_frames = _resample_columns(t, desired_forces, times)
 
     gmodel = geometry_model(model)
     gdata = pin.GeometryData(gmodel)
@@ -589,10 +744,8 @@ def plan_replay(
     actual_path = tool_path(q)
     desired_path = None if q_des is None else tool_path(q_des)
 
-    fmax = float(np.max(np.abs(f_frames))) if f_frames.size else 0.0
-    arrow_scale = arrow_length / fmax if fmax > 0.0 else 0.0
-    contact_plans = []
-    for i, s in enumerate(specs):
+    surfaces = []
+    for s in specs:
         jid = pm.getJointId(s["joint"])
         axis_local = _joint_axis_local(pm, jid)
         q_ref = q_frames[0].copy()
@@ -609,31 +762,49 @@ def plan_replay(
         size = np.maximum(hi - lo, 0.3)
         # the force on the robot opposes the joint's motion into the surface
         directions = -np.einsum("kij,j->ki", joint_rot[s["joint"]], axis_local)
-        arrows = np.stack([_frame_with_z(p, d) for p, d in zip(tool_pos, directions,
-                                                                 strict=True)])
-        contact_plans.append(
-            PlannedContact(
-                name=f"{i}_{_safe(s['joint'])}", joint=s["joint"], d0=s["d0"], k=s["k"],
-                column=s["column"], surface_pose=surface_pose,
-                surface_size=(float(size[0]), float(size[1])),
-                force=f_frames[:, s["column"]], arrow_poses=arrows,
-            )
-        )
+        surfaces.append((surface_pose, (float(size[0]), float(size[1])), directions))
 
     points = [joint_origins.reshape(-1, 3), tool_pos, actual_path]
     if desired_path is not None:
         points.append(desired_path)
-    for c in contact_plans:  # the plates' corners
-        half = np.array(c.surface_size) / 2.0
+    for surface_pose, plate, _ in surfaces:  # the plates' corners
+        half = np.array(plate) / 2.0
         corners = np.array([[sx * half[0], sy * half[1]] for sx in (-1, 1) for sy in (-1, 1)])
-        points.append(c.surface_pose[:3, 3] + corners @ c.surface_pose[:3, :2].T)
+        points.append(surface_pose[:3, 3] + corners @ surface_pose[:3, :2].T)
     target, distance = _framing(np.concatenate(points))
     direction = np.asarray(CAMERA_DIRECTION) / np.linalg.norm(CAMERA_DIRECTION)
     reach = float(np.max(np.linalg.norm(np.concatenate(points), axis=1)))
+
+    # the arrows: proportional to the force, never shorter than a visible minimum while
+    # there is contact, beside the tool (sideways as seen from the camera) not inside it
+    radius = max(0.004, 0.015 * max(reach, 0.3))
+    head = 4.0 * radius
+    min_length = min(arrow_length, max(0.25 * arrow_length, 2.0 * head))
+    offset = 4.0 * radius
+    fmax = float(np.max(np.abs(f_frames))) if f_frames.size else 0.0
+    arrow_scale = arrow_length / fmax if fmax > 0.0 else 0.0
+    contact_plans = []
+    for i, (s, (surface_pose, plate, directions)) in enumerate(zip(specs, surfaces,
+                                                                   strict=True)):
+        arrows = np.stack([
+            _frame_with_z(p + offset * _sideways(d, direction), d)
+            for p, d in zip(tool_pos, directions, strict=True)
+        ])
+        force = f_frames[:, s["column"]]
+        contact_plans.append(
+            PlannedContact(
+                name=f"{i}_{_safe(s['joint'])}", joint=s["joint"], d0=s["d0"], k=s["k"],
+                column=s["column"], surface_pose=surface_pose, surface_size=plate,
+                force=force, desired_force=fd_frames[:, s["column"]], arrow_poses=arrows,
+                arrow_lengths=arrow_lengths(force, arrow_scale, min_length),
+            )
+        )
+
     return ReplayPlan(
         frame_times=times, fps=fps, speed=speed, tool_frame=str(pm.frames[fid].name),
         visuals=visuals, contacts=contact_plans, tool_positions=tool_pos,
         desired_path=desired_path, actual_path=actual_path,
         camera_position=target + direction * distance, camera_target=target,
-        arrow_scale=arrow_scale, arrow_radius=max(0.004, 0.015 * max(reach, 0.3)),
+        arrow_scale=arrow_scale, arrow_radius=radius, arrow_head=head,
+        arrow_min_length=min_length, arrow_offset=offset,
     )

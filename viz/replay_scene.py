@@ -3,7 +3,9 @@
 Boxes, cylinders and spheres of the URDF become meshcat primitives, mesh files (``.dae``,
 ``.obj``, ``.stl``; other formats through the triangles Pinocchio loaded) meshcat meshes
 (:func:`visual_shapes`); the contact surfaces are translucent plates, the contact forces
-red arrows, the desired and actual tool paths green and orange lines; the motion is one
+red arrows beside the tool, the desired tool path a dashed green line and the actual one a
+solid orange line (WebGL draws every line one pixel wide, so dashes and colours tell them
+apart; :func:`legend` names them for the page's overlay); the motion is one
 ``meshcat.animation.Animation`` (:func:`draw`).
 
 meshcat 0.3.2 (the newest release) notes, each guarded by a test in
@@ -21,6 +23,7 @@ meshcat 0.3.2 (the newest release) notes, each guarded by a test in
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +36,19 @@ from meshcat.animation import Animation
 from .replay_plan import ReplayError, ReplayPlan
 
 __all__ = [
+    "ACTUAL_COLOR",
+    "ARROW_COLOR",
     "CAMERA_PATH",
+    "DESIRED_COLOR",
     "ROOT",
+    "SURFACE_COLOR",
     "TINY",
+    "LegendEntry",
     "arrow_parts",
     "camera_local",
+    "dashes",
     "draw",
+    "legend",
     "material",
     "visual_shape",
     "visual_shapes",
@@ -51,11 +61,96 @@ ROOT = "/meshcat/replay"
 #: Smallest scale given to a node (three.js cannot invert a zero scale).
 TINY = 1e-6
 
-_DESIRED_COLOR = 0x22CC44
-_ACTUAL_COLOR = 0xFF8800
-_SURFACE_COLOR = (0.30, 0.75, 0.85, 0.45)
-_ARROW_COLOR = (0.90, 0.10, 0.10, 1.0)
+#: Colour of the desired tool path (dashed line).
+DESIRED_COLOR = 0x22CC44
+#: Colour of the actual tool path (solid line).
+ACTUAL_COLOR = 0xFF8800
+#: Colour (RGBA) of the contact surfaces.
+SURFACE_COLOR = (0.30, 0.75, 0.85, 0.45)
+#: Colour (RGBA) of the force arrows.
+ARROW_COLOR = (0.90, 0.05, 0.05, 1.0)
 _PLATE_THICKNESS = 0.005
+_MAX_DASHES = 4000
+
+
+@dataclass(frozen=True)
+class LegendEntry:
+    """One line of the replay's legend.
+
+    Attributes
+    ----------
+    label : str
+        What it names.
+    color : str
+        CSS colour, ``#rrggbb``.
+    style : str
+        ``"solid"`` or ``"dashed"`` (a line), ``"arrow"`` or ``"plate"``.
+    """
+
+    label: str
+    color: str
+    style: str
+
+
+def _css(color: int | Sequence[float]) -> str:
+    if isinstance(color, int):
+        return f"#{color:06x}"
+    r, g, b = (round(255 * float(c)) for c in color[:3])
+    return f"#{r:02x}{g:02x}{b:02x}"
+
+
+def legend(plan: ReplayPlan) -> list[LegendEntry]:
+    """What the scene's colours and dashes mean, for the entries the plan draws.
+
+    Parameters
+    ----------
+    plan : ReplayPlan
+
+    Returns
+    -------
+    list of LegendEntry
+        The desired tool path (if any), the actual one, and with contacts the force
+        arrow and the contact surface.
+    """
+    out = []
+    if plan.desired_path is not None:
+        out.append(LegendEntry("desired tool path", _css(DESIRED_COLOR), "dashed"))
+    out.append(LegendEntry("actual tool path", _css(ACTUAL_COLOR), "solid"))
+    if plan.contacts:
+        out.append(LegendEntry("contact force on the tool", _css(ARROW_COLOR), "arrow"))
+        out.append(LegendEntry("contact surface", _css(SURFACE_COLOR), "plate"))
+    return out
+
+
+def dashes(path: np.ndarray, dash: float) -> np.ndarray:
+    """The dashes of a dashed polyline, as the segment pairs of a ``LineSegments``.
+
+    The path is resampled at equal arc-length steps of ``dash`` (longer if it would need
+    more than 4000 dashes); every other step is a dash.
+
+    Parameters
+    ----------
+    path : numpy.ndarray, shape (M, 3)
+        The polyline.
+    dash : float
+        Length of a dash, and of a gap [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (2 K, 3)
+        Start and end point of each dash; the whole path as one dash if it is shorter
+        than two dashes.
+    """
+    pts = np.asarray(path, dtype=float)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    total = float(arc[-1])
+    if pts.shape[0] < 2 or total < 2.0 * dash:
+        return np.stack([pts[0], pts[-1]])
+    step = max(dash, total / (2 * _MAX_DASHES))
+    at = np.arange(0.0, total, step)
+    samples = np.column_stack([np.interp(at, arc, pts[:, i]) for i in range(3)])
+    n = samples.shape[0] // 2 * 2
+    return samples[:n]
 
 
 def _rot_x90() -> np.ndarray:
@@ -217,38 +312,46 @@ def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -
         node["shape"].set_transform(intrinsic)
         node.set_transform(v.poses[0])
 
-    head = 4.0 * plan.arrow_radius
+    head = plan.arrow_head
     for c in plan.contacts:
         node = root["contacts"][c.name]
         plate = node["surface"]
-        plate.set_object(mg.Box([*c.surface_size, _PLATE_THICKNESS]), material(_SURFACE_COLOR))
+        plate.set_object(mg.Box([*c.surface_size, _PLATE_THICKNESS]), material(SURFACE_COLOR))
         # the plate lies beyond the surface (on the side the joint moves into)
         plate.set_transform(c.surface_pose @ _translate(0.0, 0.0, _PLATE_THICKNESS / 2.0))
         arrow = node["force"]
         arrow["shaft"]["body"].set_object(mg.Cylinder(1.0, plan.arrow_radius),
-                                          material(_ARROW_COLOR))
+                                          material(ARROW_COLOR))
         arrow["shaft"]["body"].set_transform(_translate(0.0, 0.0, 0.5) @ _rot_x90())
         arrow["head"]["cone"].set_object(
             mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.0 * plan.arrow_radius),
-            material(_ARROW_COLOR),
+            material(ARROW_COLOR),
         )
         arrow["head"]["cone"].set_transform(_translate(0.0, 0.0, head / 2.0) @ _rot_x90())
         arrow.set_transform(c.arrow_poses[0])
-        shaft, head_pos, head_scale = arrow_parts(abs(c.force[0]) * plan.arrow_scale, head)
+        shaft, head_pos, head_scale = arrow_parts(float(c.arrow_lengths[0]), head)
         arrow["shaft"].set_property("scale", shaft)
         arrow["head"].set_property("position", head_pos)
         arrow["head"].set_property("scale", head_scale)
 
+    # The paths run inside the translucent contact plate (the tool presses into the spring
+    # surface), which would veil them.  three.js (r132 in meshcat 0.3.2) draws transparent
+    # objects after opaque ones, far to near by their origin: the lines are transparent
+    # (at full opacity), drawn without depth test, and their origin is put halfway to the
+    # camera (their points relative to it), so that they are drawn over the plate.
     paths = root["tool_path"]
+    anchor = (np.asarray(plan.camera_target) + np.asarray(plan.camera_position)) / 2.0
+    lines = [("actual", mg.Line, plan.actual_path, ACTUAL_COLOR)]
     if plan.desired_path is not None:
-        paths["desired"].set_object(mg.Line(
-            mg.PointsGeometry(plan.desired_path.T.astype(np.float32)),
-            mg.LineBasicMaterial(color=_DESIRED_COLOR, linewidth=2.0),
+        segments = dashes(plan.desired_path, 1.5 * plan.arrow_radius)
+        lines.append(("desired", mg.LineSegments, segments, DESIRED_COLOR))
+    for name, kind, points, color in lines:
+        paths[name].set_object(kind(
+            mg.PointsGeometry((points - anchor).T.astype(np.float32)),
+            mg.LineBasicMaterial(color=color, transparent=True, opacity=1.0,
+                                 depthTest=False),
         ))
-    paths["actual"].set_object(mg.Line(
-        mg.PointsGeometry(plan.actual_path.T.astype(np.float32)),
-        mg.LineBasicMaterial(color=_ACTUAL_COLOR, linewidth=1.0),
-    ))
+        paths[name].set_transform(_translate(*anchor))
 
     if plan.n_frames < 2:
         return
@@ -260,9 +363,7 @@ def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -
             for c in plan.contacts:
                 arrow = frame["contacts"][c.name]["force"]
                 arrow.set_transform(c.arrow_poses[k])
-                shaft, head_pos, head_scale = arrow_parts(
-                    abs(c.force[k]) * plan.arrow_scale, head
-                )
+                shaft, head_pos, head_scale = arrow_parts(float(c.arrow_lengths[k]), head)
                 arrow["shaft"].set_property("scale", "vector3", shaft)
                 arrow["head"].set_property("position", "vector3", head_pos)
                 arrow["head"].set_property("scale", "vector3", head_scale)
