@@ -447,3 +447,26 @@ def test_metric_title_errors():
         metric_title("tracking_rmse.q1", {"q1": "ball"})
     with pytest.raises(ScaraPinError, match="expected a str"):
         metric_title(3)  # type: ignore[arg-type]
+
+
+def test_continuous_joint_is_plotted_as_an_unwrapped_angle(tmp_path):
+    """A continuous joint's q holds (cos, sin): the figures plot its angle, unwrapped, and
+    its error against q_des has no 2 pi jumps."""
+    n = 500
+    t = np.linspace(0.0, 2.0, n)
+    angle = 4.0 * t  # 0 .. 8 rad: wraps past pi twice
+    q_des = (angle + 0.01)[:, None]
+    result = SimResult(
+        t=t, q=np.column_stack([np.cos(angle), np.sin(angle)]), v=np.full((n, 1), 4.0),
+        tau=np.zeros((n, 1)), contact_force=np.zeros((n, 0)), friction=np.zeros((n, 1)),
+        disturbance=np.zeros((n, 1)), logs={"q_des": q_des, "s": np.zeros((n, 1))},
+        joint_names=("wheel",),
+        metadata=RunMetadata(joint_kinds={"wheel": "continuous"}),
+    )
+    fig = joint_figure(result, "wheel")
+    tracked = panel(fig, "(a)").get_lines()[0].get_ydata()
+    np.testing.assert_allclose(tracked, angle, atol=1e-12)
+    error = panel(fig, "(b)").get_lines()[0].get_ydata()
+    np.testing.assert_allclose(error, -0.01, atol=1e-12)
+    assert panel(fig, "(a)").get_ylabel() == "wheel [rad]"
+    assert [p.name for p in write_figures(result, tmp_path)] == ["joint_wheel.png"]

@@ -49,7 +49,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from scara_pin.errors import ScaraPinError
+from scara_pin.errors import MetadataError, ScaraPinError
 from scara_pin.io import atomic_write_bytes
 from scara_pin.results import RunMetadata, SimResult
 
@@ -95,7 +95,7 @@ class _Run:
 
     label: str
     t: np.ndarray  # (N,)
-    q: np.ndarray  # (N, nv)
+    q: np.ndarray  # (N, nv): result.joint_positions()
     tau: np.ndarray  # (N, nv)
     contact_force: np.ndarray  # (N, nc)
     q_des: np.ndarray | None  # (N, nv)
@@ -178,7 +178,13 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
         raise ScaraPinError(f"{role}.joint_names {list(names)} has duplicates")
     nv = len(names)
     nv_text = f"nv = {nv} joints"
-    q = _as_matrix(role, "q", result.q, n, nv, nv_text)
+    meta = result.metadata
+    kinds = _joint_kinds(role, meta.joint_kinds, names)
+    try:  # one position a joint: continuous joints' (cos, sin) as unwrapped angles
+        positions = result.joint_positions()
+    except MetadataError as exc:
+        raise MetadataError(f"{role}.joint_positions(): {exc}") from None
+    q = _as_matrix(role, "q", positions, n, nv, nv_text)
     tau = _as_matrix(role, "tau", tau, n, nv, nv_text)
     for name in ("v", "friction", "disturbance"):  # not plotted, but must fit the time axis
         other = np.asarray(getattr(result, name))
@@ -187,7 +193,6 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
     cf = _as_matrix(role, "contact_force", result.contact_force, n, None, "nc")
     nc = cf.shape[1]
     f_des = _log(role, result, "f_des", n, nc, f"nc = {nc} contacts") if nc else None
-    meta = result.metadata
     return _Run(
         label=str(meta.discretization or default_label),
         t=t,
@@ -198,7 +203,7 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
         s=_log(role, result, "s", n, nv, nv_text),
         f_des=f_des,
         joint_names=names,
-        kinds=_joint_kinds(role, meta.joint_kinds, names),
+        kinds=kinds,
         success=bool(result.success),
         metadata=meta,
     )
@@ -764,7 +769,9 @@ def write_figures(
 
     One figure per joint that has a desired trajectory (a column of ``logs["q_des"]`` that
     is not all NaN) or a sliding variable (likewise in ``logs["s"]``), with five stacked
-    panels: (a) ``q`` and ``q_des``, (b) ``e = q - q_des``, (c) ``|e|`` on a logarithmic
+    panels: (a) the joint position ``q`` (:meth:`SimResult.joint_positions
+    <scara_pin.results.SimResult.joint_positions>`: a continuous joint's angle unwrapped)
+    and ``q_des``, (b) ``e = q - q_des``, (c) ``|e|`` on a logarithmic
     axis, (d) ``s``, (e) ``tau``; (d) and (e) are ranged on the samples after the first
     :data:`TRANSIENT_FRACTION` of the run, with a note when the transient is clipped.  A
     result without either log (an uncontrolled run) gets a figure for every joint.  If the
@@ -777,8 +784,8 @@ def write_figures(
     ----------
     result : SimResult
         The run to plot (time-major arrays).  Units follow
-        ``result.metadata["joint_kinds"]`` (joint name -> ``"revolute"`` or
-        ``"prismatic"``; revolute by default): rad, rad/s, N·m or m, m/s, N.
+        ``result.metadata.joint_kinds`` (joint name -> ``"revolute"``, ``"continuous"``
+        or ``"prismatic"``; revolute by default): rad, rad/s, N·m or m, m/s, N.
     out_dir : path
         Folder of the PNG files; created if needed.
     names : mapping of str to str, optional
