@@ -218,3 +218,19 @@ def test_check_gains_exit_status_is_documented():
     text = subprocess.run([sys.executable, "-m", "scara_pin.app.cli", "check-gains", "--help"],
                           capture_output=True, text=True, check=True).stdout
     assert "exit status 1 when one fails, 0 when all hold" in " ".join(text.split())
+
+
+def test_replay_html_does_not_overwrite_another_file_unless_forced(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["paper", "--duration", "0.2", "--no-replay", "--no-figures", "--out",
+                 str(run), "--quiet"]) == 0
+    notes = tmp_path / "notes.html"
+    notes.write_text("<html><body>my notes</body></html>")
+    capsys.readouterr()
+    assert main(["replay", str(run), "--html", str(notes)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "notes.html" in err and "--force" in err
+    assert notes.read_text() == "<html><body>my notes</body></html>"
+    assert main(["replay", str(run), "--html", str(notes), "--force"]) == 0
+    assert "my notes" not in notes.read_text()
+    assert main(["replay", str(run), "--html", str(notes)]) == 0  # a replay: replaced

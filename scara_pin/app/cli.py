@@ -249,7 +249,8 @@ def _do_check_gains(args: argparse.Namespace) -> int:
 
 
 def _do_replay(args: argparse.Namespace) -> int:
-    written = replay_run(Path(args.run_dir), html=args.html, serve=args.serve)
+    written = replay_run(Path(args.run_dir), html=args.html, serve=args.serve,
+                         force=args.force)
     if written is not None:
         print(f"wrote {written}")
     return 0

@@ -8,7 +8,13 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
+from scara_pin.errors import ScaraPinError
+from scara_pin.viz import metric_title
+
+from ..build import build
+from ..scenario import load_scenario
 from .plan import SweepPlan
 from .report import holds, table_columns
 
@@ -31,6 +37,7 @@ def sweep_figure(plan: SweepPlan, rows: list[dict[str, Any]]) -> bytes:
     """
     metrics = [k for k in table_columns(rows) if k.startswith(("steady_max_abs_error.",
                                                           "final_force"))][:6]
+    kinds = _joint_kinds(plan)
     nv = len(plan.vary)
     ncols = max(len(metrics), nv, 1)
     fig = Figure(figsize=(3.2 * ncols, 6))
@@ -42,7 +49,9 @@ def sweep_figure(plan: SweepPlan, rows: list[dict[str, Any]]) -> bytes:
         vals = vals[np.isfinite(vals)]
         if vals.size:
             ax.hist(vals, bins=min(30, max(5, vals.size // 2)), color="tab:blue")
-        ax.set_title(m, fontsize=8)
+        ax.set_title(_wrapped(metric_title(m, kinds)), fontsize=9)
+        ax.set_ylabel("samples", fontsize=8)
+        _readable(ax)
     for j, d in enumerate(plan.vary):
         ax = fig.add_subplot(2, ncols, ncols + j + 1)
         x = np.array([r.get(f"vary.{d.key}") for r in rows], dtype=object)
@@ -56,8 +65,40 @@ def sweep_figure(plan: SweepPlan, rows: list[dict[str, Any]]) -> bytes:
             ax.scatter(xi, ok.astype(float), s=10, c=np.where(ok, "tab:green", "tab:red"))
             ax.set_xticks(range(len(labels)), labels, fontsize=7)
         ax.set_yticks([0, 1], ["fails", "holds"])
-        ax.set_xlabel(d.key, fontsize=8)
+        ax.set_ylim(-0.3, 1.3)
+        ax.set_title(_wrapped(f"objectives against {d.key}"), fontsize=9)
+        ax.set_xlabel(_wrapped(metric_title(f"vary.{d.key}", kinds)), fontsize=8)
+        _readable(ax, y=False)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     return buf.getvalue()
+
+
+def _joint_kinds(plan: SweepPlan) -> dict[str, str] | None:
+    """The joint kinds of the sweep's robot (units of the titles); None if not known."""
+    try:
+        scenario, path = load_scenario(plan.scenario_path, plan.sets)
+        return build(scenario, path.parent).plant_model.joint_kinds
+    except ScaraPinError:
+        return None
+
+
+def _wrapped(text: str, width: int = 34) -> str:
+    words, lines, line = text.split(" "), [], ""
+    for word in words:
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}" if line else word
+    return "\n".join([*lines, line])
+
+
+def _readable(ax: Any, *, y: bool = True) -> None:
+    """At most five ticks per axis, in a size that can be read."""
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    if y:
+        ax.yaxis.set_major_locator(MaxNLocator(5, integer=True))
+    ax.tick_params(labelsize=8)
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4), useOffset=False)
