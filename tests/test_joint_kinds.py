@@ -351,9 +351,11 @@ trajectory = { type = "waypoints", times = [0.0, 3.0], positions = [[0.0, 0.0], 
 def test_end_to_end_continuous_arm(tmp_path):
     path = _write(tmp_path, chain_urdf("continuous", "revolute"), ARM_SCENARIO)
     out = tmp_path / "run"
-    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures",
-                 "--no-replay"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    # figures and replay of a robot with nq != nv (the replay's desired path included)
+    assert {"joint_j1.png", "joint_j2.png", "replay.html"} <= set(summary["files"])
+    assert "postprocessing_errors" not in summary
     assert summary["success"] and summary["tracked_joints"] == ["j1", "j2"]
     res = SimResult.load(out / "result.npz")
     assert res.q.shape[1] == 3 and res.metadata.joint_kinds["j1"] == "continuous"

@@ -43,7 +43,7 @@ import pinocchio as pin
 from lxml import etree
 
 from scara_pin.errors import ScaraPinError
-from scara_pin.model import RobotModel
+from scara_pin.model import RobotModel, configuration_from_positions, positions_from_configuration
 from scara_pin.results import RunMetadata
 
 __all__ = [
@@ -378,17 +378,24 @@ def arrow_lengths(force: np.ndarray, scale: float, min_length: float) -> np.ndar
     return np.where(f > 0.0, np.maximum(f * scale, min_length), 0.0)
 
 
-def _desired_q(result: Any, q: np.ndarray) -> np.ndarray | None:
+def _desired_q(result: Any, model: RobotModel, q: np.ndarray) -> np.ndarray | None:
+    """The desired configurations: ``q_des`` is one position per joint (NaN: the actual)."""
     logs = getattr(result, "logs", None) or {}
     if "q_des" not in logs:
         return None
     q_des = np.asarray(logs["q_des"], dtype=float)
-    if q_des.shape != q.shape:
+    expected = (q.shape[0], model.nv)
+    if q_des.shape != expected:
         raise ReplayError(
-            f"result.logs['q_des'] has shape {q_des.shape}; expected {q.shape} (one desired "
-            "value per joint and sample, NaN for 'none')"
+            f"result.logs['q_des'] has shape {q_des.shape}; expected {expected} (one desired "
+            "position per joint and sample, NaN for 'none')"
         )
-    return np.where(np.isnan(q_des), q, q_des)
+    if not model.has_continuous:  # positions are the configuration itself
+        return np.where(np.isnan(q_des), q, q_des)
+    first, continuous = model.configuration_indices, model.continuous_joints
+    actual = positions_from_configuration(q, first, continuous)
+    wanted = np.where(np.isnan(q_des), actual, q_des)
+    return configuration_from_positions(wanted, first, continuous, model.nq)
 
 
 # ---------------------------------------------------------------------------- resampling
@@ -690,7 +697,7 @@ def plan_replay(
     specs = contact_specs(result, model, contacts)
     forces = _contact_forces(result, t.shape[0], len(specs))
     desired_forces = _desired_forces(result, t.shape[0], len(specs))
-    q_des = _desired_q(result, q)
+    q_des = _desired_q(result, model, q)
     pm = model.pin_model
     data = pm.createData()
     tool = tool_frame if tool_frame is not None else _default_tool_frame(pm)
