@@ -243,6 +243,7 @@ def simulate(
     message = f"reached t_final={t_final!r}"
     names = model.joint_names
     r = 0  # the next row to keep
+    t_sample = t0
 
     def diverged(msg: str, joint: str, t_bad: float) -> SimulationDiverged:
         # rows 0..r-1 hold finite states (the last kept one at or before the failure)
@@ -254,6 +255,14 @@ def simulate(
         )
         return SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
 
+    def bad_torque() -> None:
+        # checked only once something went wrong: no cost in the loop of a healthy run
+        if not np.all(np.isfinite(tau)):
+            j = int(np.flatnonzero(~np.isfinite(tau))[0])
+            raise diverged(f"simulation diverged at t={t_sample:.6g} s: the controller "
+                           f"returned tau[{j}] = {tau[j]} for joint '{names[j]}'", names[j],
+                           t_sample)
+
     try:
         for k in range(n_steps + 1):
             t = t0 + dt * k
@@ -261,11 +270,7 @@ def simulate(
                 tau = np.array(sample(t, q, v), dtype=float)
                 if tau.shape != (nv,):
                     raise ShapeError(f"controller returned shape {tau.shape}; expected ({nv},)")
-                if not math.isfinite(float(tau.sum())):
-                    j = int(np.flatnonzero(~np.isfinite(tau))[0])
-                    raise diverged(
-                        f"simulation diverged at t={t:.6g} s: the controller returned "
-                        f"tau[{j}] = {tau[j]} for joint '{names[j]}'", names[j], t)
+                t_sample = t
             keep = k % every == 0 or k == n_steps
             if keep:
                 T_REC[r] = t
@@ -287,6 +292,7 @@ def simulate(
             try:
                 q, v, fric, contact, w = plant.step(t, q, v, tau, dt)
             except (np.linalg.LinAlgError, SolverError, FloatingPointError) as exc:
+                bad_torque()  # a NaN torque is named first: it is the likely cause
                 raise diverged(f"simulation diverged at t={t:.6g} s: the plant's step failed "
                                f"({exc})", names[0], t) from None
             if keep:
@@ -298,6 +304,7 @@ def simulate(
             if not math.isfinite(float(v.sum())) or (
                 k % 16 == 15 and (np.any(q < lo_far) or np.any(q > hi_far))
             ):
+                bad_torque()
                 t_next = t0 + dt * (k + 1)
                 msg, joint = _divergence(q, v, lo_far, hi_far, model, t_next)
                 raise diverged(msg, joint, t_next)
