@@ -10,17 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TypeVar
 
-__all__ = ["HAVE_NUMBA", "jit"]
+__all__ = ["jit"]
 
 F = TypeVar("F", bound=Callable)
 
 try:
     import numba
 
-    HAVE_NUMBA = True
     _njit = numba.njit(cache=True, nogil=True)
 except ImportError:  # pragma: no cover - numba is a dependency; this keeps it optional
-    HAVE_NUMBA = False
     _njit = None
 
 

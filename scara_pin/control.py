@@ -87,19 +87,6 @@ class LawState(dict):
         super().__init__(arrays or {})
         self.period = float(period)
 
-    def copy(self) -> LawState:
-        """A deep copy of the arrays and attributes (for a snapshot of a run).
-
-        Returns
-        -------
-        LawState
-        """
-        new = LawState(self.period, {k: np.array(v, copy=True) for k, v in self.items()})
-        for key, val in vars(self).items():
-            if key != "period":
-                setattr(new, key, val.copy() if isinstance(val, LawState) else val)
-        return new
-
 
 class Law:
     """Base class of control laws with declared state, logs and period.
