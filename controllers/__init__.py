@@ -19,20 +19,27 @@ from .force import IntegralSlidingModeForce
 from .pd import ComputedTorquePD
 from .sliding import DISCRETIZATIONS, SWITCHINGS, SlidingLaw
 from .stack import Stack
+from .task import ORIENTATIONS, HybridForceMotion, TaskSingularityError, TaskSpaceForce
+from .task_path import TaskPath
 from .tracker import SlidingModeTracker
 from .trajectory import Trajectory
 
 __all__ = [
     "DISCRETIZATIONS",
+    "ORIENTATIONS",
     "SWITCHINGS",
     "Check",
     "ComputedTorquePD",
+    "HybridForceMotion",
     "IntegralSlidingModeForce",
     "JointLaw",
     "SlidingLaw",
     "SlidingModeTracker",
     "SlidingReport",
     "Stack",
+    "TaskPath",
+    "TaskSingularityError",
+    "TaskSpaceForce",
     "Trajectory",
     "check_sliding_conditions",
     "gains",

@@ -13,7 +13,42 @@ from scara_pin.model import RobotModel
 from .base import gains
 from .sliding import SlidingLaw
 
-__all__ = ["IntegralSlidingModeForce"]
+__all__ = ["IntegralSlidingModeForce", "integral_sliding"]
+
+
+def integral_sliding(state: LawState, t: float, d: float, dd: float, ftilde: float,
+                     mu: float, gamma: float, s0: float | None) -> float:
+    r"""The integral sliding variable (17), ``s = mu d + d_dot + gamma int (f_c - f_d) dt``.
+
+    The integral lives in ``state["integral"]`` (NaN: not started).  At the first sample
+    it is set so that ``s = s0`` (0 when ``s0`` is None); it then advances by the
+    rectangle rule, ``(t - t_prev) * ftilde_prev``, with ``state["t_prev"]`` and
+    ``state["ftilde_prev"]`` (updated here).
+
+    Parameters
+    ----------
+    state : LawState
+    t : float
+    d, dd : float
+        The constrained coordinate and its rate.
+    ftilde : float
+        ``f_c - f_d`` now.
+    mu, gamma : float
+    s0 : float or None
+
+    Returns
+    -------
+    float
+    """
+    integral = state["integral"]
+    if np.isnan(integral):
+        integral[()] = 0.0 if s0 is None else (s0 - mu * d - dd) / gamma
+    else:
+        integral[()] = float(integral) + (t - float(state["t_prev"])) * float(
+            state["ftilde_prev"])
+    state["t_prev"][()] = t
+    state["ftilde_prev"][()] = ftilde
+    return mu * d + dd + gamma * float(integral)
 
 
 class IntegralSlidingModeForce(SlidingLaw):
@@ -150,15 +185,7 @@ class IntegralSlidingModeForce(SlidingLaw):
         fc = self.spring_force(d)
         ftilde = fc - self.f_desired
         mu = float(self.mu[0])
-        integral = state["integral"]
-        if np.isnan(integral):
-            integral[()] = 0.0 if self.s0 is None else (self.s0 - mu * d - dd) / self.gamma
-        else:
-            integral[()] = float(integral) + (t - float(state["t_prev"])) * float(
-                state["ftilde_prev"])
-        state["t_prev"][()] = t
-        state["ftilde_prev"][()] = ftilde
-        s = mu * d + dd + self.gamma * float(integral)
+        s = integral_sliding(state, t, d, dd, ftilde, mu, self.gamma, self.s0)
         a_ref = -(self._lam0 * s + self.gamma * ftilde + mu * dd)
         log["q_des"][self.sel] = self.d_desired
         log["f_des"][0] = self.f_desired

@@ -45,10 +45,80 @@ from scara_pin.setvalued import implicit_switch, solve_sgn_1d
 
 from .base import JointLaw, gains
 
-__all__ = ["DISCRETIZATIONS", "SWITCHINGS", "SlidingLaw"]
+__all__ = ["DISCRETIZATIONS", "SWITCHINGS", "SlidingLaw", "implicit_scalar", "sample_clock"]
 
 SWITCHINGS = ("unit_vector", "sign", "boundary_layer")
 DISCRETIZATIONS = ("explicit", "implicit")
+
+
+def sample_clock(state: LawState, t: float, key: str = "t_last") -> bool:
+    """Record the sample time ``t`` in ``state[key]``; is there a previous sample?
+
+    An implicit law predicts one control period ahead, so it must be called once per
+    period: a call after another interval is refused.
+
+    Parameters
+    ----------
+    state : LawState
+        With the scalar entry ``key`` (NaN before the first sample).
+    t : float
+    key : str, optional
+
+    Returns
+    -------
+    bool
+        True when a previous sample exists (one period ago).
+    """
+    T = state.period
+    t_last = float(state[key])
+    has_prev = math.isfinite(t_last)
+    if has_prev and abs((t - t_last) - T) > 1e-9 * max(1.0, T):
+        raise ScaraPinError(
+            f"implicit controller runs at a period of {T!r} s but was called after "
+            f"{t - t_last!r} s; call it once per period"
+        )
+    state[key][()] = t
+    return has_prev
+
+
+def implicit_scalar(m: float, s: float, state: LawState, beta: float, one_minus_Tlam: float,
+                    estimate: bool, prefix: str = "") -> float:
+    """One sample of the implicit switching law for a one-dimensional sliding variable.
+
+    Solves ``m s+ + T beta xi = m (1 - T lam) s + T p_hat`` with ``xi in Sgn(s+)`` exactly
+    (:func:`scara_pin.solve_sgn_1d`); with ``estimate`` the perturbation estimate
+    ``p_hat = m_prev (s - (1 - T lam) s_prev) / T + beta xi_prev`` is updated first.
+
+    Parameters
+    ----------
+    m : float
+        The inertia seen by the sliding variable now.
+    s : float
+        The sliding variable now.
+    state : LawState
+        With entries ``s_prev`` (1,), ``M_prev`` (1, 1), ``xi_prev`` (1,), ``p_hat`` (1,),
+        each name preceded by ``prefix``; updated in place.
+    beta, one_minus_Tlam : float
+    estimate : bool
+        Update the estimate from the previous sample (which must exist).
+    prefix : str, optional
+
+    Returns
+    -------
+    float
+        ``xi``.
+    """
+    T = state.period
+    p_hat = state[prefix + "p_hat"]
+    if estimate:
+        s_prev, m_prev = float(state[prefix + "s_prev"][0]), float(state[prefix + "M_prev"][0, 0])
+        p_hat[0] = m_prev * (s - one_minus_Tlam * s_prev) / T + beta * float(
+            state[prefix + "xi_prev"][0])
+    _, xi = solve_sgn_1d(m, m * one_minus_Tlam * s + T * float(p_hat[0]), T * beta)
+    state[prefix + "s_prev"][0] = s
+    state[prefix + "M_prev"][0, 0] = m
+    state[prefix + "xi_prev"][0] = xi
+    return xi
 
 
 class SlidingLaw(JointLaw):
@@ -194,47 +264,25 @@ class SlidingLaw(JointLaw):
     def _switch_implicit(self, t: float, q: np.ndarray, s: np.ndarray,
                          state: LawState) -> np.ndarray:
         T = state.period
-        t_last = float(state["t_last"])
-        has_prev = math.isfinite(t_last)
-        if has_prev and abs((t - t_last) - T) > 1e-9 * max(1.0, T):
-            raise ScaraPinError(
-                f"implicit controller runs at a period of {T!r} s but was called after "
-                f"{t - t_last!r} s; call it once per period"
-            )
-        state["t_last"][()] = t
-        if self.n == 1:
-            return self._switch_implicit_scalar(q, s, state, has_prev)
+        has_prev = sample_clock(state, t)
+        M_full = dynamics.mass_matrix(self.model.pin_model, state.data, q)
+        if self.n == 1:  # the one-joint case in floats: sign and unit vector coincide
+            i = int(self.joint_idx[0])
+            xi = implicit_scalar(float(M_full[i, i]), float(s[0]), state,
+                                 float(self.beta[0]), float(state.one_minus_Tlam[0]),
+                                 self.disturbance_estimation and has_prev)
+            return np.array([xi])
         # prediction, estimate (last sample's residual, Acary, Brogliato & Orlov 2012) and
         # the exact set-valued solve, in one compiled call
         s_prev, M_prev, xi_prev = state["s_prev"], state["M_prev"], state["xi_prev"]
         prev = (s_prev, M_prev, xi_prev) if (has_prev and self.disturbance_estimation) else None
         xi, M = implicit_switch(
-            dynamics.mass_matrix(self.model.pin_model, state.data, q), self.joint_idx, s, prev,
-            state.one_minus_Tlam, self.beta, T, self.switching == "unit_vector",
-            state["status"], state["p_hat"])
+            M_full, self.joint_idx, s, prev, state.one_minus_Tlam, self.beta, T,
+            self.switching == "unit_vector", state["status"], state["p_hat"])
         s_prev[:] = s
         M_prev[:] = M
         xi_prev[:] = xi
         return xi
-
-    def _switch_implicit_scalar(self, q: np.ndarray, s: np.ndarray, state: LawState,
-                                has_prev: bool) -> np.ndarray:
-        """The one-joint case in floats: sign and unit vector coincide."""
-        T = state.period
-        i = int(self.joint_idx[0])
-        m = float(dynamics.mass_matrix(self.model.pin_model, state.data, q)[i, i])
-        si = float(s[0])
-        a = float(state.one_minus_Tlam[0])
-        beta = float(self.beta[0])
-        p_hat = state["p_hat"]
-        if self.disturbance_estimation and has_prev:
-            s_prev, m_prev = float(state["s_prev"][0]), float(state["M_prev"][0, 0])
-            p_hat[0] = m_prev * (si - a * s_prev) / T + beta * float(state["xi_prev"][0])
-        _, xi = solve_sgn_1d(m, m * a * si + T * float(p_hat[0]), T * beta)
-        state["s_prev"][0] = si
-        state["M_prev"][0, 0] = m
-        state["xi_prev"][0] = xi
-        return np.array([xi])
 
     def command(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
                 log: dict) -> tuple[Any, np.ndarray]:

@@ -1,25 +1,34 @@
 r"""The plant: a RobotModel plus what Pinocchio does not model.
 
 Set-valued Coulomb friction (eq. 3 of the paper), optional viscous damping, unilateral
-springs (eq. 4) and bounded disturbances w(t).  One time step of length ``h`` is
+contacts and bounded disturbances w(t).  A contact is either a one-sided spring on a
+joint (eq. 4, :class:`UnilateralSpring`) or a point of a robot frame against a plane
+(:class:`FrameContact`), whose normal force ``f`` acts as the generalised force
+``J_p(q)^T n f``.  One time step of length ``h`` is
 
 .. math::
 
     M(q_k) v_{k+1} = M(q_k) v_k + h\,(\tau_k + w(t_k) - C(q_k, v_k) v_k - g(q_k)
-                     - f_{c}(q_k) - D v_k) - h\,\alpha \circ \xi,
+                     + \tau_{c}(q_k, v_k) - D v_k) - h\,\alpha \circ \xi,
     \qquad \xi \in \mathrm{Sgn}(v_{k+1}),
 
     q_{k+1} = q_k \oplus h\, v_{k+1}  \quad(\texttt{pinocchio.integrate}),
 
 solved exactly (:func:`scara_pin.setvalued.solve_sgn`): a joint whose net torque stays
-within its Coulomb level ends the step with ``v == 0.0`` exactly.
+within its Coulomb level ends the step with ``v == 0.0`` exactly.  The contact forces
+``tau_c`` are explicit (evaluated at the start of the step).
+
+Where the scenario gives no Coulomb level or viscous coefficient for a joint, the URDF's
+``<dynamics friction="..." damping="...">`` of that joint is used (Pinocchio reads them
+into ``model.friction`` and ``model.damping``); :attr:`Plant.friction_sources` says, per
+joint, where each value came from.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,6 +36,7 @@ import pinocchio as pin
 
 from . import dynamics
 from .errors import ModelError, ScaraPinError, ShapeError, SolverError
+from .frames import ContactPlane, frame_id, offset_vector, point_kinematics
 from .model import RobotModel
 from .setvalued import coulomb_step
 
@@ -34,6 +44,7 @@ __all__ = [
     "BoundedNoise",
     "Constant",
     "CoulombFriction",
+    "FrameContact",
     "Plant",
     "Signal",
     "Sinusoid",
@@ -48,16 +59,20 @@ JointValues = float | Sequence[float] | Mapping[str, float] | np.ndarray
 class CoulombFriction:
     """Coulomb friction ``alpha_i Sgn(v_i)`` per joint (eq. 3), plus optional viscous damping.
 
+    A joint whose value is not given (None, or a mapping that does not name it) takes the
+    URDF's ``<dynamics friction>`` (Coulomb) or ``<dynamics damping>`` (viscous), 0 when
+    the URDF has none.
+
     Parameters
     ----------
-    alpha : float, sequence or mapping
-        Coulomb levels [N m or N], one per joint (a mapping may name only some joints;
-        the others have none).
+    alpha : float, sequence or mapping, optional
+        Coulomb levels [N m or N]: one for all joints, one per joint, or ``{joint: level}``
+        for some joints.
     viscous : float, sequence or mapping, optional
         Viscous coefficients ``D`` [N m s/rad or N s/m]; the torque ``-D v`` is explicit.
     """
 
-    alpha: JointValues
+    alpha: JointValues | None = None
     viscous: JointValues | None = None
 
 
@@ -99,6 +114,89 @@ class UnilateralSpring:
         float
         """
         return self.k * (d - self.d0) if d >= self.d0 else 0.0
+
+    def describe(self) -> dict[str, Any]:
+        """``{"joint", "k", "d0"}`` (JSON; the run metadata's description of the contact).
+
+        Returns
+        -------
+        dict
+        """
+        return {"joint": self.joint, "k": self.k, "d0": self.d0}
+
+
+@dataclass(frozen=True)
+class FrameContact:
+    r"""A point of a robot frame against a plane: a unilateral contact in the workspace.
+
+    With the penetration ``delta = n . (p0 - p(q))`` of the point (positive inside the
+    surface) and its rate ``delta_dot``, the normal force is
+
+    .. math::  f = \max(0,\ k\,\delta + c\,\dot\delta) \ \text{if}\ \delta > 0,
+               \qquad f = 0 \ \text{otherwise},
+
+    (damping only in contact, and never pulling), applied to the robot as the
+    generalised force ``J_p(q)^T n f`` (:mod:`scara_pin.frames`).
+
+    Parameters
+    ----------
+    frame : str
+        A frame of the URDF (a link or joint name), e.g. ``"tool0"``.
+    k : float
+        Normal stiffness [N/m], > 0.
+    plane_point : array_like, shape (3,)
+        A point of the plane [m], world coordinates.
+    normal : array_like, shape (3,)
+        Outward normal of the plane (into free space); normalised.
+    offset : array_like, shape (3,), optional
+        The contact point in the frame's coordinates [m] (default its origin).
+    damping : float, optional
+        Normal damping ``c`` [N s/m], >= 0 (default 0).
+    """
+
+    frame: str
+    k: float
+    plane_point: Any
+    normal: Any
+    offset: Any = None
+    damping: float = 0.0
+    plane: ContactPlane = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.frame, str) or not self.frame:
+            raise ModelError(f"FrameContact: frame={self.frame!r}; expected a frame name")
+        what = f"FrameContact on '{self.frame}'"
+        if not (isinstance(self.k, int | float) and math.isfinite(self.k) and self.k > 0.0):
+            raise ModelError(f"{what}: k={self.k!r}; expected a stiffness > 0")
+        if not (isinstance(self.damping, int | float) and math.isfinite(self.damping)
+                and self.damping >= 0.0):
+            raise ModelError(f"{what}: damping={self.damping!r}; expected a value >= 0")
+        try:
+            plane = ContactPlane(self.plane_point, self.normal)
+            offset = offset_vector(self.offset)
+        except ModelError as exc:
+            raise ModelError(f"{what}: {exc}") from None
+        offset.flags.writeable = False
+        object.__setattr__(self, "plane", plane)
+        object.__setattr__(self, "plane_point", plane.point)
+        object.__setattr__(self, "normal", plane.normal)
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "k", float(self.k))
+        object.__setattr__(self, "damping", float(self.damping))
+
+    def describe(self) -> dict[str, Any]:
+        """``{"frame", "offset", "plane_point", "normal", "k", "damping"}`` (JSON).
+
+        Returns
+        -------
+        dict
+        """
+        return {"frame": self.frame, "offset": self.offset.tolist(),
+                "plane_point": self.plane_point.tolist(), "normal": self.normal.tolist(),
+                "k": self.k, "damping": self.damping}
+
+
+Contact = UnilateralSpring | FrameContact
 
 
 # ---------------------------------------------------------------------- disturbances
@@ -222,45 +320,64 @@ DisturbanceSpec = (
 
 # ---------------------------------------------------------------------- plant
 class Plant:
-    """A robot with Coulomb friction, unilateral springs and disturbances.
+    """A robot with Coulomb friction, unilateral contacts and disturbances.
 
     Parameters
     ----------
     model : RobotModel
         The robot as it really is (the controller may believe another model).
     friction : CoulombFriction, optional
-        Coulomb levels and viscous damping per joint.
-    contacts : sequence of UnilateralSpring, optional
-        One-sided springs on joints.
+        Coulomb levels and viscous damping per joint; joints it does not give take the
+        URDF's ``<dynamics friction damping>`` (None: the URDF's for every joint).
+    contacts : sequence of UnilateralSpring or FrameContact, optional
+        One-sided springs on joints and frame points against planes, in the column order
+        of the contact forces.
     disturbance : mapping or callable, optional
         Either ``{joint: signal}`` with signals of time (e.g. :class:`Sinusoid`), or one
         callable ``w(t) -> array (nv,)``.
+
+    Attributes
+    ----------
+    alpha, viscous : numpy.ndarray, shape (nv,)
+        The Coulomb levels and viscous coefficients used.
+    friction_sources : dict
+        ``{"coulomb": {joint: source}, "viscous": {joint: source}}`` with source
+        ``"given"`` (by ``friction``) or ``"urdf"`` (the URDF's ``<dynamics>``, 0 if the
+        URDF has none).
     """
 
     def __init__(
         self,
         model: RobotModel,
         friction: CoulombFriction | None = None,
-        contacts: Sequence[UnilateralSpring] = (),
+        contacts: Sequence[Contact] = (),
         disturbance: DisturbanceSpec = None,
     ) -> None:
         self.model = model
         self.friction = friction
-        self.alpha = model.joint_values(friction.alpha if friction else None, "friction alpha")
-        self.viscous = model.joint_values(
-            friction.viscous if friction else None, "friction viscous"
-        )
+        pm = model.pin_model
+        self.alpha, alpha_src = _with_urdf_default(
+            model, friction.alpha if friction else None, pm.friction, "friction alpha")
+        self.viscous, visc_src = _with_urdf_default(
+            model, friction.viscous if friction else None, pm.damping, "friction viscous")
+        self.friction_sources = {"coulomb": alpha_src, "viscous": visc_src}
         self._has_coulomb = bool(np.any(self.alpha > 0.0))
         self._coulomb = self.alpha > 0.0
         self._has_viscous = bool(np.any(self.viscous > 0.0))
         self.contacts = tuple(contacts)
-        for c in self.contacts:
-            if not isinstance(c, UnilateralSpring):
-                raise ModelError(f"contacts: expected UnilateralSpring objects, got {c!r}")
-        # contact joint positions: configuration index and velocity index (1-DOF joints)
-        pm = model.pin_model
+        # joint springs: (column, configuration index, velocity index, k, d0);
+        # frame contacts: (column, frame id, offset, plane point, normal, k, damping)
         self._contact_idx = []
-        for c in self.contacts:
+        self._frame_contacts = []
+        for col, c in enumerate(self.contacts):
+            if isinstance(c, FrameContact):
+                fid = frame_id(pm, c.frame, "FrameContact frame")
+                self._frame_contacts.append(
+                    (col, fid, c.offset, c.plane_point, c.normal, c.k, c.damping))
+                continue
+            if not isinstance(c, UnilateralSpring):
+                raise ModelError(
+                    f"contacts[{col}]: expected a UnilateralSpring or FrameContact, got {c!r}")
             iv = int(model.joint_indices([c.joint])[0])
             if model.joint_kinds[c.joint] == "continuous":
                 raise ModelError(
@@ -268,7 +385,8 @@ class Plant:
                     "prismatic or revolute joint (a spring acts on a joint position)"
                 )
             jid = pm.getJointId(c.joint)
-            self._contact_idx.append((int(pm.joints[jid].idx_q), iv, c.k, c.d0))
+            self._contact_idx.append((col, int(pm.joints[jid].idx_q), iv, c.k, c.d0))
+        self._springs_only = not self._frame_contacts
         self._disturbance_signals: tuple[tuple[int, Callable[[float], float]], ...] = ()
         self._disturbance_fn: Callable[[float], np.ndarray] | None = None
         if disturbance is None:
@@ -317,21 +435,47 @@ class Plant:
         """Number of unilateral springs."""
         return len(self.contacts)
 
-    def contact_force(self, q: np.ndarray) -> np.ndarray:
-        """Force of each unilateral spring at configuration ``q`` (eq. 4), >= 0.
+    def contact_force(self, q: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
+        """Normal force of each contact at the state ``(q, v)``, >= 0.
 
         Parameters
         ----------
         q : numpy.ndarray, shape (nq,)
+        v : numpy.ndarray, shape (nv,), optional
+            Needed by damped frame contacts only (None: no damping term).
 
         Returns
         -------
         numpy.ndarray, shape (n_contacts,)
         """
+        if self._springs_only:
+            ql = q.tolist()
+            return np.array([k * (ql[iq] - d0) if ql[iq] >= d0 else 0.0
+                             for _, iq, _, k, d0 in self._contact_idx])
+        return self._contact_forces(q, v)[0]
+
+    def _contact_forces(
+        self, q: np.ndarray, v: np.ndarray | None
+    ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, float]]]:
+        """Every contact's force, and ``(column, J_p^T n, f)`` of the frame contacts."""
+        out = np.zeros(len(self.contacts))
         ql = q.tolist()
-        return np.array(
-            [k * (ql[iq] - d0) if ql[iq] >= d0 else 0.0 for iq, _, k, d0 in self._contact_idx]
-        )
+        for col, iq, _, k, d0 in self._contact_idx:
+            out[col] = k * (ql[iq] - d0) if ql[iq] >= d0 else 0.0
+        pm, pd = self._pin
+        frames = []
+        for col, fid, offset, p0, n, k, c in self._frame_contacts:
+            p, Jp, _ = point_kinematics(pm, pd, q, fid, offset)
+            depth = float(n @ (p0 - p))
+            if depth <= 0.0:
+                continue
+            Jn = n @ Jp  # d(n.p)/dq: the penetration rate is -Jn v
+            f = k * depth
+            if c > 0.0 and v is not None:
+                f = max(0.0, f - c * float(Jn @ v))
+            out[col] = f
+            frames.append((col, Jn, f))
+        return out, frames
 
     def disturbance(self, t: float) -> np.ndarray:
         """The disturbance vector w(t).
@@ -373,11 +517,14 @@ class Plant:
     def max_stable_step(self, q: np.ndarray) -> float:
         """Largest step the explicit parts of the scheme take accurately at ``q``.
 
-        The spring and the viscous damping are explicit.  A spring of stiffness ``k`` on a
-        joint with inverse inertia ``(M^-1)_jj`` oscillates at ``omega = sqrt(k (M^-1)_jj)``;
-        the step must keep ``h omega <= 0.5`` (the scheme is unstable beyond 2, and
-        inaccurate well before).  Viscous damping needs ``h D_i (M^-1)_ii <= 0.5``.  Coulomb
-        friction is implicit and sets no limit.
+        The contacts and the viscous damping are explicit.  A spring of stiffness ``k`` on
+        a joint with inverse inertia ``(M^-1)_jj`` oscillates at
+        ``omega = sqrt(k (M^-1)_jj)``; the step must keep ``h omega <= 0.5`` (the scheme is
+        unstable beyond 2, and inaccurate well before).  A frame contact is the same
+        spring along its normal, with the inverse inertia seen there,
+        ``n^T J_p M^-1 J_p^T n`` at ``q``; its damping ``c`` needs
+        ``h c n^T J_p M^-1 J_p^T n <= 0.5``, viscous damping ``h D_i (M^-1)_ii <= 0.5``.
+        Coulomb friction is implicit and sets no limit.
 
         Parameters
         ----------
@@ -391,11 +538,20 @@ class Plant:
         if not self.contacts and not self._has_viscous:
             return math.inf
         pm, pd = self._pin
-        Minv = dynamics.minverse(pm, pd, np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        Minv = dynamics.minverse(pm, pd, q)
         h = math.inf
-        for _, iv, k, _ in self._contact_idx:
+        for _, _, iv, k, _ in self._contact_idx:
             omega = math.sqrt(k * Minv[iv, iv])
             h = min(h, 0.5 / omega)
+        for _, fid, offset, _, n, k, c in self._frame_contacts:
+            # the inverse of the inertia seen along the normal, n^T J_p M^-1 J_p^T n
+            Jn = n @ point_kinematics(pm, pd, q, fid, offset)[1]
+            inv_mass = float(Jn @ Minv @ Jn)
+            if inv_mass > 0.0:
+                h = min(h, 0.5 / math.sqrt(k * inv_mass))
+                if c > 0.0:
+                    h = min(h, 0.5 / (c * inv_mass))
         for i in np.flatnonzero(self.viscous > 0.0):
             h = min(h, 0.5 / (self.viscous[i] * Minv[i, i]))
         return h
@@ -428,7 +584,7 @@ class Plant:
         friction : numpy.ndarray, shape (nv,)
             Friction torque applied over the step (Coulomb as solved + viscous).
         contact : numpy.ndarray, shape (n_contacts,)
-            Spring forces at ``q``.
+            Contact forces at ``(q, v)``.
         w : numpy.ndarray, shape (nv,)
             Disturbance applied.
 
@@ -444,12 +600,19 @@ class Plant:
         pm, pd = self._pin
         w = self.disturbance(t)
         ext = tau + w
-        if self._contact_idx:
-            contact = self.contact_force(q)
-            for i, (_, iv, _, _) in enumerate(self._contact_idx):
-                ext[iv] -= contact[i]
+        if self._springs_only:
+            if self._contact_idx:
+                contact = self.contact_force(q)
+                for i, (_, _, iv, _, _) in enumerate(self._contact_idx):
+                    ext[iv] -= contact[i]
+            else:
+                contact = _EMPTY
         else:
-            contact = _EMPTY
+            contact, frames = self._contact_forces(q, v)
+            for col, _, iv, _, _ in self._contact_idx:
+                ext[iv] -= contact[col]
+            for _, Jn, f in frames:
+                ext += Jn * f  # J_p^T n f
         if self._has_viscous:
             visc = self.viscous * v
             ext -= visc
@@ -501,3 +664,22 @@ class Plant:
 
 
 _EMPTY = np.zeros(0)
+
+
+def _with_urdf_default(model: RobotModel, given: JointValues | None, urdf: np.ndarray,
+                       what: str) -> tuple[np.ndarray, dict[str, str]]:
+    """Per-joint values: the given ones, the URDF's ``<dynamics>`` value for the others.
+
+    A number or a full vector gives every joint; a mapping the joints it names; None none.
+    """
+    names = model.joint_names
+    if given is None:
+        named: set[str] = set()
+    elif isinstance(given, Mapping):
+        named = set(given)
+    else:
+        named = set(names)
+    values = model.joint_values(given, what)
+    default = model.joint_values(np.asarray(urdf, dtype=float), f"URDF {what}")
+    out = np.array([values[i] if n in named else default[i] for i, n in enumerate(names)])
+    return out, {n: ("given" if n in named else "urdf") for n in names}

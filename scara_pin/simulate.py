@@ -286,7 +286,7 @@ def simulate(
                 FR[r] = fric
                 W[r] = plant.disturbance(t)
                 if nc:
-                    FC[r] = plant.contact_force(q)
+                    FC[r] = plant.contact_force(q, v)
                 r += 1
                 break
             try:
@@ -385,7 +385,8 @@ def _metadata(plant: Plant, dt: float, ratio: int, t0: float, t_final: float) ->
         t0=t0,
         t_final=t_final,
         robot=RobotInfo.from_model(model),
-        contacts=tuple({"joint": c.joint, "k": c.k, "d0": c.d0} for c in plant.contacts),
-        friction={"alpha": plant.alpha.tolist(), "viscous": plant.viscous.tolist()},
+        contacts=tuple(c.describe() for c in plant.contacts),
+        friction={"alpha": plant.alpha.tolist(), "viscous": plant.viscous.tolist(),
+                  "sources": plant.friction_sources},
         joint_kinds=model.joint_kinds,
     )

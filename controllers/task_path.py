@@ -1,0 +1,173 @@
+r"""Desired paths of a point in a plane: a circle and a line segment, with two derivatives.
+
+A :class:`TaskPath` is a function of time ``t -> (x_d, xdot_d, xddot_d)`` in world
+coordinates, lying in a :class:`~scara_pin.frames.ContactPlane` (its normal component is
+the plane's: a hybrid law controls the force, not the position, along the normal).  The
+in-plane axes are the plane's ``tangents`` ``(t1, t2)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from scara_pin.errors import ModelError
+from scara_pin.frames import ContactPlane
+
+__all__ = ["TaskPath"]
+
+
+def _finite(value: Any, name: str, *, positive: bool = False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"path {name}: expected a number, got {value!r}") from None
+    if not math.isfinite(x) or (positive and x <= 0.0):
+        raise ModelError(f"path {name}: expected a finite number{' > 0' if positive else ''}, "
+                         f"got {value!r}")
+    return x
+
+
+def _point(value: Any, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ModelError(f"path {name}: expected 3 finite numbers, got {value!r}")
+    return arr
+
+
+class TaskPath:
+    """A desired point path in a plane: ``x_d(t)`` with its first two derivatives.
+
+    Use the constructors :meth:`circle`, :meth:`line` and :meth:`fixed`.
+
+    Parameters
+    ----------
+    plane : ContactPlane
+        The plane the path lies in.
+    kind : str
+        ``"circle"``, ``"line"`` or ``"fixed"``.
+    params : dict
+        The constructor's parameters (``center``/``radius``/``omega``/``phase``,
+        ``start``/``end``/``duration``, ``point``).
+
+    Attributes
+    ----------
+    plane : ContactPlane
+    description : dict
+        JSON-serialisable description (for results).
+    """
+
+    def __init__(self, plane: ContactPlane, kind: str, params: dict[str, Any]) -> None:
+        if not isinstance(plane, ContactPlane):
+            raise ModelError(f"path plane: expected a scara_pin.frames.ContactPlane, got "
+                             f"{plane!r}")
+        self.plane = plane
+        self.kind = kind
+        self._p = params
+        self.description = {"type": kind, **{k: (v.tolist() if isinstance(v, np.ndarray)
+                                                else v) for k, v in params.items()}}
+
+    @staticmethod
+    def _on_plane(plane: ContactPlane, x: np.ndarray) -> np.ndarray:
+        return x - float(plane.normal @ (x - plane.point)) * plane.normal
+
+    @classmethod
+    def circle(cls, plane: ContactPlane, center: Sequence[float], radius: float,
+               omega: float, phase: float = 0.0) -> TaskPath:
+        r"""``x_d = c + r (cos(omega t + phase) t1 + sin(omega t + phase) t2)``.
+
+        Parameters
+        ----------
+        plane : ContactPlane
+        center : array_like, shape (3,)
+            The centre, projected on the plane [m].
+        radius : float
+            [m], > 0.
+        omega : float
+            Angular rate [rad/s] (negative: clockwise about the normal).
+        phase : float, optional
+            [rad]; at ``t = 0`` the point is at ``c + r (cos(phase) t1 + sin(phase) t2)``.
+
+        Returns
+        -------
+        TaskPath
+        """
+        c = cls._on_plane(plane, _point(center, "center"))
+        return cls(plane, "circle", {"center": c, "radius": _finite(radius, "radius",
+                                                                     positive=True),
+                                     "omega": _finite(omega, "omega"),
+                                     "phase": _finite(phase, "phase")})
+
+    @classmethod
+    def line(cls, plane: ContactPlane, start: Sequence[float], end: Sequence[float],
+             duration: float) -> TaskPath:
+        r"""From ``start`` to ``end`` in ``duration``, then held at ``end``.
+
+        The time law is the quintic ``s(u) = 10 u^3 - 15 u^4 + 6 u^5`` of ``u = t/duration``:
+        zero velocity and acceleration at both ends.
+
+        Parameters
+        ----------
+        plane : ContactPlane
+        start, end : array_like, shape (3,)
+            End points, projected on the plane [m].
+        duration : float
+            [s], > 0.
+
+        Returns
+        -------
+        TaskPath
+        """
+        a = cls._on_plane(plane, _point(start, "start"))
+        b = cls._on_plane(plane, _point(end, "end"))
+        return cls(plane, "line", {"start": a, "end": b,
+                                   "duration": _finite(duration, "duration", positive=True)})
+
+    @classmethod
+    def fixed(cls, plane: ContactPlane, point: Sequence[float]) -> TaskPath:
+        """A point held still (projected on the plane).
+
+        Parameters
+        ----------
+        plane : ContactPlane
+        point : array_like, shape (3,)
+
+        Returns
+        -------
+        TaskPath
+        """
+        return cls(plane, "fixed", {"point": cls._on_plane(plane, _point(point, "point"))})
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired position, velocity and acceleration at ``t`` (world, shape (3,) each).
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+        """
+        p = self._p
+        if self.kind == "circle":
+            t1, t2 = self.plane.tangents
+            r, w = p["radius"], p["omega"]
+            th = w * t + p["phase"]
+            c, s = math.cos(th), math.sin(th)
+            radial = c * t1 + s * t2
+            along = -s * t1 + c * t2
+            return p["center"] + r * radial, (r * w) * along, (-r * w * w) * radial
+        if self.kind == "line":
+            d = p["end"] - p["start"]
+            T = p["duration"]
+            u = min(max(t / T, 0.0), 1.0)
+            s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+            ds = 30.0 * u * u * (1.0 - u) ** 2 / T if 0.0 < u < 1.0 else 0.0
+            dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T) if 0.0 < u < 1.0 else 0.0
+            return p["start"] + s * d, ds * d, dds * d
+        zero = np.zeros(3)
+        return p["point"].copy(), zero, zero.copy()
