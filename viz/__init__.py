@@ -18,9 +18,12 @@ if __name__ != "scara_pin.viz":  # the folder is installed as scara_pin/viz
     )
 
 from .figures import (
+    PathData,
     force_figure,
     joint_figure,
     metric_title,
+    path_data,
+    path_figure,
     run_caption,
     summary_table,
     write_figures,
@@ -36,11 +39,14 @@ from .meshcat_replay import (
 __all__ = [
     "MeshcatServerError",
     "MissingMeshWarning",
+    "PathData",
     "ReplayError",
     "ReplayInfo",
     "force_figure",
     "joint_figure",
     "metric_title",
+    "path_data",
+    "path_figure",
     "replay",
     "run_caption",
     "summary_table",

@@ -14,7 +14,16 @@ The y-range of (d) and (e) is taken from the data after the first 10 % of the ru
 follows; when the transient goes beyond that range the panel says so in a note.
 
 A run with unilateral contacts also gets a force figure (the paper's Figure 7): the contact
-force against the desired force, and ``|f - f_des|`` on a logarithmic axis.
+force against the desired force, and ``|f - f_des|`` on a logarithmic axis.  A contact is
+a spring on a joint (``{"joint", "k", "d0"}`` in ``metadata.contacts``) or a point of a
+robot frame against a plane (``{"frame", "offset", "plane_point", "normal", ...}``), whose
+force is the normal force; each is named after its joint or frame.
+
+A run of a task-space law (logs ``x``, the world position of its contact point, and
+``x_des``, the desired one) also gets a path figure (:func:`path_figure`): (a) the path of
+the point in the plane of the first frame contact against the desired path, in the plane's
+coordinates (:attr:`scara_pin.frames.ContactPlane.tangents`), and (b) the path error, the
+tangential part ``|(I - n n^T)(x - x_des)|``, on a logarithmic axis.
 
 A second result can be compared with the first, e.g. the explicit and the implicit
 discretisation of the same controller: it is overlaid on (a)–(c) and on the force figure
@@ -49,16 +58,22 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from scara_pin.errors import MetadataError, ScaraPinError
+from scara_pin.errors import MetadataError, ModelError, ScaraPinError
+from scara_pin.frames import ContactPlane
 from scara_pin.io import atomic_write_bytes
 from scara_pin.results import RunMetadata, SimResult
 
 __all__ = [
+    "FORCE_KEY",
+    "PATH_KEY",
     "TRANSIENT_FRACTION",
+    "PathData",
     "force_figure",
     "format_seconds",
     "joint_figure",
     "metric_title",
+    "path_data",
+    "path_figure",
     "run_caption",
     "summary_table",
     "write_figures",
@@ -66,6 +81,9 @@ __all__ = [
 
 FORCE_KEY = "force"
 """Key of the force figure in the ``names`` mapping of :func:`write_figures`."""
+
+PATH_KEY = "path"
+"""Key of the path figure in the ``names`` mapping of :func:`write_figures`."""
 
 #: Fraction of the run, from its start, that the y-range of the s and tau panels ignores.
 TRANSIENT_FRACTION = 0.1
@@ -101,6 +119,8 @@ class _Run:
     q_des: np.ndarray | None  # (N, nv)
     s: np.ndarray | None  # (N, nv)
     f_des: np.ndarray | None  # (N, nc)
+    x: np.ndarray | None  # (N, 3): logs["x"], world position of a task-space law's point
+    x_des: np.ndarray | None  # (N, 3): logs["x_des"]
     joint_names: tuple[str, ...]
     kinds: dict[str, str]
     success: bool
@@ -202,6 +222,8 @@ def _check(result: SimResult, role: str, default_label: str) -> _Run:
         q_des=_log(role, result, "q_des", n, nv, nv_text),
         s=_log(role, result, "s", n, nv, nv_text),
         f_des=f_des,
+        x=_log(role, result, "x", n, 3, "3 coordinates"),
+        x_des=_log(role, result, "x_des", n, 3, "3 coordinates"),
         joint_names=names,
         kinds=kinds,
         success=bool(result.success),
@@ -634,6 +656,7 @@ def _force_figure(runs: list[_Run], dpi: int) -> Figure:
     main = runs[0]
     nc = main.contact_force.shape[1]
     contact_names = _contact_names(main.metadata, nc)
+    frame_contact = _frame_contacts(main.metadata, nc)
     overlay = len(runs) > 1
     fig = _new_figure((7.0, 1.2 + 4.6 * nc), dpi)
     axes = fig.subplots(2 * nc, 1, sharex=True, squeeze=False)[:, 0]
@@ -644,9 +667,10 @@ def _force_figure(runs: list[_Run], dpi: int) -> Figure:
         present = [run for run in runs if c < run.contact_force.shape[1]]
         styles = _styles([_variation_per_s(r.t, r.contact_force[:, c]) for r in present])
         errors = []
+        quantity = "normal force" if frame_contact[c] else "contact force"
         for run, style in zip(present, styles, strict=True):
             ax.plot(run.t, run.contact_force[:, c], color=run.color,
-                    label=_curve_label("contact force", run, overlay), **style)
+                    label=_curve_label(quantity, run, overlay), **style)
             if _has_values(run.f_des, c):
                 errors.append((run.t, run.contact_force[:, c] - run.f_des[:, c], run, style,
                                _curve_label("|f − f_des|", run, overlay)))
@@ -654,9 +678,9 @@ def _force_figure(runs: list[_Run], dpi: int) -> Figure:
             if _has_values(run.f_des, c):
                 ax.plot(run.t, run.f_des[:, c], label="desired force", **_DESIRED_STYLE)
                 break
-        where = f", {contact_names[c]}" if nc > 1 else ""
+        where = f", {contact_names[c]}" if nc > 1 or frame_contact[c] else ""
         ax.set_ylabel("f [N]")
-        _title(ax, f"({chr(ord('a') + 2 * c)}) contact force{where}")
+        _title(ax, f"({chr(ord('a') + 2 * c)}) {quantity}{where}")
         _finish(ax)
         _log_panel(ax_log, errors, t_cut, "|f − f_des| [N]",
                    f"({chr(ord('a') + 2 * c + 1)}) force error, logarithmic{where}",
@@ -666,8 +690,149 @@ def _force_figure(runs: list[_Run], dpi: int) -> Figure:
         axes[-1].set_xlim(t0, t1)
     joints = [str(c["joint"]) for c in main.metadata.contacts
               if isinstance(c, Mapping) and "joint" in c]
-    title = "Contact force of the end effector" if nc == 1 else "Contact forces"
-    _figure_title(fig, title, runs, joints or None)
+    if nc == 1 and frame_contact[0]:
+        title = f"Normal force of the {contact_names[0]}"
+    else:
+        title = "Contact force of the end effector" if nc == 1 else "Contact forces"
+    # the caption tells the laws of the contact joints; a frame contact's law acts on all
+    _figure_title(fig, title, runs, None if any(frame_contact) else joints or None)
+    return fig
+
+
+@dataclass(frozen=True)
+class PathData:
+    """What the path figure plots of one run (:func:`path_data`).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times [s].
+    plane : scara_pin.frames.ContactPlane
+        The plane of the in-plane coordinates: that of the first frame contact, else the
+        best-fit plane of the desired path.
+    plane_name : str
+        What the plane is, e.g. ``"plane of the contact on tool0"``.
+    frame : str or None
+        The frame of the first frame contact (None without one).
+    actual : numpy.ndarray, shape (N, 2)
+        ``plane.in_plane(logs["x"])``: the point's path in the plane's coordinates
+        ``(t1, t2)`` [m] (NaN where the law did not write).
+    desired : numpy.ndarray, shape (N, 2)
+        ``plane.in_plane(logs["x_des"])`` [m].
+    error : numpy.ndarray, shape (N,)
+        The path error [m]: with a frame contact its tangential part
+        ``|(I - n n^T)(x - x_des)|``, else the whole ``|x - x_des|``.
+    tangential : bool
+        Whether ``error`` is the tangential part (there is a frame contact).
+    """
+
+    t: np.ndarray
+    plane: ContactPlane
+    plane_name: str
+    frame: str | None
+    actual: np.ndarray
+    desired: np.ndarray
+    error: np.ndarray
+    tangential: bool
+
+
+def _first_frame_contact(role: str, metadata: RunMetadata) -> tuple[ContactPlane, str] | None:
+    """The plane and frame of the first frame contact of the metadata, if any."""
+    for i, c in enumerate(metadata.contacts):
+        if not (isinstance(c, Mapping) and "frame" in c and "joint" not in c):
+            continue
+        try:
+            plane = ContactPlane(c.get("plane_point"), c.get("normal"))
+        except ModelError as exc:
+            raise ScaraPinError(f"{role}.metadata.contacts[{i}]: {exc}") from None
+        return plane, str(c["frame"])
+    return None
+
+
+def _fitted_plane(role: str, points: np.ndarray) -> ContactPlane:
+    """The least-squares plane of the finite rows of ``points`` (N, 3)."""
+    finite = points[np.all(np.isfinite(points), axis=1)]
+    if finite.shape[0] == 0:
+        raise ScaraPinError(f"{role}.logs['x_des'] has no finite row; there is no path to plot")
+    centre = finite.mean(axis=0)
+    normal = np.linalg.svd(finite - centre)[2][-1] if finite.shape[0] > 1 else np.eye(3)[2]
+    if normal @ np.array([0.0, 0.0, 1.0]) < 0.0:  # the same plane, seen from above
+        normal = -normal
+    return ContactPlane(centre, normal)
+
+
+def _path_error(x: np.ndarray, x_des: np.ndarray, normal: np.ndarray | None) -> np.ndarray:
+    e = x - x_des
+    if normal is not None:
+        e = e - np.outer(e @ normal, normal)
+    return np.linalg.norm(e, axis=1)
+
+
+def _path_plane(run: _Run, role: str) -> tuple[ContactPlane, str, str | None, bool]:
+    found = _first_frame_contact(role, run.metadata)
+    if found is not None:
+        plane, frame = found
+        return plane, f"plane of the contact on {frame}", frame, True
+    assert run.x_des is not None
+    return _fitted_plane(role, run.x_des), "best-fit plane of the desired path", None, False
+
+
+def _run_path(run: _Run, plane: ContactPlane, tangential: bool) -> tuple[np.ndarray, ...]:
+    """In-plane actual and desired paths and the path error of a run with x and x_des."""
+    assert run.x is not None and run.x_des is not None
+    return (plane.in_plane(run.x), plane.in_plane(run.x_des),
+            _path_error(run.x, run.x_des, plane.normal if tangential else None))
+
+
+def _tau_variation(run: _Run) -> float:
+    return float(sum(_variation_per_s(run.t, run.tau[:, j]) for j in range(run.tau.shape[1])))
+
+
+def _has_path(run: _Run) -> bool:
+    return run.x is not None and run.x_des is not None
+
+
+def _path_figure(runs: list[_Run], dpi: int) -> Figure:
+    """The path of the task-space point in the plane against the desired path, and the
+    path error on a logarithmic axis."""
+    main = runs[0]
+    plane, plane_name, frame, tangential = _path_plane(main, "result")
+    overlay = len(runs) > 1
+    fig = _new_figure((7.0, 9.5), dpi)
+    grid = fig.add_gridspec(2, 1, height_ratios=[2.2, 1.0])
+    ax_p, ax_e = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
+    present = [run for run in runs if _has_path(run)]
+    styles = _styles([_tau_variation(run) for run in present])
+    errors = []
+    for run, style in zip(present, styles, strict=True):
+        actual, _, error = _run_path(run, plane, tangential)
+        ax_p.plot(actual[:, 0], actual[:, 1], color=run.color,
+                  label=_curve_label("contact point" if frame else "point", run, overlay),
+                  **style)
+        finite = np.flatnonzero(np.all(np.isfinite(actual), axis=1))
+        if finite.size:  # where the point starts
+            ax_p.plot(actual[finite[0], 0], actual[finite[0], 1], "o", color=run.color,
+                      markersize=4, label="_start", zorder=5)
+        errors.append((run.t, error, run, style, _curve_label("path error", run, overlay)))
+    desired = plane.in_plane(main.x_des)
+    ax_p.plot(desired[:, 0], desired[:, 1], label="desired path", **_DESIRED_STYLE)
+    ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.set_xlabel("t1 [m]")
+    ax_p.set_ylabel("t2 [m]")
+    _title(ax_p, f"(a) path in the {plane_name}")
+    _finish(ax_p)
+
+    t0 = min(float(r.t[0]) for r in runs)
+    t1 = max(float(r.t[-1]) for r in runs)
+    t_cut = t0 + TRANSIENT_FRACTION * (t1 - t0)
+    what = "|(I − n nᵀ)(x − x_des)|" if tangential else "|x − x_des|"
+    _log_panel(ax_e, errors, t_cut, "path error [m]",
+               f"(b) path error {what}, logarithmic", "no desired path")
+    ax_e.set_xlabel("t [s]")
+    if t1 > t0:
+        ax_e.set_xlim(t0, t1)
+    title = f"Path of the contact point on {frame}" if frame else "Path of the task-space point"
+    _figure_title(fig, title, runs, None)
     return fig
 
 
@@ -757,6 +922,82 @@ def force_figure(
     return _force_figure(runs, dpi)
 
 
+def path_data(result: SimResult) -> PathData:
+    """The arrays the path figure plots (:func:`path_figure`), for checks and metrics.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with the logs ``"x"`` and ``"x_des"``, each (N, 3): the world position of a
+        task-space law's point and its desired position.  The plane is that of the first
+        frame contact of ``result.metadata.contacts``; without one, the best-fit plane of
+        the desired path.
+
+    Returns
+    -------
+    PathData
+
+    Raises
+    ------
+    ScaraPinError
+        As :func:`write_figures`, if a log is missing or entirely NaN, or if the frame
+        contact's plane is malformed.
+    """
+    run = _check(result, "result", "run")
+    if not _has_path(run):
+        missing = [k for k, v in (("x", run.x), ("x_des", run.x_des)) if v is None]
+        raise ScaraPinError(
+            f"the result has no logs {missing} (or they are all NaN); the path figure needs "
+            "logs['x'] and logs['x_des'], each (N, 3), from a task-space law"
+        )
+    plane, plane_name, frame, tangential = _path_plane(run, "result")
+    actual, desired, error = _run_path(run, plane, tangential)
+    return PathData(t=run.t, plane=plane, plane_name=plane_name, frame=frame, actual=actual,
+                    desired=desired, error=error, tangential=tangential)
+
+
+def path_figure(
+    result: SimResult, *, compare: SimResult | None = None, dpi: int = 100
+) -> Figure:
+    """The path figure of a task-space law, as :func:`write_figures` draws it.
+
+    (a) The path of the law's point (``logs["x"]``) in the plane of the first frame
+    contact, against the desired path (``logs["x_des"]``), in the plane's coordinates
+    ``(t1, t2)`` (:meth:`scara_pin.frames.ContactPlane.in_plane`) at equal scales; a dot
+    marks where the point starts.  (b) The path error on a logarithmic axis: the
+    tangential part ``|(I - n n^T)(x - x_des)|`` of the error (the normal direction is
+    force-controlled).  Without a frame contact the plane is the best-fit plane of the
+    desired path and the error the whole ``|x - x_des|``.  The arrays are those of
+    :func:`path_data`.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with the logs ``"x"`` and ``"x_des"``, each (N, 3).
+    compare : SimResult, optional
+        A second run, overlaid (in the result's plane); the run whose control input
+        varies more per second is drawn underneath and translucent.
+    dpi : int, optional
+        Resolution of the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Its axes carry the titles ``"(a) path in the ..."`` and ``"(b) path error ..."``;
+        the lines of (a) are labelled ``"contact point"`` (``"point"`` without a frame
+        contact; ``"... (<run label>)"`` when overlaid) and ``"desired path"``.
+
+    Raises
+    ------
+    ScaraPinError
+        As :func:`path_data`, and as :func:`write_figures` for ``compare``.
+    """
+    runs = _runs(result, compare, dpi)
+    if not _has_path(runs[0]):
+        path_data(result)  # raises, naming the missing logs
+    return _path_figure(runs, dpi)
+
+
 def write_figures(
     result: SimResult,
     out_dir: str | os.PathLike[str],
@@ -776,9 +1017,11 @@ def write_figures(
     :data:`TRANSIENT_FRACTION` of the run, with a note when the transient is clipped.  A
     result without either log (an uncontrolled run) gets a figure for every joint.  If the
     result has contacts (``contact_force`` with at least one column), a force figure shows
-    the contact force against ``logs["f_des"]`` and ``|f - f_des|`` on a logarithmic axis.
-    Panels whose data are missing say so instead of failing.  Each title says how the run
-    was made (:func:`run_caption`).
+    the contact force against ``logs["f_des"]`` and ``|f - f_des|`` on a logarithmic axis
+    (a frame contact's normal force, named after its frame).  If the logs have ``"x"`` and
+    ``"x_des"`` (a task-space law), a path figure shows the path in the plane and the path
+    error (:func:`path_figure`).  Panels whose data are missing say so instead of failing.
+    Each title says how the run was made (:func:`run_caption`).
 
     Parameters
     ----------
@@ -789,9 +1032,9 @@ def write_figures(
     out_dir : path
         Folder of the PNG files; created if needed.
     names : mapping of str to str, optional
-        File name per figure: the key is a joint name, or ``"force"`` for the force
-        figure.  Defaults are ``joint_<name>.png`` and ``force.png``.  Keys of joints that
-        get no figure are ignored.
+        File name per figure: the key is a joint name, ``"force"`` for the force figure
+        or ``"path"`` for the path figure.  Defaults are ``joint_<name>.png``,
+        ``force.png`` and ``path.png``.  Keys of figures that are not drawn are ignored.
     compare : SimResult, optional
         A second run (matched by joint name): overlaid on (a)–(c) and on the force
         figure, the run whose control input (in the force figure: contact force) varies
@@ -804,7 +1047,8 @@ def write_figures(
     Returns
     -------
     list of pathlib.Path
-        The files written: the joint figures in joint order, then the force figure.
+        The files written: the joint figures in joint order, then the force figure,
+        then the path figure.
 
     Raises
     ------
@@ -812,17 +1056,18 @@ def write_figures(
         If an array of ``result`` or ``compare`` does not have the shape its time axis and
         joints imply (the message names the array and the expected shape), if ``compare``
         shares no joint with ``result``, if a joint kind is unknown, or if ``names`` has a
-        key that is neither a joint nor ``"force"`` or maps two figures to one file.
+        key that is neither a joint nor ``"force"`` nor ``"path"`` or maps two figures to
+        one file.
     """
     runs = _runs(result, compare, dpi)
     main = runs[0]
 
     names = dict(names or {})
-    unknown = sorted(set(names) - set(main.joint_names) - {FORCE_KEY})
+    unknown = sorted(set(names) - set(main.joint_names) - {FORCE_KEY, PATH_KEY})
     if unknown:
         raise ScaraPinError(
             f"names has keys {unknown} that are neither joints {list(main.joint_names)} "
-            f"nor {FORCE_KEY!r}"
+            f"nor {FORCE_KEY!r} nor {PATH_KEY!r}"
         )
 
     controlled = [
@@ -832,13 +1077,14 @@ def write_figures(
     if main.q_des is None and main.s is None:
         controlled = list(main.joint_names)
 
-    # (file name, joint name) pairs; joint None is the force figure
-    jobs: list[tuple[str, str | None]] = [
+    # (file name, figure) pairs; the figure is a joint name, FORCE_KEY or PATH_KEY
+    jobs: list[tuple[str, str]] = [
         (str(names.get(name, _default_file(name))), name) for name in controlled
     ]
-    nc = main.contact_force.shape[1]
-    if nc:
-        jobs.append((str(names.get(FORCE_KEY, "force.png")), None))
+    if main.contact_force.shape[1]:
+        jobs.append((str(names.get(FORCE_KEY, "force.png")), FORCE_KEY))
+    if _has_path(main):
+        jobs.append((str(names.get(PATH_KEY, "path.png")), PATH_KEY))
 
     files = [name for name, _ in jobs]
     clashes = sorted({f for f in files if files.count(f) > 1})
@@ -847,20 +1093,40 @@ def write_figures(
 
     out = Path(out_dir)
     written = []
-    for file_name, joint in jobs:
-        if joint is None:
+    for i, (file_name, what) in enumerate(jobs):
+        if i >= len(controlled) and what == FORCE_KEY:
             fig = _force_figure(runs, dpi)
+        elif i >= len(controlled) and what == PATH_KEY:
+            fig = _path_figure(runs, dpi)
         else:
-            fig = _joint_figure(joint, runs, dpi)
+            fig = _joint_figure(what, runs, dpi)
         written.append(atomic_write_bytes(out / file_name, _png_bytes(fig, dpi)))
     return written
 
 
 def _contact_names(metadata: RunMetadata, nc: int) -> list[str]:
+    """``"contact on <joint>"`` or ``"contact on <frame>"`` per contact column, numbered
+    (``"contact 2"``) when the metadata does not describe the columns."""
     given = metadata.contacts
-    if len(given) == nc and all("joint" in c for c in given):
-        return [f"contact on {c['joint']}" for c in given]
-    return [f"contact {c + 1}" for c in range(nc)]
+    if len(given) != nc:
+        return [f"contact {c + 1}" for c in range(nc)]
+    names = []
+    for i, c in enumerate(given):
+        where = None
+        if isinstance(c, Mapping):
+            where = c.get("joint", c.get("frame"))
+        names.append(f"contact on {where}" if where is not None else f"contact {i + 1}")
+    counts = {name: names.count(name) for name in names}
+    # two contacts on one frame (their offsets differ): number them
+    return [f"{name} ({i + 1})" if counts[name] > 1 else name for i, name in enumerate(names)]
+
+
+def _frame_contacts(metadata: RunMetadata, nc: int) -> list[bool]:
+    """Per contact column: whether the metadata describes it as a frame contact."""
+    given = metadata.contacts
+    if len(given) != nc:
+        return [False] * nc
+    return [isinstance(c, Mapping) and "frame" in c and "joint" not in c for c in given]
 
 
 # ---------------------------------------------------------------------------- summary

@@ -25,7 +25,13 @@ from scara_pin.results import RunMetadata, SimResult
 from .figures import run_caption
 from .meshcat_server import MeshcatServer, MeshcatServerError
 from .replay_html import Overlay, OverlayForce, write_html
-from .replay_plan import MissingMeshWarning, ReplayError, ReplayPlan, plan_replay
+from .replay_plan import (
+    MissingMeshWarning,
+    PlannedContact,
+    ReplayError,
+    ReplayPlan,
+    plan_replay,
+)
 from .replay_scene import draw, legend, visual_shapes
 
 __all__ = ["MeshcatServerError", "MissingMeshWarning", "ReplayError", "ReplayInfo", "replay"]
@@ -53,7 +59,9 @@ class ReplayInfo:
     tool_frame : str
         Name of the Pinocchio frame used as the tool.
     contacts : tuple of dict
-        The contacts drawn, each ``{"joint", "d0", "k", "column"}``.
+        The contacts drawn: ``{"joint", "d0", "k", "column"}`` per joint spring,
+        ``{"frame", "offset", "plane_point", "normal", "k", "damping", "column"}`` per
+        frame contact (:func:`~scara_pin.viz.replay_plan.contact_specs`).
     camera_position : tuple of float
         Camera position in world coordinates (z up).
     camera_target : tuple of float
@@ -76,6 +84,12 @@ class ReplayInfo:
     server_pid: int | None = None
 
 
+def _force_label(contact: PlannedContact, many: bool) -> str:
+    """The overlay's name of a contact force: a frame contact's is its normal force."""
+    what = "normal force" if contact.is_frame_contact else "contact force"
+    return f"{what} ({contact.label})" if many or contact.is_frame_contact else what
+
+
 def _overlay(plan: ReplayPlan, result: SimResult) -> Overlay:
     """The page's overlay: time, forces, legend, and how the run was made."""
     meta = getattr(result, "metadata", None)
@@ -83,8 +97,8 @@ def _overlay(plan: ReplayPlan, result: SimResult) -> Overlay:
     return Overlay(
         fps=plan.fps, times=plan.frame_times, speed=plan.speed,
         forces=tuple(
-            OverlayForce(label=f"contact force ({c.joint})" if many else "contact force",
-                         values=c.force, desired=c.desired_force)
+            OverlayForce(label=_force_label(c, many), values=c.force,
+                         desired=c.desired_force)
             for c in plan.contacts
         ),
         legend=tuple(legend(plan)),
@@ -128,9 +142,13 @@ def replay(
     fps : float, optional
         Frames per second of playback; the run is resampled to it.
     contacts : iterable of mapping, or mapping, optional
-        Unilateral contacts ``{"joint": "d1", "d0": 0.5, "k": 500.0}``, one per column of
-        ``result.contact_force`` (a single mapping is one contact); default
-        ``result.metadata.contacts``.
+        Unilateral contacts, one per column of ``result.contact_force`` (a single mapping
+        is one contact): joint springs ``{"joint": "d1", "d0": 0.5, "k": 500.0}`` and
+        frame contacts ``{"frame": "tool0", "plane_point": [...], "normal": [...]}``
+        (optionally ``"offset"``; see
+        :func:`~scara_pin.viz.replay_plan.contact_specs`); default
+        ``result.metadata.contacts``.  A frame contact is drawn as its plane, its contact
+        point and the normal force.
     tool_frame : str, optional
         Pinocchio frame of the tool (arrow origin, tool paths); default the last
         ``BODY`` frame of the model (the end of a serial chain).
@@ -154,7 +172,8 @@ def replay(
     ------
     ReplayError
         A missing or malformed result field, a joint-name mismatch, an unknown tool
-        frame or contact joint, a visual that cannot be drawn, nothing to do.
+        frame, contact joint or contact frame, a visual that cannot be drawn, nothing to
+        do.
     MeshcatServerError
         The meshcat server could not start or stopped answering.
     """
@@ -183,10 +202,7 @@ def replay(
             speed=plan.speed,
             duration=plan.duration,
             tool_frame=plan.tool_frame,
-            contacts=tuple(
-                {"joint": c.joint, "d0": c.d0, "k": c.k, "column": c.column}
-                for c in plan.contacts
-            ),
+            contacts=tuple(c.describe() for c in plan.contacts),
             camera_position=tuple(float(x) for x in plan.camera_position),
             camera_target=tuple(float(x) for x in plan.camera_target),
             server_pid=server.pid,

@@ -149,6 +149,8 @@ _SWATCH = {
              "margin:0 6px;vertical-align:middle",
     "plate": "display:inline-block;width:24px;height:9px;background:{c};opacity:0.6;"
              "vertical-align:middle",
+    "dot": "display:inline-block;width:10px;height:10px;border-radius:50%;background:{c};"
+           "margin:0 7px;vertical-align:middle",
 }
 
 _OVERLAY_SCRIPT = """<script>/* scara-pin: overlay (time and forces follow the animation) */

@@ -15,6 +15,13 @@ Data of its own, everything :mod:`scara_pin.viz.replay_scene` draws:
   proportionally shorter for smaller forces but never shorter than a minimum visible
   length while there is contact (:func:`arrow_lengths`), and offset sideways (as seen
   from the camera) so that the tool does not hide it;
+* for every frame contact ``{"frame": ..., "offset": ..., "plane_point": ...,
+  "normal": ...}`` (a point of a URDF frame against a plane) the plane, a thin square
+  plate centred at the projection on the plane of the contact point's initial position,
+  sized after the robot's reach; the contact point, a small sphere that follows the frame
+  point (:func:`scara_pin.frames.point_position`); and the normal force on the robot as
+  an arrow beside the contact point, along the plane's outward normal, its length as
+  for joint contacts;
 * the desired tool path (forward kinematics of the log ``q_des``; NaN entries mean "no
   desired value" and take the actual ``q``) and the actual tool path;
 * a camera that frames all of it.
@@ -43,6 +50,7 @@ import pinocchio as pin
 from lxml import etree
 
 from scara_pin.errors import ScaraPinError
+from scara_pin.frames import ContactPlane, frame_id, point_position
 from scara_pin.model import RobotModel, configuration_from_positions, positions_from_configuration
 from scara_pin.results import RunMetadata
 
@@ -98,37 +106,54 @@ class PlannedVisual:
 
 @dataclass
 class PlannedContact:
-    """One unilateral contact along the replay.
+    """One unilateral contact along the replay: a joint spring or a frame contact.
 
     Attributes
     ----------
     name : str
         Node name in the scene (unique, no ``/``).
-    joint : str
-        The contact joint.
-    d0 : float
-        Joint position at which the contact begins.
+    joint : str or None
+        The contact joint (None for a frame contact).
+    d0 : float or None
+        Joint position at which the contact begins (None for a frame contact).
     k : float or None
-        Spring stiffness, if known.
+        Stiffness, if known.
     column : int
         Column of ``result.contact_force``.
     surface_pose : numpy.ndarray, shape (4, 4)
-        Centre of the plate; z along the joint axis (into the surface).
+        Centre of the plate; z into the surface: along the joint axis, or for a frame
+        contact minus the plane's normal (x, y the plane's tangents ``t1``, ``-t2``).
     surface_size : tuple of float
         Plate size along the pose's x and y axes [m].
     force : numpy.ndarray, shape (n_frames,)
-        Contact force at every frame [N].
+        Contact force at every frame [N] (a frame contact's normal force).
     desired_force : numpy.ndarray, shape (n_frames,)
         Desired force at every frame (``logs["f_des"]``; NaN where there is none) [N].
     arrow_poses : numpy.ndarray, shape (n_frames, 4, 4)
-        Arrow placement beside the tool (its tail), z along the force on the robot.
+        Arrow placement (its tail) beside the tool, or beside the contact point for a
+        frame contact; z along the force on the robot.
     arrow_lengths : numpy.ndarray, shape (n_frames,)
         Arrow length at every frame [m] (:func:`arrow_lengths`).
+    frame : str or None
+        The frame of a frame contact (None for a joint spring).
+    offset : numpy.ndarray or None, shape (3,)
+        The contact point in the frame's coordinates [m].
+    plane_point : numpy.ndarray or None, shape (3,)
+        A point of the plane [m].
+    normal : numpy.ndarray or None, shape (3,)
+        The plane's outward unit normal.
+    damping : float or None
+        Normal damping, if known.
+    point_positions : numpy.ndarray or None, shape (n_frames, 3)
+        World position of the contact point at every frame
+        (:func:`scara_pin.frames.point_position`).
+    point_radius : float
+        Radius of the sphere drawn at the contact point [m] (0 for a joint spring).
     """
 
     name: str
-    joint: str
-    d0: float
+    joint: str | None
+    d0: float | None
     k: float | None
     column: int
     surface_pose: np.ndarray
@@ -137,6 +162,43 @@ class PlannedContact:
     desired_force: np.ndarray
     arrow_poses: np.ndarray
     arrow_lengths: np.ndarray
+    frame: str | None = None
+    offset: np.ndarray | None = None
+    plane_point: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    damping: float | None = None
+    point_positions: np.ndarray | None = None
+    point_radius: float = 0.0
+
+    @property
+    def is_frame_contact(self) -> bool:
+        """Whether this is a frame contact (a frame point against a plane)."""
+        return self.frame is not None
+
+    @property
+    def label(self) -> str:
+        """What the contact acts on: the joint or the frame name."""
+        return str(self.frame if self.frame is not None else self.joint)
+
+    def describe(self) -> dict[str, Any]:
+        """The contact as :func:`contact_specs` gives it.
+
+        Returns
+        -------
+        dict
+            ``{"joint", "d0", "k", "column"}`` for a joint spring, ``{"frame", "offset",
+            "plane_point", "normal", "k", "damping", "column"}`` (lists of float) for a
+            frame contact.
+        """
+        if self.frame is None:
+            return {"joint": self.joint, "d0": self.d0, "k": self.k, "column": self.column}
+        return {"frame": self.frame, "offset": _as_list(self.offset),
+                "plane_point": _as_list(self.plane_point), "normal": _as_list(self.normal),
+                "k": self.k, "damping": self.damping, "column": self.column}
+
+
+def _as_list(a: np.ndarray | None) -> list[float]:
+    return [] if a is None else [float(x) for x in a]
 
 
 @dataclass
@@ -269,21 +331,30 @@ def contact_specs(
     result : SimResult
         Its ``metadata.contacts`` are used when ``contacts`` is None.
     model : RobotModel
-        The robot (the contact joints must be its single-DOF joints).
+        The robot (the contact joints must be its single-DOF joints, the contact frames
+        its frames).
     contacts : sequence of mapping, mapping or None
-        ``{"joint": "d1", "d0": 0.5, "k": 500.0}`` per column of ``contact_force``; a
-        single mapping is one contact.
+        One per column of ``contact_force``; a single mapping is one contact.  A joint
+        spring is ``{"joint": "d1", "d0": 0.5, "k": 500.0}``; a frame contact
+        ``{"frame": "tool0", "plane_point": [x, y, z], "normal": [0, 0, 1]}``, optionally
+        with ``"offset"`` (the point in the frame, default its origin), ``"k"`` and
+        ``"damping"`` -- as :meth:`scara_pin.plant.FrameContact.describe` writes it.
 
     Returns
     -------
     list of dict
-        ``{"joint", "d0", "k", "column"}`` per contact (``k`` None if not given).
+        ``{"joint", "d0", "k", "column"}`` per joint spring, ``{"frame", "offset",
+        "plane_point", "normal", "k", "damping", "column"}`` per frame contact (vectors as
+        lists of float, the normal of unit length; ``k`` and ``damping`` None if not
+        given).
 
     Raises
     ------
     ReplayError
-        A contact that is not a mapping, lacks ``joint`` or ``d0``, names an unknown or
-        multi-DOF joint, or has a non-finite ``d0``.
+        A contact that is not a mapping, has neither ``joint`` and ``d0`` nor ``frame``,
+        ``plane_point`` and ``normal``, names an unknown or multi-DOF joint or a frame the
+        model does not have (the message lists the frames), or has a non-finite ``d0``, a
+        point that is not three finite numbers or a zero normal.
     """
     if contacts is None:
         meta = getattr(result, "metadata", None)
@@ -298,11 +369,18 @@ def contact_specs(
         where = f"{source}[{i}]"
         if not isinstance(c, Mapping):
             raise ReplayError(
-                f"{where} is {c!r}; expected a mapping like {{'joint': 'd1', 'd0': 0.5}}"
+                f"{where} is {c!r}; expected a mapping like {{'joint': 'd1', 'd0': 0.5}} or "
+                "{'frame': 'tool0', 'plane_point': [0, 0, 0], 'normal': [0, 0, 1]}"
             )
+        if "frame" in c and "joint" not in c:
+            specs.append(_frame_spec(c, model, where, i))
+            continue
         if "joint" not in c or "d0" not in c:
             missing = [k for k in ("joint", "d0") if k not in c]
-            raise ReplayError(f"{where} lacks {missing}; expected keys 'joint' and 'd0'")
+            raise ReplayError(
+                f"{where} lacks {missing}; expected keys 'joint' and 'd0' (a joint spring), "
+                "or 'frame', 'plane_point' and 'normal' (a frame contact)"
+            )
         joint = c["joint"]
         if joint not in model.joint_names:
             raise ReplayError(
@@ -326,6 +404,62 @@ def contact_specs(
              "column": i}
         )
     return specs
+
+
+def _optional_number(c: Mapping[str, Any], key: str, where: str) -> float | None:
+    value = c.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ReplayError(f"{where}: {key} is {value!r}; expected a number")
+    if not math.isfinite(float(value)):
+        raise ReplayError(f"{where}: {key} is {value!r}; expected a finite number")
+    return float(value)
+
+
+def _three(value: Any, where: str, key: str) -> np.ndarray:
+    """Three finite numbers, or a ReplayError naming ``key``."""
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ReplayError(f"{where}: {key} is {value!r}; expected 3 finite numbers")
+    return arr
+
+
+def _frame_spec(c: Mapping[str, Any], model: RobotModel, where: str, column: int) -> dict:
+    """A frame contact of :func:`contact_specs`, checked against the model."""
+    missing = [k for k in ("plane_point", "normal") if k not in c]
+    if missing:
+        raise ReplayError(
+            f"{where} lacks {missing}; expected keys 'frame', 'plane_point' and 'normal' "
+            "(and optionally 'offset') for a frame contact"
+        )
+    frame = c["frame"]
+    pm = model.pin_model
+    if not isinstance(frame, str) or not pm.existFrame(frame):
+        names = [str(f.name) for f in pm.frames if f.name != "universe"]
+        raise ReplayError(
+            f"{where}: frame {frame!r} is not a frame of '{model.name}'; frames are {names}"
+        )
+    offset = np.zeros(3) if c.get("offset") is None else _three(c["offset"], where, "offset")
+    point = _three(c["plane_point"], where, "plane_point")
+    normal = _three(c["normal"], where, "normal")
+    if not float(np.linalg.norm(normal)) > 1e-12:
+        raise ReplayError(
+            f"{where}: normal {normal.tolist()} is zero; expected the plane's outward normal"
+        )
+    plane = ContactPlane(point, normal)
+    return {
+        "frame": frame,
+        "offset": [float(x) for x in offset],
+        "plane_point": [float(x) for x in plane.point],
+        "normal": [float(x) for x in plane.normal],
+        "k": _optional_number(c, "k", where),
+        "damping": _optional_number(c, "damping", where),
+        "column": column,
+    }
 
 
 def _contact_forces(result: Any, n: int, n_contacts: int) -> np.ndarray:
@@ -637,16 +771,44 @@ def _sideways(z: np.ndarray, view: np.ndarray) -> np.ndarray:
     return side / norm
 
 
+def _frame_surface(
+    spec: Mapping[str, Any], positions: np.ndarray, robot_radius: float
+) -> tuple[np.ndarray, tuple[float, float], np.ndarray]:
+    """Plate pose and size, and the force directions, of a frame contact.
+
+    The plate is square, centred at the projection on the plane of the contact point's
+    first position, z into the surface (minus the normal), x and y the plane's tangents
+    ``t1`` and ``-t2``; its side is the robot's radius, but at least 0.3 m and enough for
+    the contact point's path with 0.12 m to spare.  The force on the robot is along the
+    normal.
+    """
+    plane = ContactPlane(spec["plane_point"], spec["normal"])
+    n = plane.normal
+    centre = positions[0] - (n @ (positions[0] - plane.point)) * n
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2] = plane.tangents[0], -plane.tangents[1], -n
+    pose[:3, 3] = centre
+    rel = (positions - centre) @ plane.tangents.T
+    spread = 2.0 * float(np.max(np.abs(rel))) + 0.24
+    side = max(0.3, robot_radius, spread)
+    return pose, (side, side), np.tile(n, (positions.shape[0], 1))
+
+
 def _safe(name: str) -> str:
     return name.replace("/", "_") or "_"
 
 
-def _framing(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Centre of the points' bounding box, and a camera distance that shows them all."""
+def _extent(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre of the points' bounding box, and their largest distance from it."""
     lo, hi = points.min(axis=0), points.max(axis=0)
     centre = (lo + hi) / 2.0
-    radius = max(float(np.max(np.linalg.norm(points - centre, axis=1))), 0.15)
-    return centre, radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
+    return centre, float(np.max(np.linalg.norm(points - centre, axis=1)))
+
+
+def _framing(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre of the points' bounding box, and a camera distance that shows them all."""
+    centre, radius = _extent(points)
+    return centre, max(radius, 0.15) / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
 
 
 # ---------------------------------------------------------------------------- the plan
@@ -687,8 +849,8 @@ def plan_replay(
     Raises
     ------
     ReplayError
-        A missing or malformed result field, a joint-name mismatch, an unknown tool frame
-        or contact joint, a bad option, a mesh that cannot be found.
+        A missing or malformed result field, a joint-name mismatch, an unknown tool frame,
+        contact joint or contact frame, a malformed contact plane, a bad option.
     """
     speed = _positive(speed, "speed")
     fps = _positive(fps, "fps")
@@ -713,8 +875,13 @@ def plan_replay(
     n = times.shape[0]
     poses = np.empty((gmodel.ngeoms, n, 4, 4))
     tool_pos = np.empty((n, 3))
-    joint_rot = {s["joint"]: np.empty((n, 3, 3)) for s in specs}
+    joint_rot = {s["joint"]: np.empty((n, 3, 3)) for s in specs if "joint" in s}
     joint_origins = np.empty((n, pm.njoints, 3))
+    # frame contacts: the contact point at every frame (the plant's frame index)
+    contact_points = {
+        s["column"]: (frame_id(pm, s["frame"]), np.asarray(s["offset"]), np.empty((n, 3)))
+        for s in specs if "frame" in s
+    }
     for k in range(n):
         pin.forwardKinematics(pm, data, q_frames[k])
         pin.updateFramePlacements(pm, data)
@@ -726,6 +893,8 @@ def plan_replay(
             rots[k] = data.oMi[pm.getJointId(name)].rotation
         for j in range(pm.njoints):
             joint_origins[k, j] = data.oMi[j].translation
+        for cfid, r_off, out in contact_points.values():
+            out[k] = point_position(pm, data, q_frames[k], cfid, r_off)
 
     visuals = [
         PlannedVisual(
@@ -751,8 +920,16 @@ def plan_replay(
     actual_path = tool_path(q)
     desired_path = None if q_des is None else tool_path(q_des)
 
+    # the robot's extent sizes the frame contacts' plates
+    robot_points = [joint_origins.reshape(-1, 3), tool_pos, actual_path,
+                    *(out for _, _, out in contact_points.values())]
+    robot_radius = _extent(np.concatenate(robot_points))[1]
+
     surfaces = []
     for s in specs:
+        if "frame" in s:
+            surfaces.append(_frame_surface(s, contact_points[s["column"]][2], robot_radius))
+            continue
         jid = pm.getJointId(s["joint"])
         axis_local = _joint_axis_local(pm, jid)
         q_ref = q_frames[0].copy()
@@ -771,19 +948,20 @@ def plan_replay(
         directions = -np.einsum("kij,j->ki", joint_rot[s["joint"]], axis_local)
         surfaces.append((surface_pose, (float(size[0]), float(size[1])), directions))
 
-    points = [joint_origins.reshape(-1, 3), tool_pos, actual_path]
+    framed = list(robot_points)
     if desired_path is not None:
-        points.append(desired_path)
+        framed.append(desired_path)
     for surface_pose, plate, _ in surfaces:  # the plates' corners
         half = np.array(plate) / 2.0
         corners = np.array([[sx * half[0], sy * half[1]] for sx in (-1, 1) for sy in (-1, 1)])
-        points.append(surface_pose[:3, 3] + corners @ surface_pose[:3, :2].T)
-    target, distance = _framing(np.concatenate(points))
+        framed.append(surface_pose[:3, 3] + corners @ surface_pose[:3, :2].T)
+    target, distance = _framing(np.concatenate(framed))
     direction = np.asarray(CAMERA_DIRECTION) / np.linalg.norm(CAMERA_DIRECTION)
-    reach = float(np.max(np.linalg.norm(np.concatenate(points), axis=1)))
+    reach = float(np.max(np.linalg.norm(np.concatenate(framed), axis=1)))
 
     # the arrows: proportional to the force, never shorter than a visible minimum while
-    # there is contact, beside the tool (sideways as seen from the camera) not inside it
+    # there is contact, beside the tool (sideways as seen from the camera) not inside it;
+    # a frame contact's arrow beside its contact point
     radius = max(0.004, 0.015 * max(reach, 0.3))
     head = 4.0 * radius
     min_length = min(arrow_length, max(0.25 * arrow_length, 2.0 * head))
@@ -793,19 +971,29 @@ def plan_replay(
     contact_plans = []
     for i, (s, (surface_pose, plate, directions)) in enumerate(zip(specs, surfaces,
                                                                    strict=True)):
+        frame = s.get("frame")
+        at = tool_pos if frame is None else contact_points[s["column"]][2]
         arrows = np.stack([
             _frame_with_z(p + offset * _sideways(d, direction), d)
-            for p, d in zip(tool_pos, directions, strict=True)
+            for p, d in zip(at, directions, strict=True)
         ])
         force = f_frames[:, s["column"]]
-        contact_plans.append(
-            PlannedContact(
-                name=f"{i}_{_safe(s['joint'])}", joint=s["joint"], d0=s["d0"], k=s["k"],
-                column=s["column"], surface_pose=surface_pose, surface_size=plate,
-                force=force, desired_force=fd_frames[:, s["column"]], arrow_poses=arrows,
-                arrow_lengths=arrow_lengths(force, arrow_scale, min_length),
-            )
-        )
+        common = {
+            "name": f"{i}_{_safe(frame if frame is not None else s['joint'])}",
+            "k": s["k"], "column": s["column"], "surface_pose": surface_pose,
+            "surface_size": plate, "force": force,
+            "desired_force": fd_frames[:, s["column"]], "arrow_poses": arrows,
+            "arrow_lengths": arrow_lengths(force, arrow_scale, min_length),
+        }
+        if frame is None:
+            contact_plans.append(PlannedContact(joint=s["joint"], d0=s["d0"], **common))
+        else:
+            contact_plans.append(PlannedContact(
+                joint=None, d0=None, frame=frame, offset=np.asarray(s["offset"]),
+                plane_point=np.asarray(s["plane_point"]), normal=np.asarray(s["normal"]),
+                damping=s["damping"], point_positions=at, point_radius=1.5 * radius,
+                **common,
+            ))
 
     return ReplayPlan(
         frame_times=times, fps=fps, speed=speed, tool_frame=str(pm.frames[fid].name),

@@ -3,7 +3,8 @@
 Boxes, cylinders and spheres of the URDF become meshcat primitives, mesh files (``.dae``,
 ``.obj``, ``.stl``; other formats through the triangles Pinocchio loaded) meshcat meshes
 (:func:`visual_shapes`); the contact surfaces are translucent plates, the contact forces
-red arrows beside the tool, the desired tool path a dashed green line and the actual one a
+red arrows beside the tool (a frame contact's beside its contact point, a small yellow
+sphere that follows the frame), the desired tool path a dashed green line and the actual one a
 solid orange line (WebGL draws every line one pixel wide, so dashes and colours tell them
 apart; :func:`legend` names them for the page's overlay); the motion is one
 ``meshcat.animation.Animation`` (:func:`draw`).
@@ -40,6 +41,7 @@ __all__ = [
     "ARROW_COLOR",
     "CAMERA_PATH",
     "DESIRED_COLOR",
+    "POINT_COLOR",
     "ROOT",
     "SURFACE_COLOR",
     "TINY",
@@ -69,6 +71,8 @@ ACTUAL_COLOR = 0xFF8800
 SURFACE_COLOR = (0.30, 0.75, 0.85, 0.45)
 #: Colour (RGBA) of the force arrows.
 ARROW_COLOR = (0.90, 0.05, 0.05, 1.0)
+#: Colour (RGBA) of the contact point of a frame contact (a sphere).
+POINT_COLOR = (0.98, 0.80, 0.10, 1.0)
 _PLATE_THICKNESS = 0.005
 _MAX_DASHES = 4000
 
@@ -84,7 +88,7 @@ class LegendEntry:
     color : str
         CSS colour, ``#rrggbb``.
     style : str
-        ``"solid"`` or ``"dashed"`` (a line), ``"arrow"`` or ``"plate"``.
+        ``"solid"`` or ``"dashed"`` (a line), ``"arrow"``, ``"plate"`` or ``"dot"``.
     """
 
     label: str
@@ -110,7 +114,7 @@ def legend(plan: ReplayPlan) -> list[LegendEntry]:
     -------
     list of LegendEntry
         The desired tool path (if any), the actual one, and with contacts the force
-        arrow and the contact surface.
+        arrow and the contact surface, and with frame contacts the contact point.
     """
     out = []
     if plan.desired_path is not None:
@@ -119,6 +123,8 @@ def legend(plan: ReplayPlan) -> list[LegendEntry]:
     if plan.contacts:
         out.append(LegendEntry("contact force on the tool", _css(ARROW_COLOR), "arrow"))
         out.append(LegendEntry("contact surface", _css(SURFACE_COLOR), "plate"))
+    if any(c.point_positions is not None for c in plan.contacts):
+        out.append(LegendEntry("contact point", _css(POINT_COLOR), "dot"))
     return out
 
 
@@ -252,6 +258,13 @@ def material(rgba: Sequence[float]) -> Any:
                                 transparent=alpha < 1.0)
 
 
+def _over(rgba: Sequence[float]) -> Any:
+    """An opaque-looking material drawn over everything (``depthTest`` off)."""
+    r, g, b = (round(255 * float(c)) for c in rgba[:3])
+    return mg.MeshPhongMaterial(color=(r << 16) | (g << 8) | b, opacity=1.0,
+                                transparent=True, depthTest=False)
+
+
 def camera_local(position_world: Sequence[float]) -> list[float]:
     """World coordinates (z up) in the frame of ``/Cameras/default/rotated`` (three.js, y up).
 
@@ -333,6 +346,11 @@ def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -
         arrow["shaft"].set_property("scale", shaft)
         arrow["head"].set_property("position", head_pos)
         arrow["head"].set_property("scale", head_scale)
+        if c.point_positions is not None:  # a frame contact: its contact point
+            # drawn over the robot (no depth test; transparent objects come after opaque
+            # ones): the point sits inside the tool's visual
+            node["point"].set_object(mg.Sphere(c.point_radius), _over(POINT_COLOR))
+            node["point"].set_transform(_translate(*c.point_positions[0]))
 
     # The paths run inside the translucent contact plate (the tool presses into the spring
     # surface), which would veil them.  three.js (r132 in meshcat 0.3.2) draws transparent
@@ -367,4 +385,7 @@ def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -
                 arrow["shaft"].set_property("scale", "vector3", shaft)
                 arrow["head"].set_property("position", "vector3", head_pos)
                 arrow["head"].set_property("scale", "vector3", head_scale)
+                if c.point_positions is not None:
+                    frame["contacts"][c.name]["point"].set_transform(
+                        _translate(*c.point_positions[k]))
     vis.set_animation(anim, play=True, repetitions=1)
