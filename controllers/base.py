@@ -147,10 +147,18 @@ class JointLaw(Law):
         the metrics; empty for a force law).
     switching_gains : dict of str to float
         Switching gain per joint (``beta``) of a sliding-mode law (for the metrics).
+    force_objective : tuple of (str, float) or None
+        ``(contact, f_desired)`` of a force law: the contact it regulates (a joint
+        spring's joint or a frame contact's frame) and its desired force.
+    path_plane : ContactPlane or None
+        The plane of a law that tracks a path in it (its logs ``x`` and ``x_des``), for
+        the path metrics.
     """
 
     tracked_joints: tuple[str, ...] = ()
     switching_gains: dict[str, float] = {}  # noqa: RUF012 - read-only default
+    force_objective: tuple[str, float] | None = None
+    path_plane: Any = None
 
     def __init__(self, model: RobotModel, joints: Sequence[str] | None) -> None:
         if not isinstance(model, RobotModel):

@@ -128,6 +128,7 @@ class IntegralSlidingModeForce(SlidingLaw):
         self._iq = int(model.pin_model.joints[jid].idx_q)
         self._iv = int(self.joint_idx[0])
         self.d_desired = self.d0 + self.f_desired / self.k
+        self.force_objective = (joint, self.f_desired)
         self._lam0 = float(self.lam[0])
         self.log_shapes = {**self.log_shapes, "f_des": (1,)}
         # the integral of (17) and the rectangle rule's last sample; NaN: not started

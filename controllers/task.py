@@ -37,19 +37,23 @@ dynamically consistent inverse (operational-space control, Khatib 1987),
 .. math::
 
     \Lambda = (J M^{-1} J^T)^{-1}, \qquad \bar J = M^{-1} J^T \Lambda, \qquad
-    a = \bar J (\ddot x_{ref} - \dot J \dot q) + (I - \bar J J)\,a_0,
+    a = \bar J (\ddot x_{ref} + u - \dot J \dot q) + (I - \bar J J)\,a_0,
 
-    \tau = \mathrm{RNEA}(q, \dot q, a) + J^T F, \qquad
-    F = (f_c - \beta_f \xi_f,\ -B \xi_m),
+    \tau = \mathrm{RNEA}(q, \dot q, a) + J_\delta^T f_c, \qquad
+    u = (-m_f^{-1} \beta_f \xi_f,\ -M_m^{-1} B \xi_m),
 
-so that the closed loop in task coordinates is ``xddot = xddot_ref + Lambda^-1 (F_sw +
-J M^-1 p)``: the force and motion blocks ask for accelerations of independent
-coordinates and cannot fight; the null-space posture ``a_0 = -k_p (q - q_0) - k_d qdot``
-(``q_0`` the first sample's) acts in the null space of ``J`` only.  The implicit
-discretisation solves each block's set-valued problem with that block's inertia
-``(Lambda^-1)_bb^{-1}`` (the coupling between the blocks goes into the one-sample
-estimate, as the coupling between joint groups does in a
-:class:`~scara_pin.controllers.Stack`).
+with each block's inertia ``m_f = ((Lambda^-1)_ff)^-1`` and ``M_m = ((Lambda^-1)_mm)^-1``.
+The switching enters as an acceleration of its own block, so the closed loop in task
+coordinates is ``s_b' = -lam s_b + M_b^-1 (p_b - B_b xi_b)`` block by block: the force
+and motion blocks ask for accelerations of independent coordinates, their switchings do
+not couple, and they cannot fight.  (Applying the switching as a task force ``J^T F``
+instead couples them through ``Lambda^-1``: measured on the UR5 example, the implicit
+force and motion switchings then lock into a period-2 oscillation, 7000 N m/s of torque
+variation; decoupled, 2 N m/s.)  ``J_delta^T f_c`` cancels the contact force the law
+expects; the null-space posture ``a_0 = -k_p (q - q_0) - k_d qdot`` (``q_0`` the first
+sample's) acts in the null space of ``J`` only.  The implicit discretisation solves each
+block's set-valued problem ``M_b s_b+ + T B_b xi_b = M_b (1 - T lam) s_b + T p_hat_b``
+exactly, with the one-sample estimate ``p_hat_b``.
 
 A Jacobian that loses rank (the arm stretched out, a wrist singularity) makes ``Lambda``
 undefined: the laws refuse it at the sample it happens, naming the time, the frame and
@@ -508,7 +512,7 @@ class HybridForceMotion(JointLaw):
             state.index = np.arange(self.n_task - 1)
         return state
 
-    def _switch(self, t: float, s_f: float, s_m: np.ndarray, Linv: np.ndarray,
+    def _switch(self, t: float, s_f: float, s_m: np.ndarray, m_f: float, M_m: np.ndarray,
                 state: LawState) -> tuple[float, np.ndarray]:
         if self.discretization == "explicit":
             if self.switching == "unit_vector":
@@ -519,9 +523,8 @@ class HybridForceMotion(JointLaw):
             return float(np.sign(s_f)), xi_m
         has_prev = sample_clock(state, t)
         est = self.disturbance_estimation and has_prev
-        xi_f = implicit_scalar(1.0 / Linv[0, 0], s_f, state, self.force_beta,
-                               state.one_minus_Tlam_f, est, prefix="f_")
-        M_m = np.linalg.inv(Linv[1:, 1:])
+        xi_f = implicit_scalar(m_f, s_f, state, self.force_beta, state.one_minus_Tlam_f, est,
+                               prefix="f_")
         prev = (state["s_prev"], state["M_prev"], state["xi_prev"]) if est else None
         xi_m, M = implicit_switch(M_m, state.index, s_m, prev, state.one_minus_Tlam,
                                   self.beta, state.period, self.switching == "unit_vector",
@@ -610,9 +613,14 @@ class HybridForceMotion(JointLaw):
         Lam = np.linalg.inv(Linv)
         Jbar = MJt @ Lam
         a0 = -self.null_kp * self.position_error(q, state.q_null) - self.null_kd * v
-        a = Jbar @ x_ref + a0 - Jbar @ (J @ a0)
-        xi_f, xi_m = self._switch(t, s_f, s_m, Linv, state)
-        F = np.concatenate(([fc - self.force_beta * xi_f], -self.beta * xi_m))
+        # each block's switching, as an acceleration of that block alone (its inertia
+        # (Linv_bb)^-1): the blocks' switchings do not couple
+        m_f = 1.0 / Linv[0, 0]
+        M_m = np.linalg.inv(Linv[1:, 1:])
+        xi_f, xi_m = self._switch(t, s_f, s_m, m_f, M_m, state)
+        u = np.concatenate(([-self.force_beta * xi_f / m_f],
+                            -np.linalg.solve(M_m, self.beta * xi_m)))
+        a = Jbar @ (x_ref + u) + a0 - Jbar @ (J @ a0)
         log["x"][:] = p
         log["x_des"][:] = xd
         log["f_des"][0] = self.f_desired
@@ -620,7 +628,7 @@ class HybridForceMotion(JointLaw):
         log["s_task"][1:] = s_m
         log["xi_task"][0] = xi_f
         log["xi_task"][1:] = xi_m
-        return a, J.T @ F
+        return a, Jd * fc
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law, its gains and path.

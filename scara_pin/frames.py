@@ -33,6 +33,7 @@ from .errors import ModelError
 
 __all__ = [
     "ContactPlane",
+    "deepest_reach",
     "frame_id",
     "offset_vector",
     "point_acceleration_bias",
@@ -270,3 +271,41 @@ def rotation_error(R: np.ndarray, R_desired: np.ndarray) -> np.ndarray:
     """
     return pin.log3(R @ R_desired.T)
 
+
+
+def deepest_reach(pin_model: pin.Model, fid: int, offset: np.ndarray, plane: ContactPlane,
+                  lower: np.ndarray, upper: np.ndarray, samples: int = 2000,
+                  seed: int = 0) -> float:
+    """The largest penetration of a frame point into a plane over sampled configurations.
+
+    Joint positions are drawn uniformly within ``[lower, upper]`` (infinite bounds are
+    taken as ``[-pi, pi]``), seeded.  A negative value means that no sampled configuration
+    reached the plane: it is probably out of the robot's workspace.
+
+    Parameters
+    ----------
+    pin_model : pinocchio.Model
+    fid : int
+    offset : numpy.ndarray, shape (3,)
+    plane : ContactPlane
+    lower, upper : numpy.ndarray, shape (nq,)
+        Configuration bounds (a model's ``lowerPositionLimit``/``upperPositionLimit``).
+    samples : int, optional
+    seed : int, optional
+
+    Returns
+    -------
+    float
+        ``max n . (p0 - p(q))`` [m] over the samples (and the neutral configuration).
+    """
+    lo = np.where(np.isfinite(lower), lower, -np.pi)
+    hi = np.where(np.isfinite(upper), upper, np.pi)
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    rng = np.random.default_rng(seed)
+    data = pin_model.createData()
+    best = plane.penetration(point_position(pin_model, data, pin.neutral(pin_model), fid,
+                                            offset))
+    for _ in range(samples):
+        q = pin.normalize(pin_model, rng.uniform(lo, hi))
+        best = max(best, plane.penetration(point_position(pin_model, data, q, fid, offset)))
+    return float(best)

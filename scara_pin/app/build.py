@@ -6,26 +6,33 @@ overrides (model mismatch).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from scara_pin.controllers import (
     ComputedTorquePD,
+    HybridForceMotion,
     IntegralSlidingModeForce,
     SlidingModeTracker,
     Stack,
+    TaskPath,
+    TaskSpaceForce,
     Trajectory,
 )
 from scara_pin.errors import ScaraPinError, ScenarioError
+from scara_pin.frames import ContactPlane, deepest_reach, frame_id, point_position
 from scara_pin.model import RobotModel
 from scara_pin.plant import (
     BoundedNoise,
     Constant,
     CoulombFriction,
+    FrameContact,
     Plant,
     Sinusoid,
     UnilateralSpring,
@@ -33,7 +40,7 @@ from scara_pin.plant import (
 from scara_pin.robots import example_robot_names
 from scara_pin.simulate import control_ratio
 
-from .schema import RobotSpec, Scenario
+from .schema import FrameContactSpec, RobotSpec, Scenario
 
 __all__ = ["Built", "build"]
 
@@ -64,6 +71,8 @@ class Built:
         Initial velocity.
     control_period : float
         The controller's period [s].
+    warnings : list of str
+        What looks wrong but does not stop the run (a plane out of the robot's reach).
     """
 
     scenario: Scenario
@@ -75,6 +84,7 @@ class Built:
     q0: Any
     v0: Any
     control_period: float
+    warnings: list[str] = field(default_factory=list)
 
 
 def _robot(spec: RobotSpec, overrides: Mapping[str, Any], base: Path | None) -> RobotModel:
@@ -152,10 +162,24 @@ def build(
         else:
             signals[joint] = BoundedNoise(sig.bound, seed=scenario.seed + sig.seed_offset,
                                           period=sig.period)
+    contacts: list[Any] = []
+    warnings: list[str] = []
+    for i, c in enumerate(ps.contacts):
+        try:
+            if isinstance(c, FrameContactSpec):
+                contact = FrameContact(c.frame, c.k, c.plane.point, c.plane.normal,
+                                       offset=c.offset, damping=c.damping)
+                frame_id(plant_model.pin_model, c.frame, "frame")
+                warnings.extend(_reach_warning(plant_model, contact, i))
+            else:
+                contact = UnilateralSpring(c.joint, c.k, c.d0)
+        except ScaraPinError as exc:
+            raise ScenarioError(f"plant.contacts.{i}: {exc}") from None
+        contacts.append(contact)
     plant = Plant(
         plant_model,
         CoulombFriction(ps.friction, ps.viscous),
-        [UnilateralSpring(c.joint, c.k, c.d0) for c in ps.contacts],
+        contacts,
         signals or None,
     )
     period = scenario.control_period or scenario.dt
@@ -179,9 +203,22 @@ def build(
             claimed.update(law.joints or ctrl_model.joint_names)
         elif law.type == "integral_force":
             claimed.add(law.joint)
+        elif law.type == "hybrid":
+            claimed.update(ctrl_model.joint_names)
+        elif law.type == "task_force" and law.joints:
+            claimed.update(law.joints)
+    # a task force law without joints takes those no other law takes (hold laws aside)
+    free = [n for n in ctrl_model.joint_names if n not in claimed]
+    for law in scenario.controller.laws:
+        if law.type == "task_force" and not law.joints:
+            claimed.update(free)
+    frame_contacts = {c.frame: c for c in contacts if isinstance(c, FrameContact)}
     laws = []
     for i, law in enumerate(scenario.controller.laws):
         try:
+            if law.type in ("task_force", "hybrid"):
+                laws.append(_task_law(law, ctrl_model, frame_contacts, q0, free, common))
+                continue
             if law.type == "hold":
                 joints = law.joints or [n for n in ctrl_model.joint_names if n not in claimed]
                 if not joints:
@@ -208,4 +245,76 @@ def build(
         except (ScaraPinError, ValueError) as exc:
             raise ScenarioError(f"controller.laws.{i} ({law.type}): {exc}") from None
     controller = laws[0] if len(laws) == 1 else Stack(laws)
-    return Built(scenario, plant_model, ctrl_model, plant, controller, laws, q0, v0, period)
+    return Built(scenario, plant_model, ctrl_model, plant, controller, laws, q0, v0, period,
+                 warnings)
+
+
+def _reach_warning(model: RobotModel, contact: FrameContact, i: int) -> list[str]:
+    """A warning when no sampled configuration brings the contact point to its plane."""
+    pm = model.pin_model
+    fid = frame_id(pm, contact.frame, "frame")
+    reach = deepest_reach(pm, fid, contact.offset, contact.plane, pm.lowerPositionLimit,
+                          pm.upperPositionLimit)
+    if reach >= 0.0:
+        return []
+    return [f"plant.contacts.{i}: frame '{contact.frame}' never reaches its plane in 2000 "
+            f"sampled configurations within the joint limits (it stays {-reach:.3g} m "
+            "away at best): the plane is probably out of the robot's workspace"]
+
+
+def _task_law(law: Any, model: RobotModel, frame_contacts: Mapping[str, FrameContact],
+              q0: np.ndarray, free: list[str], common: Mapping[str, Any]) -> Any:
+    """A task-space law of the scenario, on the plant's contact of its frame."""
+    contact = frame_contacts.get(law.frame)
+    if contact is None:
+        frames = sorted(frame_contacts)
+        raise ScenarioError(
+            f"frame '{law.frame}' has no contact in plant.contacts (frame contacts: "
+            f"{frames or 'none'}); a force law needs the contact it presses on")
+    plane = (ContactPlane(law.plane.point, law.plane.normal) if law.plane is not None
+             else contact.plane)
+    k = law.k if law.k is not None else contact.k
+    offset = law.offset if law.offset is not None else contact.offset
+    if law.type == "task_force":
+        joints = law.joints or free
+        if not joints:
+            raise ScenarioError("the task force law has no joint left to act on; give it "
+                                "'joints'")
+        return TaskSpaceForce(
+            model, frame=law.frame, plane_point=plane.point, normal=plane.normal, k=k,
+            offset=offset, joints=joints, f_desired=law.f_desired, mu=law.mu, lam=law.lam,
+            beta=law.beta, gamma=law.gamma, s0=law.s0, switching=law.switching,
+            boundary_layer=law.boundary_layer, **common)
+    start = plane.point + plane.tangents.T @ plane.in_plane(point_position(
+        model.pin_model, model.create_data(), q0, frame_id(model.pin_model, law.frame),
+        np.asarray(offset, dtype=float)))
+    path = _path(law.path, plane, start)
+    target = None
+    if law.orientation_rpy is not None:
+        target = pin.rpy.rpyToMatrix(*law.orientation_rpy)
+    f = law.force
+    return HybridForceMotion(
+        model, frame=law.frame, plane_point=plane.point, normal=plane.normal, k=k,
+        offset=offset, f_desired=law.f_desired, path=path, mu=law.mu, lam=law.lam,
+        beta=law.beta, force_mu=f.mu, force_lam=f.lam, force_beta=f.beta,
+        force_gamma=f.gamma, s0=f.s0, orientation=law.orientation,
+        orientation_target=target, null_kp=law.null_space.kp, null_kd=law.null_space.kd,
+        switching=law.switching, **common)
+
+
+def _path(spec: Any, plane: ContactPlane, start: np.ndarray) -> TaskPath:
+    """The task path of a hybrid law; ``start``: the contact point's initial projection."""
+    if spec.type == "circle":
+        if spec.center is not None:
+            center = spec.center
+        else:  # the circle through the start point, reached at t = 0
+            t1, t2 = plane.tangents
+            center = start - spec.radius * (math.cos(spec.phase) * t1
+                                            + math.sin(spec.phase) * t2)
+        return TaskPath.circle(plane, center, spec.radius, spec.omega, spec.phase)
+    if spec.type == "line":
+        a = start if spec.start is None else np.asarray(spec.start, dtype=float)
+        b = (np.asarray(spec.end, dtype=float) if spec.end is not None
+             else a + np.asarray(spec.displacement, dtype=float))
+        return TaskPath.line(plane, a, b, spec.duration)
+    return TaskPath.fixed(plane, start if spec.point is None else spec.point)

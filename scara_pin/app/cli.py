@@ -205,6 +205,8 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
         progress=False if args.quiet else None, memory_limit=args.max_memory,
     )
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
+    for warning in out.summary.get("warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(summary_table(_display(out.summary)))
         failing = [c["name"] for c in out.summary["sliding_conditions"]["checks"]
@@ -218,7 +220,8 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
 _SHOWN = ("discretization", "dt", "control_period", "duration", "wall_time_s",
           "tracking_rmse", "steady_max_abs_error", "reaching_time", "reaching_time_bound",
           "first_contact_time", "peak_contact_force", "force_settling_time", "final_force",
-          "contact_losses", "control_total_variation_per_s")
+          "contact_losses", "steady_max_force_error", "steady_path_error",
+          "control_total_variation_per_s")
 
 
 def _display(summary: dict) -> dict:
@@ -227,7 +230,7 @@ def _display(summary: dict) -> dict:
     tracked = summary.get("tracked_joints", names)
     out = {"joint_names": names}
     for key in _SHOWN:
-        if key not in summary:
+        if key not in summary or (key == "steady_path_error" and summary[key] is None):
             continue
         val = summary[key]
         if key in ("tracking_rmse", "steady_max_abs_error") and len(val) == len(tracked):

@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.controllers import IntegralSlidingModeForce
 from scara_pin.results import SimResult
 
 from .schema import ObjectivesSpec
@@ -21,6 +20,7 @@ __all__ = [
     "CRITERIA",
     "judge_objectives",
     "objectives_not_run",
+    "path_errors",
     "sampling_band",
     "summarize",
     "versions",
@@ -72,16 +72,46 @@ def _tracking_errors(result: SimResult, laws) -> tuple[list[int], np.ndarray | N
     return tracked, result.joint_positions()[:, tracked] - q_des[:, tracked]
 
 
+def _contact_name(c: Any) -> str:
+    return str(c.get("joint") or c.get("frame"))
+
+
 def _force_laws(result: SimResult, laws) -> list[tuple[str, np.ndarray, float]]:
-    """``(joint, f, f_d)`` of each force law: the force of the plant's spring on its joint
-    (zero throughout when the plant has none there) and its desired force."""
-    springs = [c.get("joint") for c in result.metadata.contacts]
+    """``(contact, f, f_d)`` of each force law: the force of the plant's contact it
+    regulates (zero throughout when the plant has none there) and its desired force."""
+    names = [_contact_name(c) for c in result.metadata.contacts]
     out = []
     for law in laws:
-        if isinstance(law, IntegralSlidingModeForce):
-            f = (result.contact_force[:, springs.index(law.joint)] if law.joint in springs
+        if law.force_objective is not None:
+            name, fd = law.force_objective
+            f = (result.contact_force[:, names.index(name)] if name in names
                  else np.zeros(len(result)))
-            out.append((law.joint, f, float(law.f_desired)))
+            out.append((name, f, float(fd)))
+    return out
+
+
+def path_errors(result: SimResult, laws) -> list[tuple[str, np.ndarray]]:
+    """``(frame, e)`` of each law that tracks a path in a plane: ``e`` the in-plane
+    distance ``|(I - n n^T)(x - x_des)|`` [m] per row (logs ``x`` and ``x_des``).
+
+    Parameters
+    ----------
+    result : SimResult
+    laws : list of JointLaw
+
+    Returns
+    -------
+    list of (str, numpy.ndarray)
+    """
+    x, xd = result.logs.get("x"), result.logs.get("x_des")
+    out = []
+    for law in laws:
+        plane = law.path_plane
+        if plane is None or x is None or xd is None:
+            continue
+        d = x - xd
+        d = d - np.outer(d @ plane.normal, plane.normal)
+        out.append((str(law.frame), np.linalg.norm(d, axis=1)))
     return out
 
 
@@ -109,8 +139,9 @@ def judge_objectives(result: SimResult, laws, objectives: ObjectivesSpec) -> dic
 
     Measured over the steady window ``t >= t0 + duration / 2``:
 
-    * ``tracking``: the largest ``|q - q_d|`` over every tracked joint is at most
-      ``objectives.tracking`` (holds when no joint is tracked);
+    * ``tracking``: the largest ``|q - q_d|`` over every tracked joint, and the largest
+      in-plane path error of every law that tracks a path (:func:`path_errors`), is at
+      most ``objectives.tracking`` (holds when nothing is tracked);
     * ``force``: the largest ``|f - f_d|`` of every force law is at most
       ``objectives.force`` (holds when there is no force law);
     * ``contact``: no force law loses its contact, i.e. its force is never 0 in the
@@ -146,6 +177,14 @@ def judge_objectives(result: SimResult, laws, objectives: ObjectivesSpec) -> dic
         j = int(np.argmax(np.where(np.isfinite(worst), worst, np.inf)))
         tracking.update(worst=_number(worst[j]), joint=names[tracked[j]],
                         holds=bool(worst[j] <= objectives.tracking))
+    for frame, err in path_errors(result, laws):
+        if not steady.any():
+            continue
+        w = float(np.max(err[steady]))
+        if tracking["worst"] is None or not w <= tracking["worst"]:
+            tracking.update(worst=_number(w), joint=f"path of {frame}")
+        if not w <= objectives.tracking:
+            tracking["holds"] = False
     force: dict[str, Any] = {"tolerance": float(objectives.force), "worst": None,
                              "joint": None, "holds": True}
     lost = []
@@ -292,6 +331,13 @@ def summarize(
             float(t[idx[-1] + 1]) if idx[-1] + 1 < len(t) else None)
         out["sampling_band"] = [None if not math.isfinite(b) else float(b) for b in band]
     out["reaching_time"] = reach
+    paths = path_errors(result, laws)
+    if paths:
+        half = _steady(t)
+        out["path_rmse"] = [float(np.sqrt(np.mean(err**2))) for _, err in paths]
+        out["steady_path_error"] = [float(np.max(err[half])) for _, err in paths]
+    else:
+        out["path_rmse"] = out["steady_path_error"] = None
     out["reaching_time_bound"] = sliding_conditions.get("reaching_time_bound")
     fc = result.contact_force
     if fc.shape[1]:

@@ -37,6 +37,7 @@ __all__ = [
     "bounds_of",
     "check_memory",
     "estimate_run",
+    "friction_provenance",
     "run_scenario",
     "simulate_scenario",
     "sliding_report",
@@ -171,7 +172,33 @@ def simulate_scenario(
     diff = _mismatch(scenario)
     if diff:
         summary["model_mismatch"] = diff
+    summary["plant_friction"] = friction_provenance(built.plant)
+    summary["warnings"] = list(built.warnings)
     return result, summary, built
+
+
+def friction_provenance(plant: Plant) -> dict[str, dict[str, dict[str, Any]]]:
+    """Each joint's Coulomb level and viscous coefficient, and where it came from.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    dict
+        ``{"coulomb": {joint: {"value", "source"}}, "viscous": {...}}`` with source
+        ``"scenario"`` or ``"urdf"`` (the URDF's ``<dynamics friction damping>``, 0 when
+        the URDF gives none).
+    """
+    names = plant.model.joint_names
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for key, values in (("coulomb", plant.alpha), ("viscous", plant.viscous)):
+        sources = plant.friction_sources[key]
+        out[key] = {n: {"value": float(values[i]),
+                        "source": "scenario" if sources[n] == "given" else "urdf"}
+                    for i, n in enumerate(names)}
+    return out
 
 
 def _mismatch(scenario: Scenario) -> dict[str, Any]:

@@ -23,7 +23,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     model_validator,
 )
 
@@ -138,19 +140,72 @@ class NoiseSpec(_Strict):
 SignalSpec = Annotated[SinusoidSpec | ConstantSpec | NoiseSpec, Field(discriminator="type")]
 
 
+def _three(v: list[float]) -> list[float]:
+    if len(v) != 3:
+        raise ValueError(f"expected 3 numbers (x, y, z), got {len(v)}")
+    return v
+
+
+Vec3 = Annotated[list[Num], AfterValidator(_three)]
+
+
+def _nonzero(v: list[float]) -> list[float]:
+    if math.sqrt(sum(x * x for x in v)) <= 1e-12:
+        raise ValueError(f"the normal {v} is zero; expected a nonzero vector")
+    return v
+
+
+class PlaneSpec(_Strict):
+    """A plane: a point on it [m, world] and its outward normal (into free space)."""
+
+    point: Vec3
+    normal: Annotated[Vec3, AfterValidator(_nonzero)] = [0.0, 0.0, 1.0]
+
+
 class ContactSpec(_Strict):
+    """A one-sided spring on a joint (eq. 4)."""
+
     joint: str
     k: PosNum
     d0: Num
 
 
+class FrameContactSpec(_Strict):
+    """A point of a frame (``offset`` in its coordinates) against a plane."""
+
+    frame: str
+    plane: PlaneSpec
+    k: PosNum
+    damping: NonNegNum = 0.0
+    offset: Vec3 = [0.0, 0.0, 0.0]
+
+
+def _contact_kind(data: Any) -> str | None:
+    if isinstance(data, Mapping):
+        return "frame" if "frame" in data else "joint"
+    return "frame" if isinstance(data, FrameContactSpec) else "joint"
+
+
+AnyContactSpec = Annotated[
+    Annotated[ContactSpec, Tag("joint")] | Annotated[FrameContactSpec, Tag("frame")],
+    Discriminator(_contact_kind),
+]
+
+
 class PlantSpec(_Strict):
-    """The robot as it is: its own overrides, friction, contacts, disturbances."""
+    """The robot as it is: its own overrides, friction, contacts, disturbances.
+
+    ``friction`` (Coulomb levels) and ``viscous``: a number for every joint, one value per
+    joint, or ``{joint: value}``; a joint they do not give takes the URDF's
+    ``<dynamics friction damping>`` (0 without).  Contacts are joint springs
+    ``{joint, k, d0}`` or frame contacts ``{frame, plane = {point, normal}, k, damping,
+    offset}``.
+    """
 
     overrides: dict[str, Any] = {}
-    friction: JointValues = 0.0
-    viscous: JointValues = 0.0
-    contacts: list[ContactSpec] = []
+    friction: JointValues | None = None
+    viscous: JointValues | None = None
+    contacts: list[AnyContactSpec] = []
     disturbance: dict[str, SignalSpec] = {}
 
 
@@ -251,8 +306,115 @@ class HoldSpec(_Strict):
     kd: Gain = 20.0
 
 
+class TaskForceSpec(_Strict):
+    """The paper's force law (eqs. 16-18) along the normal of a frame contact.
+
+    The frame must have a contact in ``plant.contacts``; the controller assumes its
+    plane, stiffness and offset unless ``plane``/``k``/``offset`` say otherwise.
+    ``joints``: the joints that realise the force (default: those no other law takes).
+    """
+
+    type: Literal["task_force"]
+    frame: str
+    joints: list[str] | None = None
+    f_desired: PosNum
+    mu: PosNum
+    lam: PosNum
+    beta: PosNum
+    gamma: PosNum
+    s0: Num | None = None
+    switching: Literal["sign", "boundary_layer"] = "sign"
+    boundary_layer: PosNum | None = None
+    k: PosNum | None = None
+    plane: PlaneSpec | None = None
+    offset: Vec3 | None = None
+
+
+class CirclePath(_Strict):
+    """A circle in the contact plane; ``center`` omitted: the circle through the contact
+    point's initial position (projected), where it starts (phase 0)."""
+
+    type: Literal["circle"]
+    radius: PosNum
+    omega: Num
+    phase: Num = 0.0
+    center: Vec3 | None = None
+
+
+class LinePath(_Strict):
+    """A segment from ``start`` (default: the contact point's initial projection) to
+    ``end`` or ``start + displacement``, in ``duration`` s (quintic time law), then held."""
+
+    type: Literal["line"]
+    duration: PosNum
+    start: Vec3 | None = None
+    end: Vec3 | None = None
+    displacement: Vec3 | None = None
+
+    @model_validator(mode="after")
+    def _one_end(self) -> LinePath:
+        if (self.end is None) == (self.displacement is None):
+            raise ValueError("a line path needs exactly one of 'end' and 'displacement'")
+        return self
+
+
+class FixedPath(_Strict):
+    """A point held still (default: the contact point's initial projection)."""
+
+    type: Literal["fixed"]
+    point: Vec3 | None = None
+
+
+PathSpec = Annotated[CirclePath | LinePath | FixedPath, Field(discriminator="type")]
+
+
+class ForceGainsSpec(_Strict):
+    """Gains of the force law along the normal (eqs. 17-18)."""
+
+    mu: PosNum
+    lam: PosNum
+    beta: PosNum
+    gamma: PosNum
+    s0: Num | None = None
+
+
+class NullSpaceSpec(_Strict):
+    """Posture gains of a redundant arm's null space (the posture: the initial one)."""
+
+    kp: PosNum = 25.0
+    kd: PosNum = 10.0
+
+
+class HybridSpec(_Strict):
+    """Hybrid force/motion control of a frame contact: force along the normal, the path
+    in the plane and the orientation tracked by the sliding-mode law in task space.
+
+    ``mu``/``lam``/``beta``: gains of the motion block (2 tangential + the orientation's
+    coordinates: 3 for ``orientation = "full"``, 1 for ``"normal"``, 0 for ``"none"``).
+    ``orientation_rpy``: the orientation to hold as roll, pitch, yaw [rad] (default: the
+    frame's initial orientation).
+    """
+
+    type: Literal["hybrid"]
+    frame: str
+    f_desired: PosNum
+    path: PathSpec
+    mu: Gain
+    lam: Gain
+    beta: Gain
+    force: ForceGainsSpec
+    orientation: Literal["full", "normal", "none"] = "full"
+    orientation_rpy: Vec3 | None = None
+    null_space: NullSpaceSpec = NullSpaceSpec()
+    switching: Literal["unit_vector", "sign"] = "unit_vector"
+    k: PosNum | None = None
+    plane: PlaneSpec | None = None
+    offset: Vec3 | None = None
+
+
 LawSpec = Annotated[
-    SlidingModeSpec | IntegralForceSpec | PDSpec | HoldSpec, Field(discriminator="type")
+    SlidingModeSpec | IntegralForceSpec | PDSpec | HoldSpec | TaskForceSpec | HybridSpec,
+    Field(discriminator="type"),
 ]
 
 
@@ -280,7 +442,8 @@ class BoundsSpec(_Strict):
 class ObjectivesSpec(_Strict):
     """What a run must achieve to hold (a sweep's verdict), measured for ``t >= duration/2``.
 
-    ``tracking``: largest steady ``|q - q_d|`` on every tracked joint [rad or m];
+    ``tracking``: largest steady ``|q - q_d|`` on every tracked joint [rad or m], and
+    the largest steady in-plane path error of a hybrid law [m];
     ``force``: largest steady ``|f - f_d|`` of every force law [N].  A force law whose
     contact is lost (zero force) in that window fails, whatever the error.
     """
