@@ -31,18 +31,24 @@ two tangential position errors and the selected orientation errors
 (``e_R = S log3(R R_d^T)``), with Jacobian ``J = (J_delta; T J_p; S J_w)``.  Each block
 asks for a task acceleration: the force law above on the normal, the sliding-mode
 tracker of eq. (9) on the rest (``s = mu e + e_dot``,
-``xddot_ref = xddot_d - mu e_dot - lam s``).  They are realised together through the
-dynamically consistent inverse (operational-space control, Khatib 1987),
+``xddot_ref = xddot_d - mu e_dot - lam s``).  They are realised together by one joint acceleration
+that gives the task exactly the acceleration asked (computed torque through a right
+inverse of ``J``), with the switching scaled by the operational-space inertia (Khatib
+1987) ``Lambda = (J M^-1 J^T)^-1`` of each block,
 
 .. math::
 
-    \Lambda = (J M^{-1} J^T)^{-1}, \qquad \bar J = M^{-1} J^T \Lambda, \qquad
-    a = \bar J (\ddot x_{ref} + u - \dot J \dot q) + (I - \bar J J)\,a_0,
+    J^+ = J^T (J J^T)^{-1}, \qquad
+    a = J^+ (\ddot x_{ref} + u - \dot J \dot q) + (I - J^+ J)\,a_0,
 
     \tau = \mathrm{RNEA}(q, \dot q, a) + J_\delta^T f_c, \qquad
     u = (-m_f^{-1} \beta_f \xi_f,\ -M_m^{-1} B \xi_m),
 
 with each block's inertia ``m_f = ((Lambda^-1)_ff)^-1`` and ``M_m = ((Lambda^-1)_mm)^-1``.
+The minimum-norm right inverse ``J^+`` (rather than the dynamically consistent
+``M^-1 J^T Lambda``) leaves the joints the task does not move to the posture alone: with
+the dynamically consistent one, the inertial coupling of the Panda's hand and fingers
+held the fingers' world position and slid the finger joints out of their range.
 The switching enters as an acceleration of its own block, so the closed loop in task
 coordinates is ``s_b' = -lam s_b + M_b^-1 (p_b - B_b xi_b)`` block by block: the force
 and motion blocks ask for accelerations of independent coordinates, their switchings do
@@ -71,7 +77,7 @@ import pinocchio as pin
 
 from scara_pin import dynamics
 from scara_pin.control import LawState
-from scara_pin.errors import ModelError, ScaraPinError
+from scara_pin.errors import ModelError, ScaraPinError, SolverError
 from scara_pin.frames import (
     ContactPlane,
     frame_id,
@@ -97,8 +103,11 @@ ORIENTATIONS = ("full", "normal", "none")
 #: Loss of rank: the smallest eigenvalue of the task's inverse inertia ``J M^-1 J^T``
 #: normalised by its diagonal (``D^-1/2 J M^-1 J^T D^-1/2``, free of units; 1 for
 #: decoupled directions) below this value; for the force law alone, the part of the
-#: normal's Jacobian its joints reach, ``|J_F| / |J_delta|``, below it.
-RANK_TOLERANCE = 1e-6
+#: normal's Jacobian its joints reach, ``|J_F| / |J_delta|``, below it.  At 1e-4 the
+#: task needs torques ~100 times those of a well-conditioned pose; measured in the press
+#: examples the value stays above 0.4 (UR5) and 0.04 (Panda), and a SCARA driven to full
+#: stretch passes from 1e-2 to 5e-6 within one 1 ms sample.
+RANK_TOLERANCE = 1e-4
 
 
 class TaskSingularityError(ScaraPinError, RuntimeError):
@@ -601,26 +610,31 @@ class HybridForceMotion(JointLaw):
         a_m = np.concatenate(ad_m) - self.mu * de_m - self.lam * s_m
         J = np.vstack(rows)
         x_ref = np.concatenate(([a_f + float(n @ b_lin)], a_m - np.concatenate(bias_m)))
-        # operational-space realisation
+        # the task's inverse inertia, its rank, and the blocks' inertias
         Minv = dynamics.minverse(pm, data, q)
-        MJt = Minv @ J.T
-        Linv = J @ MJt
+        Linv = J @ Minv @ J.T
         d = np.sqrt(np.abs(np.diag(Linv)))
-        if not (np.all(d > 0.0) and np.linalg.eigvalsh(Linv / np.outer(d, d))[0]
-                > RANK_TOLERANCE):
-            raise _singular(t, self.frame, q, "normal, tangents"
-                            + ("" if self.orientation == "none" else " and orientation"))
-        Lam = np.linalg.inv(Linv)
-        Jbar = MJt @ Lam
+        rank = (float(np.linalg.eigvalsh(Linv / np.outer(d, d))[0]) if np.all(d > 0.0)
+                else 0.0)
+        if not rank > RANK_TOLERANCE:
+            raise _singular(t, self.frame, q, self._what(rank))
         a0 = -self.null_kp * self.position_error(q, state.q_null) - self.null_kd * v
         # each block's switching, as an acceleration of that block alone (its inertia
         # (Linv_bb)^-1): the blocks' switchings do not couple
         m_f = 1.0 / Linv[0, 0]
         M_m = np.linalg.inv(Linv[1:, 1:])
-        xi_f, xi_m = self._switch(t, s_f, s_m, m_f, M_m, state)
-        u = np.concatenate(([-self.force_beta * xi_f / m_f],
-                            -np.linalg.solve(M_m, self.beta * xi_m)))
-        a = Jbar @ (x_ref + u) + a0 - Jbar @ (J @ a0)
+        try:
+            xi_f, xi_m = self._switch(t, s_f, s_m, m_f, M_m, state)
+        except SolverError:
+            if rank < 1e-2:  # the ill-conditioned solve is the singularity's
+                raise _singular(t, self.frame, q, self._what(rank)) from None
+            raise
+        u = np.concatenate(([-Linv[0, 0] * self.force_beta * xi_f],
+                            -(Linv[1:, 1:] @ (self.beta * xi_m))))
+        # realised by the minimum-norm right inverse J+ = J^T (J J^T)^-1: joints the task
+        # does not move (a hand's fingers) follow the posture alone
+        Jpinv = J.T @ np.linalg.inv(J @ J.T)
+        a = Jpinv @ (x_ref + u - J @ a0) + a0
         log["x"][:] = p
         log["x_des"][:] = xd
         log["f_des"][0] = self.f_desired
@@ -629,6 +643,11 @@ class HybridForceMotion(JointLaw):
         log["xi_task"][0] = xi_f
         log["xi_task"][1:] = xi_m
         return a, Jd * fc
+
+    def _what(self, rank: float) -> str:
+        parts = "normal, tangents" + ("" if self.orientation == "none" else
+                                      " and orientation")
+        return f"{parts}; normalised smallest eigenvalue of J M^-1 J^T {rank:.2g}"
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law, its gains and path.

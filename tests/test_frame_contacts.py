@@ -583,7 +583,7 @@ def test_hybrid_closed_loop_in_task_coordinates_on_ur5(ur5, depth):
     each block's switching as its own acceleration, u = (-beta_f xi_f / m_f,
     -M_m^-1 B xi_m) with m_f^-1 = (J M^-1 J^T)_ff, M_m^-1 = (J M^-1 J^T)_mm (module
     docstring of controllers.task); the null-space part of the acceleration is the
-    posture's, (I - Jbar J) a = (I - Jbar J) a_0."""
+    posture's, (I - J+ J) a = (I - J+ J) a_0 with J+ the minimum-norm right inverse."""
     model = ur5
     fid = frame_id(model.pin_model, "tool0")
     q, v = model.configuration(UR5_STATE[0]), np.array(UR5_STATE[1])
@@ -620,8 +620,8 @@ def test_hybrid_closed_loop_in_task_coordinates_on_ur5(ur5, depth):
     assert np.allclose(res.logs["s_task"][0], np.concatenate(([s_f], s_m)), rtol=1e-6)
     assert np.allclose(res.logs["xi_task"][0], np.concatenate(([xi_f], xi_m)), rtol=1e-6)
     assert np.allclose(actual, expected, rtol=1e-5, atol=1e-5 * np.abs(expected).max())
-    Jbar = Minv @ J.T @ np.linalg.inv(Linv)
-    N = np.eye(6) - Jbar @ J
+    Jpinv = np.linalg.pinv(J)  # the minimum-norm right inverse of the docstring
+    N = np.eye(6) - Jpinv @ J
     assert np.allclose(N @ a, N @ (-kd * v), rtol=1e-5, atol=1e-5)
 
 
@@ -714,11 +714,6 @@ def test_hybrid_panda_presses_and_draws(panda, panda_press):
     assert np.all(np.isfinite(res.v)) and np.abs(res.v[:, :7]).max() < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "HybridForceMotion's null-space posture is filtered by the dynamically consistent "
-    "projector I - Jbar J: through M^-1's coupling between the hand and the fingers it "
-    "holds the fingers' world position, not their joint positions, so the Panda's "
-    "finger joints (not in the task) slide out of their URDF range [0, 0.04] m"))
 def test_hybrid_panda_null_space_holds_the_fingers(panda, panda_press):
     res, _ = panda_press
     pos = np.array([panda.joint_positions(q) for q in res.q])
@@ -752,11 +747,6 @@ def test_task_space_force_on_joints_that_cannot_push_along_the_normal(scara):
         simulate(Plant(scara), law, q, np.zeros(4), 0.01, dt=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the rank check runs on the samples only, at RANK_TOLERANCE = 1e-6 on a squared "
-    "quantity: a SCARA driven to full stretch crosses q2 = 0 between two 1 ms samples "
-    "(q2 = 0.043 then -0.0009, normalised eigenvalue 1e-2 then 5e-6) and the run ends in "
-    "a SolverError of the implicit switch instead of a TaskSingularityError"))
 def test_path_through_a_singularity_is_named(scara):
     q0 = scara.configuration([0.0, 0.8, 0.0, 0.5])
     p0 = scara_tool(q0) - 0.005 * UP
