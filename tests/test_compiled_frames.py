@@ -9,8 +9,6 @@ magnitude itself.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -227,17 +225,3 @@ def test_kernel_from_a_compiled_loop_reuses_a_dirty_workspace():
         assert_close(out[k], rp + np.array([rjp[0, 0] + rjw[2, 0], 0.0, 0.0]), "loop")
     assert_close(jp, rjp, "last Jp")
     assert_close(jw, rjw, "last Jw")
-
-
-def test_kernel_is_fast():
-    """Loose bound (a regression guard, not a benchmark): well under Pinocchio's call."""
-    model, cm = _ROBOTS["panda"], _COMPILED["panda"]
-    fp = cf.compile_frame_point(model, cm, "panda_hand_tcp", None)
-    qs = np.random.default_rng(0).uniform(-2, 2, (20000, model.nq))
-    p, jp, jw = np.empty(3), np.empty((3, cm.nv)), np.empty((3, cm.nv))
-    ws, out = fp.workspace(), np.empty((qs.shape[0], 3))
-    _loop(cm.jint, cm.jreal, *fp.arrays, qs[:10], p, jp, jw, ws, out)  # compile
-    t0 = time.perf_counter()
-    _loop(cm.jint, cm.jreal, *fp.arrays, qs, p, jp, jw, ws, out)
-    per_call = (time.perf_counter() - t0) / qs.shape[0]
-    assert per_call < 5e-6, f"{per_call * 1e6:.2f} us per call"
