@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from scara_pin import dynamics
 from scara_pin.control import Law, LawState
+from scara_pin.engine import LoweredController, LoweredLaw
 from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel, positions_from_configuration, wrap_to_pi
 
@@ -261,6 +262,27 @@ class JointLaw(Law):
         a_ref, extra = self.command(t, q, v, state, log)
         return joint_torque(self.model.pin_model, state.data, q, v, state.a,
                             ((self.sel, a_ref, extra),), self.nv)
+
+    def lower_law(self) -> LoweredLaw | str:
+        """This law as arrays for the compiled engine (:mod:`scara_pin.engine`), or why not.
+
+        Returns
+        -------
+        LoweredLaw or str
+        """
+        return f"the law {type(self).__name__} is not compiled"
+
+    def lower(self) -> LoweredController | str:
+        """This law alone as a controller of the compiled engine, or why it cannot be.
+
+        Returns
+        -------
+        LoweredController or str
+        """
+        if self.model.has_continuous:
+            return "the controller's robot has a continuous joint"
+        law = self.lower_law()
+        return law if isinstance(law, str) else LoweredController(self.model, (law,))
 
     def write_log(self, log: dict, name: str, values: Any) -> None:
         """Write this law's joints' entries of a per-joint log channel.

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.control import LawState
+from scara_pin.engine import LAW_FORCE, LoweredLaw
 from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel
 
@@ -191,6 +192,18 @@ class IntegralSlidingModeForce(SlidingLaw):
         log["q_des"][self.sel] = self.d_desired
         log["f_des"][0] = self.f_desired
         return np.array([s]), a_ref, fc
+
+    def lower_law(self) -> LoweredLaw | str:
+        """The force law as arrays for the compiled engine (:mod:`scara_pin.engine`).
+
+        Returns
+        -------
+        LoweredLaw or str
+        """
+        params = np.array([self.mu[0], self.lam[0], self.beta[0], self.gamma, self.k,
+                           self.d0, self.f_desired,
+                           np.nan if self.s0 is None else self.s0, self.d_desired])
+        return self._lowered(LAW_FORCE, params, iq=self._iq)
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law and its gains.

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.control import LawState
+from scara_pin.engine import LAW_PD, LoweredLaw
 from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel
 
@@ -76,6 +77,19 @@ class ComputedTorquePD(JointLaw):
         sel = self.sel
         log["q_des"][sel] = qd
         return ad - self.kp * self.position_error(q, qd) - self.kd * (v[sel] - vd), None
+
+    def lower_law(self) -> LoweredLaw | str:
+        """The PD as arrays for the compiled engine (:mod:`scara_pin.engine`).
+
+        Returns
+        -------
+        LoweredLaw or str
+        """
+        traj = self.trajectory.lower()
+        if isinstance(traj, str):
+            return f"ComputedTorquePD: {traj} is not compiled"
+        return LoweredLaw(LAW_PD, np.asarray(self.joint_idx, dtype=np.int64),
+                          np.concatenate([self.kp, self.kd]), traj)
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description.

@@ -39,6 +39,7 @@ import numpy as np
 
 from scara_pin import dynamics
 from scara_pin.control import LawState
+from scara_pin.engine import SWITCH_BOUNDARY, SWITCH_SIGN, SWITCH_UNIT, LoweredLaw
 from scara_pin.errors import ModelError, ScaraPinError
 from scara_pin.model import RobotModel
 from scara_pin.setvalued import implicit_switch, solve_sgn_1d
@@ -203,6 +204,20 @@ class SlidingLaw(JointLaw):
         if implicit:  # the previous sample, the estimate and the solver's warm start
             self.state_shapes = {"t_last": (), "s_prev": (n,), "M_prev": (n, n),
                                  "xi_prev": (n,), "p_hat": (n,), "status": (n,)}
+
+    def _lowered(self, kind: int, params: np.ndarray, trajectory: Any = None,
+                 iq: int = -1) -> LoweredLaw | str:
+        """The law's arrays for the compiled engine (or why not)."""
+        traj = None
+        if trajectory is not None:
+            traj = trajectory.lower()
+            if isinstance(traj, str):
+                return f"{type(self).__name__}: {traj} is not compiled"
+        code = {"unit_vector": SWITCH_UNIT, "sign": SWITCH_SIGN,
+                "boundary_layer": SWITCH_BOUNDARY}[self.switching]
+        return LoweredLaw(kind, np.asarray(self.joint_idx, dtype=np.int64), params, traj,
+                          code, self.discretization == "implicit",
+                          self.disturbance_estimation, float(self.boundary_layer or 0.0), iq)
 
     @property
     def sample_time(self) -> float | None:

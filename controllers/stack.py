@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.control import Law, LawState
+from scara_pin.engine import LoweredController
 from scara_pin.errors import ModelError
 
 from .base import JointLaw, joint_torque
@@ -143,6 +144,23 @@ class Stack(Law):
         parts = [(c.sel, *c.command(t, q, v, cs, cl)) for c, cs, cl in
                  zip(self.controllers, state.children, views[0], strict=True)]
         return joint_torque(self.model.pin_model, state.data, q, v, state.a, parts, self.nv)
+
+    def lower(self) -> LoweredController | str:
+        """The stack as a controller of the compiled engine, or why it cannot be.
+
+        Returns
+        -------
+        LoweredController or str
+        """
+        if self.model.has_continuous:
+            return "the controller's robot has a continuous joint"
+        laws = []
+        for c in self.controllers:
+            law = c.lower_law()
+            if isinstance(law, str):
+                return law
+            laws.append(law)
+        return LoweredController(self.model, tuple(laws))
 
     def describe(self) -> list[dict[str, Any]]:
         """Descriptions of the stacked laws.

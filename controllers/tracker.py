@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.control import LawState
+from scara_pin.engine import LAW_SLIDING, LoweredLaw
 from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel
 
@@ -126,6 +127,16 @@ class SlidingModeTracker(SlidingLaw):
         a_ref = ad - self.mu * de - self.lam * s
         log["q_des"][sel] = qd
         return s, a_ref, None
+
+    def lower_law(self) -> LoweredLaw | str:
+        """The tracker as arrays for the compiled engine (:mod:`scara_pin.engine`).
+
+        Returns
+        -------
+        LoweredLaw or str
+        """
+        return self._lowered(LAW_SLIDING, np.concatenate([self.mu, self.lam, self.beta]),
+                             self.trajectory)
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law, its gains and trajectory.

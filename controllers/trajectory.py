@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.compiled import jit
+from scara_pin.engine import lowered_trajectory
 
 __all__ = ["Trajectory"]
 
@@ -33,6 +34,8 @@ class Trajectory:
     Use the constructors :meth:`sinusoids`, :meth:`constant` and :meth:`waypoints` for
     the usual cases.
     """
+
+    spline: Any = None  # the cubic spline of a waypoint trajectory
 
     def __init__(
         self,
@@ -186,8 +189,20 @@ class Trajectory:
         def acc(t: float) -> np.ndarray:
             return d2(t) if t0 <= t <= t1 else zero
 
-        return cls(pos, vel, acc, description={"type": "waypoints", "times": tt.tolist(),
+        traj = cls(pos, vel, acc, description={"type": "waypoints", "times": tt.tolist(),
                                                "positions": pp.tolist()})
+        traj.spline = spline
+        return traj
+
+    def lower(self) -> Any:
+        """The trajectory as arrays for the compiled engine, or why it cannot be.
+
+        Returns
+        -------
+        scara_pin.engine.LoweredTrajectory or str
+        """
+        return lowered_trajectory(self.description.get("type", "custom"), self.size,
+                                  self.description, self.spline)
 
 
 @jit

@@ -82,6 +82,7 @@ __all__ = [
     "compile_model",
     "crba",
     "crba_into",
+    "crba_nle_into",
     "gravity",
     "gravity_into",
     "ltl_into",
@@ -502,11 +503,14 @@ def _force_to_parent(ws, i, src, par, dst):  # pragma: no cover
 
 
 @jit
-def _rnea_core(jint, jreal, grav, armature, q, v, a, tau, ws, use_v, use_a, use_g):
+def _rnea_core(jint, jreal, grav, armature, q, v, a, tau, ws, use_v, use_a, use_g,
+               kin=True):
     # pragma: no cover - compiled
-    """RNEA with optional velocity, acceleration and gravity terms."""
+    """RNEA with optional velocity, acceleration and gravity terms (``kin`` False: the
+    joint placements of ``ws`` are already those of ``q``)."""
     nj = jint.shape[0]
-    _kinematics(jint, jreal, q, ws)
+    if kin:
+        _kinematics(jint, jreal, q, ws)
     for i in range(1, nj):
         par = jint[i, _J_PARENT]
         iv = jint[i, _J_IV]
@@ -801,6 +805,30 @@ def crba_into(jint, jreal, grav, armature, q, M, ws):  # pragma: no cover
     """
     _kinematics(jint, jreal, q, ws)
     _crba_core(jint, jreal, armature, M, ws)
+
+
+@jit
+def crba_nle_into(jint, jreal, grav, armature, q, v, M, nle, ws):  # pragma: no cover
+    """The mass matrix and the nonlinear effects at ``(q, v)`` at once (a kernel).
+
+    One kinematics pass serves both: the cost of :func:`crba_into` plus
+    :func:`nonlinear_effects_into` without the second pass.
+
+    Parameters
+    ----------
+    jint, jreal, grav, armature : ndarray
+        The model's arrays, ``CompiledModel.arrays``.
+    q, v : ndarray, shape (nv,)
+    M : ndarray, shape (nv, nv)
+        Output: as :func:`crba_into`.
+    nle : ndarray, shape (nv,)
+        Output: as :func:`nonlinear_effects_into`.
+    ws : ndarray, shape ``workspace_shape(njoints, nv)``
+        Workspace, overwritten.
+    """
+    _kinematics(jint, jreal, q, ws)
+    _crba_core(jint, jreal, armature, M, ws)
+    _rnea_core(jint, jreal, grav, armature, q, v, v, nle, ws, True, False, True, False)
 
 
 @jit

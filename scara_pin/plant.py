@@ -309,6 +309,21 @@ class BoundedNoise(Signal):
         frac = x - i
         return float((1.0 - frac) * self._knots[i] + frac * self._knots[i + 1])
 
+    def knots(self, count: int) -> np.ndarray:
+        """The first ``count`` knots of the signal (drawn as :meth:`__call__` draws them).
+
+        Parameters
+        ----------
+        count : int
+
+        Returns
+        -------
+        numpy.ndarray, shape (count,)
+            A copy.
+        """
+        self._ensure(int(count))
+        return self._knots[:int(count)].copy()
+
     def describe(self) -> dict[str, Any]:
         return {"type": "noise", "bound": self.bound, "seed": self.seed, "period": self.period}
 
@@ -429,6 +444,16 @@ class Plant:
     def pin_data(self) -> pin.Data:
         """The plant's own Pinocchio workspace (no other consumer uses it)."""
         return self._pin[1]
+
+    @property
+    def disturbance_signals(self) -> tuple[tuple[int, Callable[[float], float]], ...]:
+        """The disturbance as ``(velocity index, signal)`` pairs (empty for a callable)."""
+        return self._disturbance_signals
+
+    @property
+    def disturbance_function(self) -> Callable[[float], np.ndarray] | None:
+        """The disturbance given as one callable ``w(t)``, or None."""
+        return self._disturbance_fn
 
     @property
     def n_contacts(self) -> int:

@@ -170,6 +170,8 @@ class RunMetadata:
         Descriptions of the control laws (``describe()`` of each).
     discretization : str or None
         ``"explicit"`` or ``"implicit"`` (the label of a run in figures).
+    engine : str or None
+        ``"reference"`` or ``"compiled"``: the engine that ran it (:mod:`scara_pin.engine`).
     scenario_name : str or None
     seed : int or None
     scenario : dict or None
@@ -188,6 +190,7 @@ class RunMetadata:
     joint_kinds: dict[str, str] = field(default_factory=dict)
     controller: tuple[dict[str, Any], ...] = ()
     discretization: str | None = None
+    engine: str | None = None
     scenario_name: str | None = None
     seed: int | None = None
     scenario: dict[str, Any] | None = None
@@ -259,7 +262,7 @@ class RunMetadata:
             val = data.get(key) or {}
             _need(isinstance(val, dict), source, repr(key), "a mapping", val)
             kw[key] = dict(val)
-        for key in ("discretization", "scenario_name"):
+        for key in ("discretization", "engine", "scenario_name"):
             val = data.get(key)
             _need(val is None or isinstance(val, str), source, repr(key), "a string", val)
             kw[key] = val

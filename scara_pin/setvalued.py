@@ -27,9 +27,12 @@ from .errors import SolverError
 
 __all__ = [
     "coulomb_step",
+    "coulomb_step_ws",
     "implicit_switch",
+    "implicit_switch_kernel",
     "norm_kernel",
     "sgn_pivot",
+    "sgn_pivot_ws",
     "solve_norm",
     "solve_sgn",
     "solve_sgn_1d",
@@ -39,7 +42,7 @@ __all__ = [
 _XI_TOL = 1e-12
 
 
-
+@jit
 def solve_sgn_1d(m: float, b: float, c: float) -> tuple[float, float]:
     """Closed form of the scalar case ``m x + c xi = b``, ``xi in Sgn(x)``.
 
@@ -182,6 +185,71 @@ def solve_sgn_dual(
 
 
 @jit
+def _solve_small(A, b, x, n):  # pragma: no cover - compiled
+    """``x[:n] = A[:n, :n]^-1 b[:n]`` by Gaussian elimination with partial pivoting.
+
+    ``A`` and ``b`` are overwritten.  For the few unknowns of a set-valued step this is
+    several times faster than a LAPACK call from compiled code (no copy, no allocation).
+    """
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big, p = abs(A[i, k]), i
+        if p != k:
+            for j in range(k, n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            b[k], b[p] = b[p], b[k]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            f = A[i, k] * inv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+                b[i] -= f * b[k]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * x[j]
+        x[i] = acc / A[i, i]
+
+
+@jit
+def _cholesky(A, L, n):  # pragma: no cover - compiled
+    """Lower Cholesky factor of the SPD ``A[:n, :n]`` into ``L``; False if not SPD."""
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / d
+    return True
+
+
+@jit
+def _cholesky_solve(L, b, x, n):  # pragma: no cover - compiled
+    """``x = (L L^T)^-1 b`` (``x`` may be ``b``)."""
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * x[k]
+        x[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+
+
+@jit
 def sgn_pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - compiled
     """Block principal pivoting on (moving, stuck), compiled: the kernel of :func:`solve_sgn_dual`.
 
@@ -207,12 +275,38 @@ def sgn_pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - comp
         Pivots used, or -1 when the limit was reached.
     """
     n = u.shape[0]
+    return sgn_pivot_ws(u, W, active, status, x, xi, max_iter, np.empty(n, np.int64),
+                        np.empty(n, np.bool_), np.empty((n, n)), np.empty(n), np.empty(n))
+
+
+@jit
+def sgn_pivot_ws(u, W, active, status, x, xi, max_iter, stuck, act, A, r,
+                 sol):  # pragma: no cover - compiled
+    """:func:`sgn_pivot` with its workspace given (no allocation; for compiled loops).
+
+    Parameters
+    ----------
+    u, W, active, status, x, xi, max_iter
+        As :func:`sgn_pivot`.
+    stuck : numpy.ndarray of int64, shape (n,)
+    act : numpy.ndarray of bool, shape (n,)
+    A : numpy.ndarray, shape (n, n)
+    r, sol : numpy.ndarray, shape (n,)
+        Workspace, overwritten.
+
+    Returns
+    -------
+    int
+        Pivots used, or -1 when the limit was reached.
+    """
+    n = u.shape[0]
+    for i in range(n):  # a non-finite motion (a NaN torque) has no solution: say so
+        if not math.isfinite(u[i]):
+            return -1
     best = n + 1
     fails = 0
-    stuck = np.empty(n, np.int64)
     bound = 1.0 + _XI_TOL
     # a set-valued term so small that W_ii underflows to 0 is no term at all
-    act = np.empty(n, np.bool_)
     for i in range(n):
         act[i] = active[i] and W[i, i] > 0.0
     active = act
@@ -227,8 +321,6 @@ def sgn_pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - comp
             else:
                 xi[i] = 0.0
         if nz > 0:
-            A = np.empty((nz, nz))
-            r = np.empty(nz)
             for a in range(nz):
                 i = stuck[a]
                 acc = u[i]
@@ -240,7 +332,7 @@ def sgn_pivot(u, W, active, status, x, xi, max_iter):  # pragma: no cover - comp
             if nz == 1:
                 xi[stuck[0]] = r[0] / A[0, 0]
             else:
-                sol = np.linalg.solve(A, r)
+                _solve_small(A, r, sol, nz)
                 for a in range(nz):
                     xi[stuck[a]] = sol[a]
         for i in range(n):
@@ -347,24 +439,56 @@ def norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
     n = b.shape[0]
     w2 = 0.0
     for i in range(n):
+        if not math.isfinite(b[i]):
+            return -1
         w2 += (b[i] / c[i]) ** 2
     if w2 <= 1.0:
         for i in range(n):
             x[i] = 0.0
             xi[i] = b[i] / c[i]
         return 0
-    lo = 0.0
-    hi = math.sqrt(float(b @ b)) / np.linalg.eigvalsh(M)[0]
-    x0 = np.linalg.solve(M, b)
-    r = min(math.sqrt(float(x0 @ x0)), hi)
+    # Newton on the radius r = ||x||, x(r) = (M + C/r)^-1 b, bracketed by bisection: r lies
+    # in (0, ||b|| / lambda_min(M)]; ||M^-1||_2 <= trace(M^-1) = ||L^-1||_F^2 bounds it
+    L = np.empty((n, n))
     A = np.empty((n, n))
+    col = np.empty(n)
+    xr = np.empty(n)
+    dx = np.empty(n)
+    if not _cholesky(M, L, n):
+        return -1
+    tr = 0.0
+    for j in range(n):
+        for i in range(n):
+            col[i] = 1.0 if i == j else 0.0
+        for i in range(n):  # forward substitution: column j of L^-1
+            acc = col[i]
+            for k in range(i):
+                acc -= L[i, k] * col[k]
+            col[i] = acc / L[i, i]
+        for i in range(n):
+            tr += col[i] * col[i]
+    nb = 0.0
+    for i in range(n):
+        nb += b[i] * b[i]
+    lo = 0.0
+    hi = math.sqrt(nb) * tr
+    _cholesky_solve(L, b, xr, n)
+    nx0 = 0.0
+    for i in range(n):
+        nx0 += xr[i] * xr[i]
+    r = min(math.sqrt(nx0), hi)
     for it in range(max_iter):
         for i in range(n):
             for j in range(n):
                 A[i, j] = M[i, j]
             A[i, i] += c[i] / r
-        xr = np.linalg.solve(A, b)
-        nx = math.sqrt(float(xr @ xr))
+        if not _cholesky(A, L, n):
+            return -1
+        _cholesky_solve(L, b, xr, n)
+        nx = 0.0
+        for i in range(n):
+            nx += xr[i] * xr[i]
+        nx = math.sqrt(nx)
         phi = nx - r
         if abs(phi) <= tol * r:
             for i in range(n):
@@ -375,8 +499,13 @@ def norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
             lo = r
         else:
             hi = r
-        dx = np.linalg.solve(A, (c / (r * r)) * xr)
-        dphi = float(xr @ dx) / nx - 1.0
+        for i in range(n):
+            dx[i] = (c[i] / (r * r)) * xr[i]
+        _cholesky_solve(L, dx, dx, n)
+        dphi = 0.0
+        for i in range(n):
+            dphi += xr[i] * dx[i]
+        dphi = dphi / nx - 1.0
         r_new = r - phi / dphi if dphi != 0.0 else 0.5 * (lo + hi)
         if not (lo < r_new < hi):
             r_new = 0.5 * (lo + hi)
@@ -436,7 +565,7 @@ def implicit_switch(
         s_prev, M_prev, xi_prev, use_prev = s, M, xi, False
     else:
         (s_prev, M_prev, xi_prev), use_prev = prev, True
-    code = _implicit_kernel(np.ascontiguousarray(M_full), idx, s, s_prev, M_prev, xi_prev,
+    code = implicit_switch_kernel(np.ascontiguousarray(M_full), idx, s, s_prev, M_prev, xi_prev,
                             one_minus_Tlam, beta, float(T), use_prev, bool(unit_vector),
                             status, p_hat, M, xi)
     if code < 0:
@@ -445,8 +574,23 @@ def implicit_switch(
 
 
 @jit
-def _implicit_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_prev, unit,
-                     status, p_hat, M, xi):  # pragma: no cover - compiled
+def implicit_switch_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_prev,
+                           unit, status, p_hat, M, xi):  # pragma: no cover - compiled
+    """The kernel of :func:`implicit_switch`, callable from compiled code.
+
+    Parameters
+    ----------
+    M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_prev, unit, status, p_hat
+        As :func:`implicit_switch` (``a`` is ``1 - T lam``; ``use_prev`` says whether the
+        previous sample's ``s_prev, M_prev, xi_prev`` update the estimate ``p_hat``).
+    M, xi : numpy.ndarray
+        Written: the law's block of ``M_full`` and the multiplier.
+
+    Returns
+    -------
+    int
+        Iterations used, < 0 when the solve did not converge.
+    """
     n = s.shape[0]
     for i in range(n):
         for j in range(n):
@@ -506,14 +650,39 @@ def coulomb_step(v, a, Minv, alpha, h, active, status, v_next, fric,
         Pivots used, or -1 when the limit was reached.
     """
     n = v.shape[0]
-    u = np.empty(n)
-    W = np.empty((n, n))
+    return coulomb_step_ws(v, a, Minv, alpha, h, active, status, v_next, fric, max_iter,
+                           np.empty((n, n)), np.empty((4, n)), np.empty(n, np.int64),
+                           np.empty(n, np.bool_), np.empty((n, n)))
+
+
+@jit
+def coulomb_step_ws(v, a, Minv, alpha, h, active, status, v_next, fric, max_iter, W, vec,
+                    stuck, act, A):  # pragma: no cover - compiled
+    """:func:`coulomb_step` with its workspace given (no allocation; for compiled loops).
+
+    Parameters
+    ----------
+    v, a, Minv, alpha, h, active, status, v_next, fric, max_iter
+        As :func:`coulomb_step`.
+    W, A : numpy.ndarray, shape (n, n)
+    vec : numpy.ndarray, shape (4, n)
+    stuck : numpy.ndarray of int64, shape (n,)
+    act : numpy.ndarray of bool, shape (n,)
+        Workspace, overwritten.
+
+    Returns
+    -------
+    int
+        Pivots used, or -1 when the limit was reached.
+    """
+    n = v.shape[0]
+    u, xi = vec[0], vec[1]
     for i in range(n):
         u[i] = v[i] + h * a[i]
         for j in range(n):
             W[i, j] = Minv[i, j] * (h * alpha[j])
-    xi = np.empty(n)
-    it = sgn_pivot(u, W, active, status, v_next, xi, max_iter)
+    it = sgn_pivot_ws(u, W, active, status, v_next, xi, max_iter, stuck, act, A, vec[2],
+                      vec[3])
     for i in range(n):
         fric[i] = alpha[i] * xi[i]
     return it

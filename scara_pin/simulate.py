@@ -11,7 +11,15 @@ from typing import Any
 import numpy as np
 
 from .control import Controller, Law, check_controller, resolve_period
-from .errors import ResourceError, ShapeError, SimulationDiverged, SolverError, StepSizeError
+from .engine import ENGINES, EngineUnsupported, compiled_support, pack_run, run_loop
+from .errors import (
+    ResourceError,
+    ScaraPinError,
+    ShapeError,
+    SimulationDiverged,
+    SolverError,
+    StepSizeError,
+)
 from .plant import Plant
 from .results import RobotInfo, RunMetadata, SimResult
 
@@ -106,6 +114,7 @@ def simulate(
     callback: Callable[[int, float, np.ndarray, np.ndarray], None] | None = None,
     record_every: int = 1,
     memory_limit: float | None = None,
+    engine: str = "reference",
 ) -> SimResult:
     """Simulate ``plant`` under ``controller`` from ``(q0, v0)`` until ``t_final``.
 
@@ -148,6 +157,12 @@ def simulate(
         Largest size of the result's arrays [bytes]; default half of the memory available
         when the run starts.  A run that would need more is refused before it starts
         (:func:`result_bytes` tells the size).
+    engine : {"reference", "compiled", "auto"}, optional
+        The Python loop around Pinocchio (default, the definition of the scheme), the
+        same scheme as one compiled loop (:mod:`scara_pin.engine`; ``callback`` and the
+        progress bar are not available there), or compiled where the plant and the
+        controller are supported and the reference otherwise.  The result's
+        ``metadata.engine`` says which ran.
 
     Returns
     -------
@@ -216,6 +231,16 @@ def simulate(
             "shorten the run or raise memory_limit",
             needed=need, limit=limit, steps=n_steps,
         )
+    if engine not in ENGINES:
+        raise ScaraPinError(f"engine={engine!r}; expected one of {list(ENGINES)}")
+    if engine != "reference":
+        reason = ("a callback is called every step" if callback is not None
+                  else compiled_support(plant, controller))
+        if reason is None:
+            return _simulate_compiled(plant, controller, q, v, t0, t_final, dt, period,
+                                      ratio, n_steps, every, N, lo_far, hi_far)
+        if engine == "compiled":
+            raise EngineUnsupported(f"engine='compiled' cannot run this: {reason}")
     T_REC = np.empty(N)
     Q = np.empty((N, nq))
     V = np.empty((N, nv))
@@ -320,6 +345,68 @@ def simulate(
     )
 
 
+_LOG_SLOTS = ("q_des", "s", "xi", "f_des")
+
+
+def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarray,
+                       t0: float, t_final: float, dt: float, period: float, ratio: int,
+                       n_steps: int, every: int, N: int, lo_far: np.ndarray,
+                       hi_far: np.ndarray) -> SimResult:
+    """:func:`simulate` on the compiled engine (same arguments, already checked)."""
+    model = plant.model
+    nq, nv, nc = model.nq, model.nv, plant.n_contacts
+    lowered = controller.lower()
+    args, n_fdes = pack_run(plant, lowered, period, t_final)
+    declared = controller.new_log()
+    unknown = [name for name in declared if name not in _LOG_SLOTS]
+    if unknown:
+        raise EngineUnsupported(f"engine='compiled': log channels {unknown} are not compiled")
+    T_REC = np.empty(N)
+    Q = np.empty((N, nq))
+    V = np.empty((N, nv))
+    TAU = np.empty((N, nv))
+    FC = np.zeros((N, nc))
+    FR = np.empty((N, nv))
+    W = np.empty((N, nv))
+    widths = {"q_des": nv, "s": nv, "xi": nv, "f_des": n_fdes}
+    logs = {name: np.full((N, widths[name]) if name in declared else (N, 0), np.nan)
+            for name in _LOG_SLOTS}
+    rows = {name: np.full(widths[name], np.nan) for name in _LOG_SLOTS}
+    tau = np.zeros(nv)
+    code, k, r = run_loop(*args, q, v, tau, float(t0), float(dt), int(n_steps), int(ratio),
+                          int(every), lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W,
+                          logs["q_des"], logs["s"], logs["xi"], logs["f_des"],
+                          rows["q_des"], rows["s"], rows["xi"], rows["f_des"])
+    logs = {name: logs[name] for name in declared}
+    meta = _metadata(plant, dt, ratio, t0, t_final).replace(engine="compiled")
+    names = model.joint_names
+    if code == 0:
+        return SimResult(t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR,
+                         disturbance=W, logs=logs, joint_names=names, success=True,
+                         message=f"reached t_final={t_final!r}", metadata=meta)
+    if code == 3:
+        raise SolverError(f"implicit switching solve did not converge at t={t0 + dt * k:.6g} s")
+    t_sample = t0 + dt * (k - k % ratio)
+    if not np.all(np.isfinite(tau)):
+        j = int(np.flatnonzero(~np.isfinite(tau))[0])
+        msg, joint, t_bad = (f"simulation diverged at t={t_sample:.6g} s: the controller "
+                             f"returned tau[{j}] = {tau[j]} for joint '{names[j]}'",
+                             names[j], t_sample)
+    elif code == 1:
+        t_bad = t0 + dt * k
+        msg, joint = (f"simulation diverged at t={t_bad:.6g} s: the plant's step failed "
+                      f"(friction solver did not converge in {10 * nv + 20} pivots at "
+                      f"q={q})"), names[0]
+    else:
+        t_bad = t0 + dt * (k + 1)
+        msg, joint = _divergence(q, v, lo_far, hi_far, model, t_bad)
+    partial = SimResult(
+        t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r], friction=FR[:r],
+        disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()}, joint_names=names,
+        success=False, message=msg, metadata=meta)
+    raise SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
+
+
 def result_bytes(rows: int, nq: int, nv: int, nc: int,
                  log_shapes: Mapping[str, tuple[int, ...]]) -> int:
     """Size of a result's arrays [bytes]: what :func:`simulate` will hold in memory.
@@ -389,4 +476,5 @@ def _metadata(plant: Plant, dt: float, ratio: int, t0: float, t_final: float) ->
         friction={"alpha": plant.alpha.tolist(), "viscous": plant.viscous.tolist(),
                   "sources": plant.friction_sources},
         joint_kinds=model.joint_kinds,
+        engine="reference",
     )
