@@ -24,6 +24,7 @@ from .build import build
 from .replay_run import replay_run
 from .runner import bounds_of, run_scenario, sliding_report
 from .scenario import load_scenario
+from .setlang import engine_sets
 from .sweep import sweep_main
 
 __all__ = ["Terminated", "main"]
@@ -78,6 +79,14 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="do not write the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     _add_memory_option(p)
+    _add_engine_option(p)
+
+
+def _add_engine_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--engine", choices=["auto", "compiled", "reference"], default=None,
+                   help="the compiled closed loop, the Python loop around Pinocchio, or "
+                        "compiled where the scenario allows (default: the scenario's "
+                        "'engine', auto)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -176,7 +185,9 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--seed", type=int, default=0, help="seed of the sampling")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_memory_option(sweep)
+    _add_engine_option(sweep)
     return parser
+
 
 
 def _paper_sets(args: argparse.Namespace) -> list[str]:
@@ -194,7 +205,7 @@ def _paper_sets(args: argparse.Namespace) -> list[str]:
         sets.append(f"control_period={max(args.dt, 1e-3)!r}")
     if args.duration is not None:
         sets.append(f"duration={args.duration!r}")
-    return [*sets, *args.set]
+    return [*sets, *args.set, *engine_sets(args)]
 
 
 def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
@@ -207,6 +218,9 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
     for warning in out.summary.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
+    if not args.quiet:
+        why = out.summary.get("engine_reason")
+        print(f"engine: {out.summary.get('engine')}" + (f" ({why})" if why else ""))
     if not args.quiet:
         print(summary_table(_display(out.summary)))
         failing = [c["name"] for c in out.summary["sliding_conditions"]["checks"]
@@ -288,7 +302,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "paper":
             return _do_run("paper", _paper_sets(args), args)
         if args.command == "run":
-            return _do_run(args.scenario, list(args.set), args)
+            return _do_run(args.scenario, [*args.set, *engine_sets(args)], args)
         if args.command == "check-gains":
             return _do_check_gains(args)
         if args.command == "replay":

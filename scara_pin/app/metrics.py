@@ -6,6 +6,7 @@ from the scenario's tolerances (``[objectives]``); a sweep's report only reads i
 
 from __future__ import annotations
 
+import functools
 import math
 import platform
 from typing import Any
@@ -38,7 +39,13 @@ def versions() -> dict[str, str]:
     Returns
     -------
     dict of str to str
+        A new dict (read once per process: the installed versions do not change).
     """
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str]:
     import importlib.metadata as md
 
     out = {"python": platform.python_version()}

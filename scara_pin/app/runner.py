@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.controllers import check_sliding_conditions
+from scara_pin.engine import compiled_support
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text, default_mode
 from scara_pin.plant import Plant
@@ -122,6 +123,7 @@ def simulate_scenario(
     discretization: str | None = None,
     progress: bool | None = None,
     memory_limit: float | None = None,
+    engine: str | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -137,6 +139,9 @@ def simulate_scenario(
     memory_limit : float, optional
         Largest size of the result [bytes] (default: half the available memory); a larger
         run is refused before it starts, naming the keys to change (:func:`check_memory`).
+    engine : {"auto", "compiled", "reference"}, optional
+        Overrides the scenario's ``engine``.  With ``"auto"``, the reason the compiled
+        engine cannot run the scenario is in ``summary["engine_reason"]``.
 
     Returns
     -------
@@ -149,10 +154,13 @@ def simulate_scenario(
     disc = discretization or scenario.controller.discretization
     A, B = bounds_of(scenario, built.plant)
     report = sliding_report(built, A, B)
+    choice = engine or scenario.engine
+    reason = compiled_support(built.plant, built.controller) if choice != "reference" else None
     start = time.perf_counter()
     result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
                       dt=scenario.dt, control_period=built.control_period, progress=progress,
-                      record_every=scenario.record_every, memory_limit=math.inf)
+                      record_every=scenario.record_every, memory_limit=math.inf,
+                      engine=choice)
     wall = time.perf_counter() - start
     result.metadata = result.metadata.replace(
         scenario=scenario.to_dict(),
@@ -172,6 +180,9 @@ def simulate_scenario(
     diff = _mismatch(scenario)
     if diff:
         summary["model_mismatch"] = diff
+    summary["engine"] = result.metadata.engine
+    summary["engine_reason"] = reason if result.metadata.engine == "reference" and (
+        choice == "auto") else None
     summary["plant_friction"] = friction_provenance(built.plant)
     summary["warnings"] = list(built.warnings)
     return result, summary, built

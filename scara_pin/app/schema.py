@@ -456,6 +456,9 @@ class Scenario(_Strict):
     """A whole scenario (see the module docstring); ``Scenario.model_fields`` lists keys.
 
     ``record_every`` keeps every k-th plant step in the result (1: all), for long runs.
+    ``engine``: ``"compiled"`` (one compiled loop, :mod:`scara_pin.engine`),
+    ``"reference"`` (the Python loop around Pinocchio) or ``"auto"`` (compiled where every
+    part of the scenario is supported, else the reference, saying why).
     """
 
     name: str
@@ -471,6 +474,7 @@ class Scenario(_Strict):
     bounds: BoundsSpec = BoundsSpec()
     objectives: ObjectivesSpec = ObjectivesSpec()
     record_every: Annotated[int, AfterValidator(_at_least_one)] = 1
+    engine: Literal["auto", "compiled", "reference"] = "auto"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form.

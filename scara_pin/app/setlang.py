@@ -13,7 +13,7 @@ from typing import Any
 
 from scara_pin.errors import ScenarioError
 
-__all__ = ["apply_set", "parse_value"]
+__all__ = ["apply_set", "engine_sets", "parse_value"]
 
 
 def parse_value(text: str) -> Any:
@@ -90,3 +90,18 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     else:
         raise ScenarioError(f"--set {key}: '{parts[-2]}' is a value, not a table")
     return out
+
+
+def engine_sets(args: Any) -> list[str]:
+    """``--engine`` as a ``--set`` assignment (none without the option).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (``args.engine`` may be missing).
+
+    Returns
+    -------
+    list of str
+    """
+    return [f'engine="{args.engine}"'] if getattr(args, "engine", None) else []

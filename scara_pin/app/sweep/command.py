@@ -13,6 +13,7 @@ from typing import Any
 
 from scara_pin.errors import ScaraPinError, ScenarioError
 
+from ..setlang import engine_sets
 from .plan import SweepPlan, parse_vary, plan_sweep
 from .report import sweep_report
 from .run import run_sweep
@@ -87,7 +88,8 @@ def sweep_main(args: Any) -> int:
     vary = [parse_vary(v) for v in args.vary]
     if not vary:
         raise ScenarioError("sweep needs at least one --vary KEY=DIST")
-    plan = plan_sweep(args.scenario, vary, samples=args.samples, seed=args.seed, sets=args.set)
+    plan = plan_sweep(args.scenario, vary, samples=args.samples, seed=args.seed,
+                      sets=[*args.set, *engine_sets(args)])
     out = Path(args.out) if args.out else default_out(plan)
     if (out / "plan.json").is_file() and (out / "plan.json").read_text() == plan.to_json():
         sys.stderr.write(f"scara-pin: resuming the sweep in {out}\n")

@@ -33,7 +33,7 @@ from ..scenario import load_scenario
 from .outputs import write_outputs
 from .plan import SweepPlan, check_sweep_memory, toml_value
 
-__all__ = ["run_sample", "run_sweep"]
+__all__ = ["run_batch", "run_sample", "run_sweep"]
 
 #: How often a worker checks that its sweep process is still alive [s].
 _PARENT_POLL = 0.5
@@ -110,6 +110,39 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
     row.update(_flatten(summary))
 
     return json.loads(json.dumps(row, default=json_default))  # plain types only
+
+
+def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping[str, Any]],
+              memory_limit: float | None = None) -> list[dict]:
+    """Run several samples of a sweep in this process, one after the other.
+
+    A sweep hands each worker process batches of samples rather than one sample at a time
+    (fewer round trips, and the compiled engine's kernels stay loaded).  Each sample is
+    :func:`run_sample`: a failed or diverged sample is a row like the others, and a row
+    depends only on its sample (its seed and values), not on the batch it ran in.
+
+    Parameters
+    ----------
+    scenario_path : str
+    sets : sequence of str
+        Fixed assignments.
+    samples : sequence of mapping
+        ``{"index", "seed", "values"}`` of each sample.
+    memory_limit : float, optional
+        Largest result of one sample [bytes].
+
+    Returns
+    -------
+    list of dict
+        The rows, in the order of ``samples``.
+    """
+    return [run_sample(scenario_path, sets, s, memory_limit) for s in samples]
+
+
+def _batches(todo: Sequence[dict], workers: int) -> list[list[dict]]:
+    """Consecutive batches: about four per worker, at most 32 samples each."""
+    size = max(1, min(32, len(todo) // (4 * max(workers, 1))))
+    return [list(todo[i:i + size]) for i in range(0, len(todo), size)]
 
 
 # ---------------------------------------------------------------- the workers
@@ -275,15 +308,16 @@ def run_sweep(
         futures: list[cf.Future] = []
         try:
             with open(log, "a", encoding="utf-8") as fh:
-                futures = [executor.submit(run_sample, plan.scenario_path, plan.sets, s,
-                                           per_sample) for s in todo]
+                n_workers = _local_workers(workers) if own and not scheduler else 8
+                futures = [executor.submit(run_batch, plan.scenario_path, plan.sets, batch,
+                                           per_sample) for batch in _batches(todo, n_workers)]
                 for fut in cf.as_completed(futures):
-                    row = fut.result()
-                    fh.write(json.dumps(row) + "\n")
+                    for row in fut.result():
+                        fh.write(json.dumps(row) + "\n")
+                        done[row["index"]] = row
                     fh.flush()
-                    done[row["index"]] = row
                     if bar is not None:
-                        bar.update(1)
+                        bar.update(len(fut.result()))
         except cf.BrokenExecutor:
             if own and client is None:
                 _stop_local_workers(executor, before)
