@@ -13,14 +13,15 @@ r"""The compiled closed loop: plant, laws, trajectories and recording in one num
   with the reason (:func:`compiled_support`).
 
 What the compiled engine supports: robots of revolute and prismatic joints (no
-continuous joint), Coulomb friction, viscous damping, joint springs, disturbances made of
+continuous joint), Coulomb friction, viscous damping, joint springs and frame contacts
+(:mod:`scara_pin.compiled_frames`), disturbances made of
 :class:`~scara_pin.plant.Sinusoid`, :class:`~scara_pin.plant.Constant` and
 :class:`~scara_pin.plant.BoundedNoise`, and controllers that *lower* themselves to a
 :class:`LoweredController` (the sliding-mode tracker, the integral force law, the
 computed-torque PD and the hold law of :mod:`scara_pin.controllers`, alone or stacked;
 explicit or implicit; sign, unit vector or boundary layer; the one-sample estimate; the
-sinusoid, constant and waypoint trajectories).  Everything else (frame contacts,
-task-space laws, a callable controller or disturbance) runs on the reference engine.
+sinusoid, constant and waypoint trajectories).  Everything else (the task-space laws, a
+callable controller or disturbance, continuous joints) runs on the reference engine.
 
 The kernels are compiled on first use and cached on disk (numba ``cache=True``): the first
 run after an install pays the compilation once (about 30 s here), later processes load it.
@@ -44,9 +45,10 @@ from .compiled_dynamics import (
     rnea_into,
     unsupported_reason,
 )
+from .compiled_frames import compile_frame_point, point_kinematics_into
 from .errors import ScaraPinError
 from .model import RobotModel
-from .plant import BoundedNoise, Constant, Plant, Sinusoid, UnilateralSpring
+from .plant import BoundedNoise, Constant, FrameContact, Plant, Sinusoid, UnilateralSpring
 from .setvalued import coulomb_step_ws, implicit_switch_kernel, solve_sgn_1d
 
 __all__ = [
@@ -197,8 +199,8 @@ def compiled_support(plant: Plant, controller: Any) -> str | None:
     reason = unsupported_reason(plant.model.pin_model)
     if reason is not None:
         return f"the plant's robot: {reason}"
-    if any(not isinstance(c, UnilateralSpring) for c in plant.contacts):
-        return "frame contacts are not compiled yet"
+    if any(not isinstance(c, UnilateralSpring | FrameContact) for c in plant.contacts):
+        return "a contact that is neither a joint spring nor a frame contact"
     if plant.disturbance_function is not None:
         return "the disturbance is a Python callable w(t)"
     for _, sig in plant.disturbance_signals:
@@ -241,9 +243,23 @@ def pack_run(plant: Plant, lowered: LoweredController, period: float,
     pm = compile_model(plant.model.pin_model)
     cm = compile_model(lowered.model.pin_model)
     nv = plant.model.nv
-    springs = np.array([[plant.model.pin_model.joints[
-        plant.model.pin_model.getJointId(c.joint)].idx_q, plant.model.joint_index(c.joint),
-        c.k, c.d0] for c in plant.contacts], dtype=float).reshape(-1, 4)
+    pin_model = plant.model.pin_model
+    springs = np.array([[col, pin_model.joints[pin_model.getJointId(c.joint)].idx_q,
+                         plant.model.joint_index(c.joint), c.k, c.d0]
+                        for col, c in enumerate(plant.contacts)
+                        if isinstance(c, UnilateralSpring)], dtype=float).reshape(-1, 5)
+    fc_int, fc_real, fc_path = [], [], []
+    for col, c in enumerate(plant.contacts):
+        if isinstance(c, FrameContact):
+            fp = compile_frame_point(pin_model, pm, c.frame, c.offset)
+            path, freal = fp.arrays
+            fc_int.append((col, len(fc_path), len(path)))
+            fc_path += [int(j) for j in path]
+            fc_real.append([*freal, *c.plane_point, *c.normal, c.k, c.damping])
+    frames = (np.array(fc_int, dtype=np.int64).reshape(-1, 3),
+              np.array(fc_real, dtype=float).reshape(-1, 11),
+              np.array(fc_path, dtype=np.int64),
+              np.zeros((max([1, *(n for _, _, n in fc_int)]), 6)))
     sig = _signal_rows(plant, t_final)
     if isinstance(sig, str):
         raise EngineUnsupported(sig)
@@ -276,7 +292,7 @@ def pack_run(plant: Plant, lowered: LoweredController, period: float,
         *pm.arrays, pm.workspace(), *cm.arrays, cm.workspace(),
         plant.alpha.copy(), plant.viscous.copy(), (plant.alpha > 0.0).copy(),
         bool(np.any(plant.alpha > 0.0)), bool(np.any(plant.viscous > 0.0)), springs,
-        sig_rows, sig_pool,
+        *frames, sig_rows, sig_pool,
         np.array(table, dtype=np.int64).reshape(-1, _LAW_COLS), lf,
         np.array(jpool, dtype=np.int64), np.array(ppool, dtype=float),
         np.array(tpool, dtype=float), state, float(period),
@@ -360,7 +376,7 @@ def _trajectory(kind, n, off, pieces, pool, t, qd, vd, ad):  # pragma: no cover
 @jit
 def _sample(t, q, v, cj, cr, cg, ca, cws, table, lf, jpool, ppool, tpool, st, T,
             a, extra, rnea, M, tau, row_qdes, row_s, row_xi, row_fdes, buf,
-            same, Mp, nle):  # pragma: no cover - compiled
+            same, Mp, nle, Mwork):  # pragma: no cover - compiled
     """One controller sample: every law's command, one RNEA; -1 if a solve failed.
 
     With ``same`` (the controller's model is the plant's), ``Mp`` and ``nle`` are the
@@ -462,7 +478,7 @@ def _sample(t, q, v, cj, cr, cg, ca, cws, table, lf, jpool, ppool, tpool, st, T,
                 M_prev[0, 0] = m
                 xi_prev[0] = xi[0]
             else:
-                Mb = np.empty((n, n))
+                Mb = Mwork[:n, :n]
                 idx = jpool[jo:jo + n]
                 use = est and has_prev
                 code = implicit_switch_kernel(M, idx, s, s_prev, M_prev, xi_prev, om, beta,
@@ -515,7 +531,8 @@ def _sample(t, q, v, cj, cr, cg, ca, cws, table, lf, jpool, ppool, tpool, st, T,
 
 @jit
 def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
-             has_coulomb, has_viscous, springs, sig_rows, sig_pool, table, lf, jpool, ppool,
+             has_coulomb, has_viscous, springs, fc_int, fc_real, fc_path, fws, sig_rows,
+             sig_pool, table, lf, jpool, ppool,
              tpool, st, T, max_pivots, same, q, v, tau, t0, dt, n_steps, ratio, every, lo_far,
              hi_far, T_REC, Q, V, TAU, FC, FR, W, L_QDES, L_S, L_XI, L_FDES, row_qdes, row_s,
              row_xi, row_fdes):  # pragma: no cover - compiled
@@ -536,8 +553,12 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
         Rows written.
     """
     nv = v.shape[0]
-    nc = springs.shape[0]
+    nc = FC.shape[1]
     tau[:] = 0.0
+    fp_p = np.empty(3)
+    fp_Jp = np.empty((3, nv))
+    fp_Jw = np.empty((3, nv))
+    fp_Jn = np.zeros((fc_int.shape[0], nv))
     fric = np.zeros(nv)
     w = np.zeros(nv)
     ext = np.empty(nv)
@@ -552,6 +573,7 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
     rnea = np.empty(nv)
     M = np.empty((nv, nv))
     Mp = np.empty((nv, nv))
+    Mwork = np.empty((nv, nv))
     L = np.empty((nv, nv))
     nle = np.empty(nv)
     unit = np.empty(nv)
@@ -571,7 +593,7 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
         if k % ratio == 0:
             if _sample(t, q, v, cj, cr, cg, ca, cws, table, lf, jpool, ppool, tpool, st, T,
                        a, extra, rnea, M, tau, row_qdes, row_s, row_xi, row_fdes, buf,
-                       same, Mp, nle) < 0:
+                       same, Mp, nle, Mwork) < 0:
                 return 3, k, r
         keep = k % every == 0 or k == n_steps
         if keep:
@@ -588,10 +610,30 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
                 L_FDES[r] = row_fdes
         # the plant's forces at (t, q, v)
         _disturbance(sig_rows, sig_pool, t, w)
-        for c in range(nc):
-            iq = int(springs[c, 0])
-            contact[c] = springs[c, 2] * (q[iq] - springs[c, 3]) if q[iq] >= springs[c, 3] \
-                else 0.0
+        for c in range(springs.shape[0]):
+            iq = int(springs[c, 1])
+            contact[int(springs[c, 0])] = springs[c, 3] * (q[iq] - springs[c, 4]) \
+                if q[iq] >= springs[c, 4] else 0.0
+        for c in range(fc_int.shape[0]):  # a frame point against a plane, J_p^T n f
+            fcol, off, length = fc_int[c, 0], fc_int[c, 1], fc_int[c, 2]
+            point_kinematics_into(pj, pr, fc_path[off:off + length], fc_real[c, 0:3], q,
+                                  fp_p, fp_Jp, fp_Jw, fws)
+            depth = 0.0
+            for i in range(3):
+                depth += fc_real[c, 6 + i] * (fc_real[c, 3 + i] - fp_p[i])
+            f = 0.0
+            if depth > 0.0:
+                rate = 0.0
+                for j in range(nv):
+                    jn = 0.0
+                    for i in range(3):
+                        jn += fc_real[c, 6 + i] * fp_Jp[i, j]
+                    fp_Jn[c, j] = jn
+                    rate += jn * v[j]
+                f = fc_real[c, 9] * depth
+                if fc_real[c, 10] > 0.0:
+                    f = max(0.0, f - fc_real[c, 10] * rate)
+            contact[fcol] = f
         if k == n_steps:
             FR[r] = fric
             W[r] = w
@@ -601,8 +643,13 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
             break
         for i in range(nv):
             ext[i] = tau[i] + w[i]
-        for c in range(nc):
-            ext[int(springs[c, 1])] -= contact[c]
+        for c in range(springs.shape[0]):
+            ext[int(springs[c, 2])] -= contact[int(springs[c, 0])]
+        for c in range(fc_int.shape[0]):
+            f = contact[fc_int[c, 0]]
+            if f != 0.0:
+                for j in range(nv):
+                    ext[j] += fp_Jn[c, j] * f
         if has_viscous:
             for i in range(nv):
                 ext[i] -= viscous[i] * v[i]

@@ -601,15 +601,14 @@ def implicit_switch_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, 
             for j in range(n):
                 acc += M_prev[i, j] * (s[j] - a[j] * s_prev[j])
             p_hat[i] = acc / T + beta[i] * xi_prev[i]
-    b = np.empty(n)
-    c = np.empty(n)
+    work = np.empty((3, n))
+    b, c, x = work[0], work[1], work[2]
     for i in range(n):
         acc = 0.0
         for j in range(n):
             acc += M[i, j] * a[j] * s[j]
         b[i] = acc + T * p_hat[i]
         c[i] = T * beta[i]
-    x = np.empty(n)
     if unit:
         return norm_kernel(M, b, c, x, xi, 1e-14, 100)
     return _sgn_kernel(M, b, c, status, x, xi, 10 * n + 20)

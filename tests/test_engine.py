@@ -151,13 +151,13 @@ def test_divergence_is_reported_like_the_reference():
 
 
 def test_unsupported_parts_fall_back_with_the_reason():
-    """Frame contacts, task-space laws, a callable controller: auto runs the reference
-    and says why; compiled refuses in one line."""
+    """Task-space laws, a callable controller: auto runs the reference and says why;
+    compiled refuses in one line."""
     scenario, path = load_scenario(str(ROOT / "examples" / "ur5_press.toml"),
                                    ["duration=0.01"])
     _, summary, _ = simulate_scenario(scenario, path.parent, progress=False)
     assert summary["engine"] == "reference"
-    assert "frame contacts" in summary["engine_reason"]
+    assert "HybridForceMotion is not compiled" in summary["engine_reason"]
     b = build(load_scenario("paper")[0])
     assert "does not lower" in compiled_support(b.plant, lambda t, q, v: np.zeros(4))
     with pytest.raises(EngineUnsupported, match="engine='compiled' cannot run this"):
@@ -200,3 +200,16 @@ def test_same_arrays_in_threads_and_batches():
     strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in batch]
     assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in single]
     assert all(r["engine"] == "compiled" for r in batch)
+
+
+def test_frame_contact_plant_agrees():
+    """The paper's spring as a frame contact (paper_task_space's plant) under the paper's
+    joint-space laws: compiled, with the contact force J_p^T n f, as the reference."""
+    task, path = load_scenario("paper_task_space", ["duration=2.0"])
+    joint, _ = load_scenario("paper", ["duration=2.0"])
+    plant = build(task, path.parent).plant
+    b = build(joint, path.parent)
+    assert compiled_support(plant, b.controller) is None
+    ref, comp = _pair(plant, b.controller, b.q0, b.v0, 2.0, dt=1e-3, control_period=1e-3)
+    assert np.max(ref.contact_force) > 1.0
+    _close(ref, comp, 1e-8)
