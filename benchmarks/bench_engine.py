@@ -185,15 +185,18 @@ def _spin(n: int) -> float:
     return acc
 
 
-def python_scaling(n: int = 6_000_000, tasks: int = 8) -> float:
-    """How much faster 2 processes run a pure-Python load than 1."""
+def python_scaling(n: int = 40_000_000, tasks: int = 8, repeats: int = 3) -> float:
+    """How much faster 2 processes run a pure-Python load than 1 (best of ``repeats``)."""
     walls = []
     for w in (1, 2):
         with cf.ProcessPoolExecutor(w, mp_context=mp.get_context("spawn")) as ex:
             list(ex.map(_spin, [1000] * w))
-            t0 = time.perf_counter()
-            list(ex.map(_spin, [n // tasks] * tasks))
-            walls.append(time.perf_counter() - t0)
+            best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                list(ex.map(_spin, [n // tasks] * tasks))
+                best = min(best, time.perf_counter() - t0)
+            walls.append(best)
     return walls[0] / walls[1]
 
 

@@ -16,7 +16,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import bench_accuracy, bench_press, bench_speed, bench_sweep
+from benchmarks import bench_accuracy, bench_engine, bench_press, bench_speed, bench_sweep
 from benchmarks._common import machine_lines, side_by_side, status, write_json
 
 
@@ -43,17 +43,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         accuracy = bench_accuracy.run(t_final=2.0, skip_100k=True, progress=progress)
         sweep = bench_sweep.run(samples=4, duration=1.0)
         press = bench_press.run(duration=2.0)
+        engine = bench_engine.run(quick=True)
     else:
         speed = bench_speed.run(detail=detail)
         accuracy = bench_accuracy.run(skip_100k=args.skip_100k, progress=progress)
         sweep = bench_sweep.run()
         press = bench_press.run()
+        engine = bench_engine.run()
     speed["quick"] = accuracy["quick"] = bool(args.quick)
     suffix = "_quick" if args.quick else ""  # a smoke test never overwrites real figures
     paths = [write_json(f"speed{suffix}.json", speed, args.out),
              write_json(f"accuracy{suffix}.json", accuracy, args.out),
              write_json(f"sweep{suffix}.json", sweep, args.out),
-             write_json(f"press{suffix}.json", press, args.out)]
+             write_json(f"press{suffix}.json", press, args.out),
+             write_json(f"engine{suffix}.json", engine, args.out)]
     status(f"benchmarks: done in {time.perf_counter() - t0:.0f} s")
     print("\n".join(machine_lines(speed["machine"])))
     blocks = [bench_speed.summary_lines(speed), bench_accuracy.summary_lines(accuracy)]
@@ -65,12 +68,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print("\n".join(bench_sweep.summary_lines(sweep)))
     print()
     print("\n".join(bench_press.summary_lines(press)))
+    print()
+    print("\n".join(bench_engine.summary_lines(engine)))
     if detail:
         print()
         print("\n".join(bench_speed.detail_lines(speed)))
     print("written: " + ", ".join(str(p) for p in paths)
           + f"  (suite took {time.perf_counter() - t0:.0f} s)")
-    return {"speed": speed, "accuracy": accuracy, "sweep": sweep, "press": press}
+    return {"speed": speed, "accuracy": accuracy, "sweep": sweep, "press": press,
+            "engine": engine}
 
 
 if __name__ == "__main__":

@@ -374,6 +374,28 @@ def _trajectory(kind, n, off, pieces, pool, t, qd, vd, ad):  # pragma: no cover
 
 
 @jit
+def _spd_inverse(L, Minv, Linv):  # pragma: no cover - compiled
+    """``Minv = (L L^T)^-1 = L^-T L^-1`` from a lower Cholesky factor (``Linv`` work)."""
+    n = L.shape[0]
+    for j in range(n):  # L^-1, lower triangular, column by column
+        for i in range(j):
+            Linv[i, j] = 0.0
+        Linv[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= L[i, k] * Linv[k, j]
+            Linv[i, j] = acc / L[i, i]
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for k in range(j, n):
+                acc += Linv[k, i] * Linv[k, j]
+            Minv[i, j] = acc
+            Minv[j, i] = acc
+
+
+@jit
 def _sample(t, q, v, cj, cr, cg, ca, cws, table, lf, jpool, ppool, tpool, st, T,
             a, extra, rnea, M, tau, row_qdes, row_s, row_xi, row_fdes, buf,
             same, Mp, nle, Mwork):  # pragma: no cover - compiled
@@ -576,8 +598,7 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
     Mwork = np.empty((nv, nv))
     L = np.empty((nv, nv))
     nle = np.empty(nv)
-    unit = np.empty(nv)
-    col = np.empty(nv)
+    unit = np.empty((nv, nv))
     buf = np.empty((6, nv))
     cw_W, cw_A, cw_vec = np.empty((nv, nv)), np.empty((nv, nv)), np.empty((4, nv))
     cw_stuck, cw_act = np.empty(nv, np.int64), np.empty(nv, np.bool_)
@@ -664,12 +685,7 @@ def run_loop(pj, pr, pg, pa, pws, cj, cr, cg, ca, cws, alpha, viscous, active,
                 v_next[i] = v[i] + dt * acc[i]
                 coul[i] = 0.0
         else:
-            for j in range(nv):
-                unit[:] = 0.0
-                unit[j] = 1.0
-                cholesky_solve_into(L, unit, col)
-                for i in range(nv):
-                    Minv[i, j] = col[i]
+            _spd_inverse(L, Minv, unit)
             if coulomb_step_ws(v, acc, Minv, alpha, dt, active, status, v_next, coul,
                                max_pivots, cw_W, cw_vec, cw_stuck, cw_act, cw_A) < 0:
                 return 1, k, r

@@ -449,11 +449,9 @@ def norm_kernel(M, b, c, x, xi, tol, max_iter):  # pragma: no cover - compiled
         return 0
     # Newton on the radius r = ||x||, x(r) = (M + C/r)^-1 b, bracketed by bisection: r lies
     # in (0, ||b|| / lambda_min(M)]; ||M^-1||_2 <= trace(M^-1) = ||L^-1||_F^2 bounds it
-    L = np.empty((n, n))
-    A = np.empty((n, n))
-    col = np.empty(n)
-    xr = np.empty(n)
-    dx = np.empty(n)
+    work = np.empty((2 * n + 3, n))  # one allocation for the whole solve
+    L, A = work[:n], work[n:2 * n]
+    col, xr, dx = work[2 * n], work[2 * n + 1], work[2 * n + 2]
     if not _cholesky(M, L, n):
         return -1
     tr = 0.0

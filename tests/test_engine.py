@@ -213,3 +213,16 @@ def test_frame_contact_plant_agrees():
     ref, comp = _pair(plant, b.controller, b.q0, b.v0, 2.0, dt=1e-3, control_period=1e-3)
     assert np.max(ref.contact_force) > 1.0
     _close(ref, comp, 1e-8)
+
+
+def test_sweep_rows_do_not_depend_on_the_workers(tmp_path):
+    """The same plan on 1 and on 2 worker processes: identical rows (the engine, batches
+    and workers change nothing in the arrays a sample computes)."""
+    from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
+
+    plan = plan_sweep("paper", [parse_vary("plant.friction.q3=uniform(0.05,0.3)")],
+                      samples=5, seed=3, sets=["duration=0.5"])
+    one = run_sweep(plan, tmp_path / "one", workers=1, progress=False)
+    two = run_sweep(plan, tmp_path / "two", workers=2, progress=False)
+    assert one == two
+    assert {r["engine"] for r in one} == {"compiled"}
