@@ -46,10 +46,39 @@ from scara_pin.setvalued import implicit_switch, solve_sgn_1d
 
 from .base import JointLaw, gains
 
-__all__ = ["DISCRETIZATIONS", "SWITCHINGS", "SlidingLaw", "implicit_scalar", "sample_clock"]
+__all__ = [
+    "DISCRETIZATIONS",
+    "SWITCHINGS",
+    "SlidingLaw",
+    "implicit_scalar",
+    "sample_clock",
+    "start_clock",
+]
 
 SWITCHINGS = ("unit_vector", "sign", "boundary_layer")
 DISCRETIZATIONS = ("explicit", "implicit")
+
+
+def start_clock(state: LawState, law: Any) -> None:
+    """An implicit law's run starts: no previous sample yet, and a period it can use.
+
+    Parameters
+    ----------
+    state : LawState
+        With the scalar entry ``t_last``, set to NaN.
+    law : Law
+        The law (its name, for the message).
+
+    Raises
+    ------
+    ScaraPinError
+        The run's period is not a finite time > 0.
+    """
+    period = state.period
+    if not (math.isfinite(period) and period > 0.0):
+        raise ScaraPinError(f"{type(law).__name__} (implicit) needs a control period > 0, "
+                            f"got {period!r}")
+    state["t_last"][()] = np.nan
 
 
 def sample_clock(state: LawState, t: float, key: str = "t_last") -> bool:
@@ -238,12 +267,7 @@ class SlidingLaw(JointLaw):
         """
         state = super().initial_state(period)
         if self.discretization == "implicit":
-            if not (math.isfinite(period) and period > 0.0):
-                raise ScaraPinError(
-                    f"{type(self).__name__} (implicit) needs a control period > 0, got "
-                    f"{period!r}"
-                )
-            state["t_last"][()] = np.nan
+            start_clock(state, self)
             state.one_minus_Tlam = 1.0 - period * self.lam
         return state
 

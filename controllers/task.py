@@ -91,7 +91,7 @@ from scara_pin.setvalued import implicit_switch
 
 from .base import JointLaw, gains
 from .force import integral_sliding
-from .sliding import DISCRETIZATIONS, implicit_scalar, sample_clock
+from .sliding import DISCRETIZATIONS, implicit_scalar, sample_clock, start_clock
 from .task_path import TaskPath
 
 __all__ = ["ORIENTATIONS", "HybridForceMotion", "TaskSingularityError", "TaskSpaceForce"]
@@ -277,10 +277,7 @@ class TaskSpaceForce(JointLaw):
         state = super().initial_state(period)
         state["integral"][()] = np.nan
         if self.discretization == "implicit":
-            if not (math.isfinite(period) and period > 0.0):
-                raise ScaraPinError(f"TaskSpaceForce (implicit) needs a control period > 0, "
-                                    f"got {period!r}")
-            state["t_last"][()] = np.nan
+            start_clock(state, self)
             state.one_minus_Tlam = 1.0 - period * self.lam
         return state
 
@@ -512,10 +509,7 @@ class HybridForceMotion(JointLaw):
         state.R_des = self.orientation_target
         state.q_null = None
         if self.discretization == "implicit":
-            if not (math.isfinite(period) and period > 0.0):
-                raise ScaraPinError(f"HybridForceMotion (implicit) needs a control period "
-                                    f"> 0, got {period!r}")
-            state["t_last"][()] = np.nan
+            start_clock(state, self)
             state.one_minus_Tlam = 1.0 - period * self.lam
             state.one_minus_Tlam_f = 1.0 - period * self.force_lam
             state.index = np.arange(self.n_task - 1)
