@@ -7,7 +7,7 @@ crba, aba and M^-1 (both variants of each), the time of one call:
 pinocchio
     the Python call ``pinocchio.rnea(model, data, ...)`` etc., in a Python loop;
 wrapper
-    the Python wrapper of :mod:`scara_pin.compiled_dynamics` (``rnea(cm, q, v, a)``), in a
+    the Python wrapper of :mod:`scara_pin.engines.dynamics` (``rnea(cm, q, v, a)``), in a
     Python loop (allocates its output and workspace);
 kernel, jit loop
     the raw ``*_into`` kernel called from a compiled (numba) loop over precomputed random
@@ -34,8 +34,8 @@ import pinocchio as pin
 
 from benchmarks._common import fmt, machine_info, machine_lines, no_gc, table
 from scara_pin import RobotModel
-from scara_pin import compiled_dynamics as cd
-from scara_pin.compiled import jit
+from scara_pin.engines import dynamics as cd
+from scara_pin.jit import jit
 
 
 @jit

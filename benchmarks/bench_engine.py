@@ -1,4 +1,4 @@
-"""The compiled closed loop (``scara_pin.engine``) against the reference engine and MuJoCo.
+"""The compiled closed loop (``scara_pin.engines.compiled``) against the reference and MuJoCo.
 
 Run ``python benchmarks/bench_engine.py`` (``--help``).  Measured side by side in one run:
 
@@ -138,8 +138,8 @@ def approach(n: int = 2000) -> dict[str, Any]:
     import pinocchio as pin
 
     from scara_pin import RobotModel
-    from scara_pin.compiled import jit
-    from scara_pin.compiled_dynamics import aba_into, compile_model
+    from scara_pin.engines.dynamics import aba_into, compile_model
+    from scara_pin.jit import jit
 
     model = RobotModel.scara()
     pm = model.pin_model
@@ -294,7 +294,7 @@ def summary_lines(res: dict[str, Any]) -> list[str]:
                  f"{fmt(a['python_aba_us'])} / {fmt(a['aba_in_parallel_2_threads_us'])} / "
                  f"{fmt(a['compiled_aba_us'])}", "", ""])
     lines = table(["figure", "measured", "", "target"], rows,
-                  title="compiled closed loop (scara_pin.engine)")
+                  title="compiled closed loop (scara_pin.engines.compiled)")
     ag = res["agreement"]
     arows = [[d, fmt(ag[d]["q_max_diff"]), fmt(ag[d]["v_max_diff"]),
               fmt(ag[d]["summary_max_rel_diff"])] for d in ag]

@@ -202,7 +202,7 @@ def scara_mjcf(friction: dict[str, float] | None = None, *, geoms: bool = False,
     import pinocchio as pin
 
     from scara_pin import RobotModel
-    from scara_pin.robots import scara_urdf_path
+    from scara_pin.model.robots import scara_urdf_path
 
     friction = dict(PAPER_FRICTION if friction is None else friction)
     robot = RobotModel.scara()

@@ -63,14 +63,15 @@ from benchmarks.paper_setup import (
     paper_setup,
     paper_trajectory,
 )
-from scara_pin import Law, RobotModel, Sinusoid, dynamics, simulate
+from scara_pin import Law, RobotModel, Sinusoid, simulate
 from scara_pin.controllers import (
     ComputedTorquePD,
     IntegralSlidingModeForce,
     SlidingModeTracker,
     Trajectory,
 )
-from scara_pin.setvalued import implicit_switch, norm_kernel, sgn_pivot, solve_norm
+from scara_pin.model import dynamics
+from scara_pin.solvers.setvalued import implicit_switch, norm_kernel, sgn_pivot, solve_norm
 
 T_FINAL = 20.0
 #: Targets from the issues [µs or s].

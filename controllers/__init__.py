@@ -13,7 +13,7 @@ if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/
         "'from scara_pin.controllers import ...', not as a top-level 'controllers'"
     )
 
-from .base import JointLaw, gains, joint_torque, selector
+from .base import JointLaw, gains, selector
 from .conditions import Check, SlidingReport, check_sliding_conditions
 from .force import IntegralSlidingModeForce
 from .pd import ComputedTorquePD
@@ -43,6 +43,5 @@ __all__ = [
     "Trajectory",
     "check_sliding_conditions",
     "gains",
-    "joint_torque",
     "selector",
 ]

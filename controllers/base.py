@@ -1,35 +1,37 @@
-r"""What the joint-space laws share: joints, gains, the torque assembly by one RNEA.
+r"""What the joint-space laws share: joints, gains, their kernels run by both engines.
 
-A :class:`JointLaw` controls some joints ``J`` of a robot.  Each sample it says, through
-:meth:`JointLaw.command`, the acceleration ``a_ref`` it asks of its joints and a torque
-``extra`` it adds; the torque is then
+A :class:`JointLaw` controls some joints ``J`` of a robot.  Its numeric definition is one
+kernel (:mod:`scara_pin.control`): each sample the kernel adds the acceleration ``a_ref``
+it asks of its joints to ``a`` and the torque it adds to ``extra``; the engine's torque
+is then
 
-.. math::  \tau_J = [\mathrm{RNEA}(q, \dot q, a)]_J + \mathrm{extra}, \qquad a_J = a_{ref},
-           \ a_{\bar J} = 0,
+.. math::  \tau_J = [\mathrm{RNEA}(q, \dot q, a)]_J + \mathrm{extra}_J, \qquad
+           \tau_{\bar J} = 0,
 
-that is ``M a + C(q, q̇) q̇ + g(q)`` on ``J`` and zero torque elsewhere.  The position
-error of a tracking law is :meth:`JointLaw.position_error`: joint positions, with the
-error of a continuous joint's angle wrapped to (-pi, pi].  :func:`joint_torque`
-is that assembly, written once: a law alone and a :class:`~scara_pin.controllers.Stack`
-of laws (one RNEA for all of them, so the inertial coupling between the groups is
-compensated too) both use it.
+that is ``M a + C(q, q̇) q̇ + g(q)`` on ``J``.  A law alone and a
+:class:`~scara_pin.controllers.Stack` of laws (one RNEA for all of them, so the inertial
+coupling between the groups is compensated too) are run the same way: by the reference
+engine (:class:`scara_pin.engines.reference.ReferenceController`, Pinocchio's
+quantities) through :meth:`JointLaw.output`, and by the compiled one through
+:meth:`JointLaw.lower`.  The position error of a tracking law is
+:meth:`JointLaw.position_error`: joint positions, with the error of a continuous joint's
+angle wrapped to (-pi, pi].
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from scara_pin import dynamics
-from scara_pin.control import Law, LawState
-from scara_pin.engine import LoweredController, LoweredLaw
+from scara_pin.control import Law, LawState, LoweredController, LoweredLaw
+from scara_pin.engines.layout import flat_layout
+from scara_pin.engines.reference import ReferenceController
 from scara_pin.errors import ModelError
 from scara_pin.model import RobotModel, positions_from_configuration, wrap_to_pi
 
-__all__ = ["JointLaw", "gains", "joint_torque", "selector"]
+__all__ = ["JointLaw", "gains", "selector"]
 
 
 def gains(value: Any, n: int, name: str, *, positive: bool = True) -> np.ndarray:
@@ -77,45 +79,6 @@ def selector(idx: np.ndarray) -> slice | np.ndarray:
     if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
         return slice(int(idx[0]), int(idx[0]) + len(idx))
     return idx
-
-
-def joint_torque(
-    pin_model: pin.Model,
-    data: pin.Data,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    parts: Iterable[tuple[slice | np.ndarray, Any, Any]],
-    nv: int,
-) -> np.ndarray:
-    """``tau_J = [RNEA(q, v, a)]_J + extra_J`` for each part ``(J, a_ref_J, extra_J)``.
-
-    Parameters
-    ----------
-    pin_model : pinocchio.Model
-    data : pinocchio.Data
-        The caller's workspace.
-    q, v : numpy.ndarray
-    a : numpy.ndarray, shape (nv,)
-        Acceleration buffer: the parts' ``a_ref`` are written into it; entries of other
-        joints must be zero.
-    parts : iterable of (selector, a_ref, extra)
-        ``extra`` None adds nothing.
-    nv : int
-
-    Returns
-    -------
-    numpy.ndarray, shape (nv,)
-        Zero on the joints of no part.
-    """
-    parts = tuple(parts)
-    for sel, a_ref, _ in parts:
-        a[sel] = a_ref
-    rnea = dynamics.rnea(pin_model, data, q, v, a)
-    tau = np.zeros(nv)
-    for sel, _, extra in parts:
-        tau[sel] = rnea[sel] if extra is None else rnea[sel] + extra
-    return tau
 
 
 class JointLaw(Law):
@@ -180,7 +143,10 @@ class JointLaw(Law):
             self._first_q = self._continuous = None
 
     def initial_state(self, period: float) -> LawState:
-        """Declared memory (zeros) plus this run's Pinocchio workspace ``state.data``.
+        """Declared memory (zeros) as views of one flat array, ``state.flat``.
+
+        The entries of :attr:`state_shapes` lie in ``state.flat`` in declared order
+        (:func:`scara_pin.engines.layout.flat_layout`): the kernel's ``st``.
 
         Parameters
         ----------
@@ -190,10 +156,26 @@ class JointLaw(Law):
         -------
         LawState
         """
-        state = super().initial_state(period)
-        state.data = self.model.create_data()
-        state.a = np.zeros(self.nv)
+        layout, size = flat_layout(self.state_shapes, f"{type(self).__name__} state")
+        flat = np.zeros(size)
+        state = LawState(period, {name: flat[off:off + (int(np.prod(shape)) if shape else 1)]
+                                  .reshape(shape) for name, (off, shape) in layout.items()})
+        state.flat = flat
+        state.runner = None  # the reference engine's controller, made at the first sample
         return state
+
+    def joint_arrays(self) -> np.ndarray:
+        """The kernels' joint description: velocity indices, configuration indices and
+        continuous flags of the law's joints, concatenated (``3 n`` integers).
+
+        Returns
+        -------
+        numpy.ndarray of int64
+        """
+        model = self.model
+        iq = model.configuration_indices[self.joint_idx]
+        cont = model.continuous_joints[self.joint_idx].astype(np.int64)
+        return np.concatenate([self.joint_idx, iq, cont]).astype(np.int64)
 
     def position_error(self, q: np.ndarray, q_desired: np.ndarray) -> np.ndarray:
         """``e = q_J - q_d``: this law's joints' positions minus their desired positions.
@@ -221,32 +203,9 @@ class JointLaw(Law):
             e[cont] = wrap_to_pi(e[cont])
         return e
 
-    def command(
-        self, t: float, q: np.ndarray, v: np.ndarray, state: LawState, log: dict
-    ) -> tuple[Any, Any]:
-        """The law without its RNEA: the acceleration it asks for and the added torque.
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-            This run's memory of the law.
-        log : dict of str to numpy.ndarray
-            The sample's log rows.
-
-        Returns
-        -------
-        a_ref : numpy.ndarray or float
-            Desired acceleration of this law's joints.
-        extra : numpy.ndarray, float or None
-            Torque added on its joints (feed-forward minus switching), None for none.
-        """
-        raise NotImplementedError
-
     def output(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
                log: dict) -> np.ndarray:
-        """The torque: :meth:`command` assembled by :func:`joint_torque`.
+        """The torque at one sample: the law's kernel on the reference engine.
 
         Parameters
         ----------
@@ -259,30 +218,34 @@ class JointLaw(Law):
         -------
         numpy.ndarray, shape (nv,)
         """
-        a_ref, extra = self.command(t, q, v, state, log)
-        return joint_torque(self.model.pin_model, state.data, q, v, state.a,
-                            ((self.sel, a_ref, extra),), self.nv)
+        runner = state.runner
+        if runner is None or runner[1] is not log:
+            lowered = self.lower()
+            if isinstance(lowered, str):  # a law of this package always has its kernel
+                raise ModelError(lowered)
+            runner = state.runner = (ReferenceController(lowered, state.period,
+                                                         (state.flat,), log), log)
+        return runner[0](t, q, v)
 
-    def lower_law(self) -> LoweredLaw | str:
-        """This law as arrays for the compiled engine (:mod:`scara_pin.engine`), or why not.
-
-        Returns
-        -------
-        LoweredLaw or str
-        """
-        return f"the law {type(self).__name__} is not compiled"
-
-    def lower(self) -> LoweredController | str:
-        """This law alone as a controller of the compiled engine, or why it cannot be.
+    def lower_law(self) -> LoweredLaw:
+        """This law's kernel, numbers and needs (:class:`~scara_pin.control.LoweredLaw`).
 
         Returns
         -------
-        LoweredController or str
+        LoweredLaw
         """
-        if self.model.has_continuous:
-            return "the controller's robot has a continuous joint"
-        law = self.lower_law()
-        return law if isinstance(law, str) else LoweredController(self.model, (law,))
+        raise NotImplementedError(f"{type(self).__name__} does not implement lower_law()")
+
+    def lower(self) -> LoweredController:
+        """This law alone as a controller of both engines.
+
+        Returns
+        -------
+        LoweredController
+        """
+        return LoweredController(self.model, (self.lower_law(),), dict(self.log_shapes),
+                                 ({name: (0, int(np.prod(shape))) for name, shape in
+                                   self.log_shapes.items()},))
 
     def write_log(self, log: dict, name: str, values: Any) -> None:
         """Write this law's joints' entries of a per-joint log channel.

@@ -6,50 +6,65 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.control import LawState
-from scara_pin.engine import LAW_FORCE, LoweredLaw
+from scara_pin.control import LawState, LoweredLaw
+from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
+from scara_pin.jit import jit
 from scara_pin.model import RobotModel
 
 from .base import gains
-from .sliding import SlidingLaw
+from .sliding import (
+    SWITCH_BOUNDARY,
+    SWITCH_UNIT,
+    SlidingLaw,
+    implicit_scalar_kernel,
+    integral_sliding_kernel,
+    sample_clock_kernel,
+)
 
-__all__ = ["IntegralSlidingModeForce", "integral_sliding"]
+__all__ = ["IntegralSlidingModeForce", "force_kernel"]
 
 
-def integral_sliding(state: LawState, t: float, d: float, dd: float, ftilde: float,
-                     mu: float, gamma: float, s0: float | None) -> float:
-    r"""The integral sliding variable (17), ``s = mu d + d_dot + gamma int (f_c - f_d) dt``.
+@law_kernel
+@jit
+def force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
+                 extra):  # pragma: no cover - compiled
+    """The integral sliding-mode force law, eqs. (16)-(18): the kernel of
+    :class:`IntegralSlidingModeForce`.
 
-    The integral lives in ``state["integral"]`` (NaN: not started).  At the first sample
-    it is set so that ``s = s0`` (0 when ``s0`` is None); it then advances by the
-    rectangle rule, ``(t - t_prev) * ftilde_prev``, with ``state["t_prev"]`` and
-    ``state["ftilde_prev"]`` (updated here).
-
-    Parameters
-    ----------
-    state : LawState
-    t : float
-    d, dd : float
-        The constrained coordinate and its rate.
-    ftilde : float
-        ``f_c - f_d`` now.
-    mu, gamma : float
-    s0 : float or None
-
-    Returns
-    -------
-    float
+    ``ip = [switching, implicit, estimate, velocity index, configuration index]``,
+    ``p = [mu, lam, beta, gamma, k, d0, f_desired, s0 (NaN: none), d_desired,
+    boundary_layer]``; state ``integral, t_prev, ftilde_prev`` (then, when implicit,
+    ``t_last, s_prev, M_prev, xi_prev, p_hat, status``); logs ``q_des, s, xi, f_des``.
     """
-    integral = state["integral"]
-    if np.isnan(integral):
-        integral[()] = 0.0 if s0 is None else (s0 - mu * d - dd) / gamma
+    iv = ip[3]
+    mu, lam, beta, gamma = p[0], p[1], p[2], p[3]
+    k, d0, fd = p[4], p[5], p[6]
+    d = q[ip[4]]
+    dd = v[iv]
+    fc = 0.5 * k * (d - d0 + abs(d - d0))  # eq. (16), the controller's model
+    ftilde = fc - fd
+    s = integral_sliding_kernel(st, so, 0, t, d, dd, ftilde, mu, gamma, p[7])
+    a_ref = -(lam * s + gamma * ftilde + mu * dd)
+    if ip[1] == 1:
+        has_prev = sample_clock_kernel(st, so[3], t, T)
+        if has_prev < 0:
+            return has_prev
+        xi = implicit_scalar_kernel(M[iv, iv], s, st, so, 4, beta, 1.0 - T * lam, T,
+                                    ip[2] == 1 and has_prev == 1)
+    elif ip[0] == SWITCH_BOUNDARY:
+        xi = min(1.0, max(-1.0, s / p[9]))
+    elif ip[0] == SWITCH_UNIT:
+        xi = s / abs(s) if s != 0.0 else 0.0
     else:
-        integral[()] = float(integral) + (t - float(state["t_prev"])) * float(
-            state["ftilde_prev"])
-    state["t_prev"][()] = t
-    state["ftilde_prev"][()] = ftilde
-    return mu * d + dd + gamma * float(integral)
+        xi = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    a[iv] += a_ref
+    extra[iv] += -beta * xi + fc
+    log[lo[0] + iv] = p[8]
+    log[lo[1] + iv] = s
+    log[lo[2] + iv] = xi
+    log[lo[3]] = fd
+    return 0
 
 
 class IntegralSlidingModeForce(SlidingLaw):
@@ -130,11 +145,11 @@ class IntegralSlidingModeForce(SlidingLaw):
         self._iv = int(self.joint_idx[0])
         self.d_desired = self.d0 + self.f_desired / self.k
         self.force_objective = (joint, self.f_desired)
-        self._lam0 = float(self.lam[0])
         self.log_shapes = {**self.log_shapes, "f_des": (1,)}
-        # the integral of (17) and the rectangle rule's last sample; NaN: not started
-        self.state_shapes = {**self.state_shapes, "integral": (), "t_prev": (),
-                             "ftilde_prev": ()}
+        # the integral of (17) and the rectangle rule's last sample (NaN: not started),
+        # then the implicit discretisation's memory
+        self.state_shapes = {"integral": (), "t_prev": (), "ftilde_prev": (),
+                             **self.implicit_shapes}
 
     def initial_state(self, period: float) -> LawState:
         """Fresh memory: the integral not started yet (NaN), plus the sliding law's.
@@ -164,46 +179,20 @@ class IntegralSlidingModeForce(SlidingLaw):
         """
         return 0.5 * self.k * (d - self.d0 + abs(d - self.d0))
 
-    def surface(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[np.ndarray, float, float]:
-        """Sliding variable (17) and the acceleration and feed-forward of law (18).
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
+    def lower_law(self) -> LoweredLaw:
+        """The force law's kernel (:func:`force_kernel`) and numbers.
 
         Returns
         -------
-        s : numpy.ndarray, shape (1,)
-        a_ref : float
-        tau_ff : float
-            The spring force ``f_c``.
+        LoweredLaw
         """
-        d = float(q[self._iq])
-        dd = float(v[self._iv])
-        fc = self.spring_force(d)
-        ftilde = fc - self.f_desired
-        mu = float(self.mu[0])
-        s = integral_sliding(state, t, d, dd, ftilde, mu, self.gamma, self.s0)
-        a_ref = -(self._lam0 * s + self.gamma * ftilde + mu * dd)
-        log["q_des"][self.sel] = self.d_desired
-        log["f_des"][0] = self.f_desired
-        return np.array([s]), a_ref, fc
-
-    def lower_law(self) -> LoweredLaw | str:
-        """The force law as arrays for the compiled engine (:mod:`scara_pin.engine`).
-
-        Returns
-        -------
-        LoweredLaw or str
-        """
-        params = np.array([self.mu[0], self.lam[0], self.beta[0], self.gamma, self.k,
-                           self.d0, self.f_desired,
-                           np.nan if self.s0 is None else self.s0, self.d_desired])
-        return self._lowered(LAW_FORCE, params, iq=self._iq)
+        ip = np.array([self.switching_code, int(self.discretization == "implicit"),
+                       int(self.disturbance_estimation), self._iv, self._iq], dtype=np.int64)
+        p = np.array([self.mu[0], self.lam[0], self.beta[0], self.gamma, self.k, self.d0,
+                      self.f_desired, np.nan if self.s0 is None else self.s0,
+                      self.d_desired, self.boundary_layer or 0.0])
+        return LoweredLaw(self, force_kernel, np.array([self._iv], dtype=np.int64), p, ip,
+                          needs_mass=self.discretization == "implicit")
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law and its gains.

@@ -7,15 +7,36 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.control import LawState
-from scara_pin.engine import LAW_PD, LoweredLaw
+from scara_pin.control import LoweredLaw
+from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
+from scara_pin.jit import jit
 from scara_pin.model import RobotModel
 
 from .base import JointLaw, gains
+from .sliding import joint_error_kernel
 from .trajectory import Trajectory
 
-__all__ = ["ComputedTorquePD"]
+__all__ = ["ComputedTorquePD", "pd_kernel"]
+
+
+@law_kernel
+@jit
+def pd_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
+              extra):  # pragma: no cover - compiled
+    """Computed-torque PD, the kernel of :class:`ComputedTorquePD`:
+    ``a_J = qdd_d - Kp e - Kd edot``.
+
+    ``ip = [n, joints (n), configuration indices (n), continuous (n)]``,
+    ``p = [kp (n), kd (n)]``; log ``q_des``.
+    """
+    n = ip[0]
+    for i in range(n):
+        j = ip[1 + i]
+        e = joint_error_kernel(q, ip[1 + n + i], ip[1 + 2 * n + i] == 1, ref[0, i])
+        a[j] += ref[2, i] - p[i] * e - p[n + i] * (v[j] - ref[1, i])
+        log[lo[0] + j] = ref[0, i]
+    return 0
 
 
 class ComputedTorquePD(JointLaw):
@@ -57,39 +78,17 @@ class ComputedTorquePD(JointLaw):
         self.tracked_joints = self.joint_names
         self.log_shapes = {"q_des": (self.nv,)}
 
-    def command(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[np.ndarray, None]:
-        """The acceleration this law asks for (no added torque).
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
+    def lower_law(self) -> LoweredLaw:
+        """The PD's kernel (:func:`pd_kernel`) and numbers.
 
         Returns
         -------
-        a_ref : numpy.ndarray
-        extra : None
+        LoweredLaw
         """
-        qd, vd, ad = self.trajectory(t)
-        sel = self.sel
-        log["q_des"][sel] = qd
-        return ad - self.kp * self.position_error(q, qd) - self.kd * (v[sel] - vd), None
-
-    def lower_law(self) -> LoweredLaw | str:
-        """The PD as arrays for the compiled engine (:mod:`scara_pin.engine`).
-
-        Returns
-        -------
-        LoweredLaw or str
-        """
-        traj = self.trajectory.lower()
-        if isinstance(traj, str):
-            return f"ComputedTorquePD: {traj} is not compiled"
-        return LoweredLaw(LAW_PD, np.asarray(self.joint_idx, dtype=np.int64),
-                          np.concatenate([self.kp, self.kd]), traj)
+        ip = np.concatenate([[self.n], self.joint_arrays()]).astype(np.int64)
+        return LoweredLaw(self, pd_kernel, self.joint_idx.astype(np.int64),
+                          np.concatenate([self.kp, self.kd]), ip, reference=self.trajectory,
+                          compiled_reference=self.trajectory.lower())
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description.

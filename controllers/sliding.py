@@ -37,26 +37,34 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin import dynamics
 from scara_pin.control import LawState
-from scara_pin.engine import SWITCH_BOUNDARY, SWITCH_SIGN, SWITCH_UNIT, LoweredLaw
 from scara_pin.errors import ModelError, ScaraPinError
+from scara_pin.jit import jit
 from scara_pin.model import RobotModel
-from scara_pin.setvalued import implicit_switch, solve_sgn_1d
+from scara_pin.solvers.setvalued import solve_sgn_1d
 
 from .base import JointLaw, gains
 
 __all__ = [
     "DISCRETIZATIONS",
     "SWITCHINGS",
+    "SWITCH_BOUNDARY",
+    "SWITCH_SIGN",
+    "SWITCH_UNIT",
     "SlidingLaw",
-    "implicit_scalar",
-    "sample_clock",
+    "implicit_scalar_kernel",
+    "integral_sliding_kernel",
+    "sample_clock_kernel",
     "start_clock",
+    "switch_explicit_kernel",
 ]
 
 SWITCHINGS = ("unit_vector", "sign", "boundary_layer")
 DISCRETIZATIONS = ("explicit", "implicit")
+#: Codes of the switchings in the kernels' integer parameters.
+SWITCH_UNIT, SWITCH_SIGN, SWITCH_BOUNDARY = 0, 1, 2
+SWITCH_CODES = {"unit_vector": SWITCH_UNIT, "sign": SWITCH_SIGN,
+                "boundary_layer": SWITCH_BOUNDARY}
 
 
 def start_clock(state: LawState, law: Any) -> None:
@@ -81,74 +89,92 @@ def start_clock(state: LawState, law: Any) -> None:
     state["t_last"][()] = np.nan
 
 
-def sample_clock(state: LawState, t: float, key: str = "t_last") -> bool:
-    """Record the sample time ``t`` in ``state[key]``; is there a previous sample?
+# ------------------------------------------------------------------- shared kernels
+@jit
+def sample_clock_kernel(st, i, t, T):  # pragma: no cover - compiled
+    """Record the sample time ``t`` in ``st[i]``: 1 a previous sample exists, 0 none.
 
     An implicit law predicts one control period ahead, so it must be called once per
-    period: a call after another interval is refused.
-
-    Parameters
-    ----------
-    state : LawState
-        With the scalar entry ``key`` (NaN before the first sample).
-    t : float
-    key : str, optional
-
-    Returns
-    -------
-    bool
-        True when a previous sample exists (one period ago).
+    period: -2 (:data:`scara_pin.control.KERNEL_ERRORS`) after another interval.
     """
-    T = state.period
-    t_last = float(state[key])
-    has_prev = math.isfinite(t_last)
+    t_last = st[i]
+    has_prev = not math.isnan(t_last)
     if has_prev and abs((t - t_last) - T) > 1e-9 * max(1.0, T):
-        raise ScaraPinError(
-            f"implicit controller runs at a period of {T!r} s but was called after "
-            f"{t - t_last!r} s; call it once per period"
-        )
-    state[key][()] = t
-    return has_prev
+        return -2
+    st[i] = t
+    return 1 if has_prev else 0
 
 
-def implicit_scalar(m: float, s: float, state: LawState, beta: float, one_minus_Tlam: float,
-                    estimate: bool, prefix: str = "") -> float:
+@jit
+def implicit_scalar_kernel(m, s, st, so, first, beta, om, T,
+                           estimate):  # pragma: no cover - compiled
     """One sample of the implicit switching law for a one-dimensional sliding variable.
 
     Solves ``m s+ + T beta xi = m (1 - T lam) s + T p_hat`` with ``xi in Sgn(s+)`` exactly
-    (:func:`scara_pin.solve_sgn_1d`); with ``estimate`` the perturbation estimate
-    ``p_hat = m_prev (s - (1 - T lam) s_prev) / T + beta xi_prev`` is updated first.
-
-    Parameters
-    ----------
-    m : float
-        The inertia seen by the sliding variable now.
-    s : float
-        The sliding variable now.
-    state : LawState
-        With entries ``s_prev`` (1,), ``M_prev`` (1, 1), ``xi_prev`` (1,), ``p_hat`` (1,),
-        each name preceded by ``prefix``; updated in place.
-    beta, one_minus_Tlam : float
-    estimate : bool
-        Update the estimate from the previous sample (which must exist).
-    prefix : str, optional
-
-    Returns
-    -------
-    float
-        ``xi``.
+    (:func:`scara_pin.solvers.setvalued.solve_sgn_1d`); with ``estimate`` the perturbation
+    estimate ``p_hat = m_prev (s - (1 - T lam) s_prev) / T + beta xi_prev`` (the last
+    sample's residual, Acary, Brogliato & Orlov 2012) is updated first.  The state
+    entries ``s_prev, M_prev, xi_prev, p_hat`` are at ``st[so[first + 0..3]]``.
+    Returns ``xi``.
     """
-    T = state.period
-    p_hat = state[prefix + "p_hat"]
+    i_s, i_m, i_x, i_p = so[first], so[first + 1], so[first + 2], so[first + 3]
     if estimate:
-        s_prev, m_prev = float(state[prefix + "s_prev"][0]), float(state[prefix + "M_prev"][0, 0])
-        p_hat[0] = m_prev * (s - one_minus_Tlam * s_prev) / T + beta * float(
-            state[prefix + "xi_prev"][0])
-    _, xi = solve_sgn_1d(m, m * one_minus_Tlam * s + T * float(p_hat[0]), T * beta)
-    state[prefix + "s_prev"][0] = s
-    state[prefix + "M_prev"][0, 0] = m
-    state[prefix + "xi_prev"][0] = xi
+        st[i_p] = st[i_m] * (s - om * st[i_s]) / T + beta * st[i_x]
+    xi = solve_sgn_1d(m, m * om * s + T * st[i_p], T * beta)[1]
+    st[i_s] = s
+    st[i_m] = m
+    st[i_x] = xi
     return xi
+
+
+@jit
+def switch_explicit_kernel(s, xi, kind, width):  # pragma: no cover - compiled
+    """``xi = switch(s)`` as written: unit vector ``s/||s||``, sign, or saturation."""
+    n = s.shape[0]
+    if kind == SWITCH_UNIT:
+        ns = 0.0
+        for i in range(n):
+            ns += s[i] * s[i]
+        ns = math.sqrt(ns)
+        for i in range(n):
+            xi[i] = s[i] / ns if ns > 0.0 else 0.0
+    elif kind == SWITCH_SIGN:
+        for i in range(n):
+            xi[i] = 1.0 if s[i] > 0.0 else (-1.0 if s[i] < 0.0 else 0.0)
+    else:
+        for i in range(n):
+            xi[i] = min(1.0, max(-1.0, s[i] / width))
+
+
+@jit
+def integral_sliding_kernel(st, so, first, t, d, dd, ftilde, mu, gamma,
+                            s0):  # pragma: no cover - compiled
+    r"""The integral sliding variable (17), ``s = mu d + d_dot + gamma int (f_c - f_d) dt``.
+
+    The integral, the last sample's time and ``f_c - f_d`` are the state entries at
+    ``st[so[first + 0..2]]`` (the integral NaN: not started).  At the first sample the
+    integral is set so that ``s = s0`` (0 when ``s0`` is NaN); it then advances by the
+    rectangle rule, ``(t - t_prev) ftilde_prev``.
+    """
+    i_i, i_t, i_f = so[first], so[first + 1], so[first + 2]
+    if math.isnan(st[i_i]):
+        st[i_i] = 0.0 if math.isnan(s0) else (s0 - mu * d - dd) / gamma
+    else:
+        st[i_i] = st[i_i] + (t - st[i_t]) * st[i_f]
+    st[i_t] = t
+    st[i_f] = ftilde
+    return mu * d + dd + gamma * st[i_i]
+
+
+@jit
+def joint_error_kernel(q, iq, continuous, desired):  # pragma: no cover - compiled
+    """A joint's position minus its desired one; a continuous joint's angle error wrapped
+    to (-pi, pi] (its angle stored as ``cos, sin`` at ``q[iq], q[iq + 1]``)."""
+    if not continuous:
+        return q[iq] - desired
+    x = math.atan2(q[iq + 1], q[iq]) - desired
+    r = math.pi - (math.pi - x) % (2.0 * math.pi)
+    return r + 2.0 * math.pi if r <= -math.pi else r
 
 
 class SlidingLaw(JointLaw):
@@ -230,23 +256,7 @@ class SlidingLaw(JointLaw):
         self.disturbance_estimation = bool(disturbance_estimation)
         self.switching_gains = dict(zip(self.joint_names, self.beta.tolist(), strict=True))
         self.log_shapes = {"q_des": (self.nv,), "s": (self.nv,), "xi": (self.nv,)}
-        if implicit:  # the previous sample, the estimate and the solver's warm start
-            self.state_shapes = {"t_last": (), "s_prev": (n,), "M_prev": (n, n),
-                                 "xi_prev": (n,), "p_hat": (n,), "status": (n,)}
-
-    def _lowered(self, kind: int, params: np.ndarray, trajectory: Any = None,
-                 iq: int = -1) -> LoweredLaw | str:
-        """The law's arrays for the compiled engine (or why not)."""
-        traj = None
-        if trajectory is not None:
-            traj = trajectory.lower()
-            if isinstance(traj, str):
-                return f"{type(self).__name__}: {traj} is not compiled"
-        code = {"unit_vector": SWITCH_UNIT, "sign": SWITCH_SIGN,
-                "boundary_layer": SWITCH_BOUNDARY}[self.switching]
-        return LoweredLaw(kind, np.asarray(self.joint_idx, dtype=np.int64), params, traj,
-                          code, self.discretization == "implicit",
-                          self.disturbance_estimation, float(self.boundary_layer or 0.0), iq)
+        self.state_shapes = self.implicit_shapes
 
     @property
     def sample_time(self) -> float | None:
@@ -268,89 +278,22 @@ class SlidingLaw(JointLaw):
         state = super().initial_state(period)
         if self.discretization == "implicit":
             start_clock(state, self)
-            state.one_minus_Tlam = 1.0 - period * self.lam
         return state
 
-    def surface(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[np.ndarray, Any, Any]:
-        """The sliding variable and the rest of the law at one sample.
+    @property
+    def switching_code(self) -> int:
+        """The switching as the kernels' code (:data:`SWITCH_UNIT`, ...)."""
+        return SWITCH_CODES[self.switching]
 
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
-
-        Returns
-        -------
-        s : numpy.ndarray, shape (n,)
-        a_ref : numpy.ndarray or float
-            Acceleration asked of the joints.
-        tau_ff : numpy.ndarray, float or None
-            Feed-forward torque.
-        """
-        raise NotImplementedError
-
-    def _switch_explicit(self, s: np.ndarray) -> np.ndarray:
-        if self.switching == "unit_vector":
-            ns = math.sqrt(float(s @ s))
-            return s / ns if ns > 0.0 else np.zeros(self.n)
-        if self.switching == "sign":
-            return np.sign(s)
-        return np.clip(s / self.boundary_layer, -1.0, 1.0)
-
-    def _switch_implicit(self, t: float, q: np.ndarray, s: np.ndarray,
-                         state: LawState) -> np.ndarray:
-        T = state.period
-        has_prev = sample_clock(state, t)
-        M_full = dynamics.mass_matrix(self.model.pin_model, state.data, q)
-        if self.n == 1:  # the one-joint case in floats: sign and unit vector coincide
-            i = int(self.joint_idx[0])
-            xi = implicit_scalar(float(M_full[i, i]), float(s[0]), state,
-                                 float(self.beta[0]), float(state.one_minus_Tlam[0]),
-                                 self.disturbance_estimation and has_prev)
-            return np.array([xi])
-        # prediction, estimate (last sample's residual, Acary, Brogliato & Orlov 2012) and
-        # the exact set-valued solve, in one compiled call
-        s_prev, M_prev, xi_prev = state["s_prev"], state["M_prev"], state["xi_prev"]
-        prev = (s_prev, M_prev, xi_prev) if (has_prev and self.disturbance_estimation) else None
-        xi, M = implicit_switch(
-            M_full, self.joint_idx, s, prev, state.one_minus_Tlam, self.beta, T,
-            self.switching == "unit_vector", state["status"], state["p_hat"])
-        s_prev[:] = s
-        M_prev[:] = M
-        xi_prev[:] = xi
-        return xi
-
-    def command(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[Any, np.ndarray]:
-        """The acceleration the law asks for and its added torque ``f_ff - beta xi``.
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
-
-        Returns
-        -------
-        a_ref : numpy.ndarray or float
-        extra : numpy.ndarray
-        """
-        s, a_ref, tau_ff = self.surface(t, q, v, state, log)
-        if self.discretization == "explicit":
-            xi = self._switch_explicit(s)
-        else:
-            xi = self._switch_implicit(t, q, s, state)
-        extra = -self.beta * xi
-        if tau_ff is not None:
-            extra += tau_ff
-        sel = self.sel
-        log["s"][sel] = s
-        log["xi"][sel] = xi
-        return a_ref, extra
+    @property
+    def implicit_shapes(self) -> dict[str, tuple[int, ...]]:
+        """The implicit discretisation's memory: the previous sample, the estimate and
+        the sign solver's warm start (empty when explicit)."""
+        n = self.n
+        if self.discretization != "implicit":
+            return {}
+        return {"t_last": (), "s_prev": (n,), "M_prev": (n, n), "xi_prev": (n,),
+                "p_hat": (n,), "status": (n,)}
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law and its gains.

@@ -7,11 +7,11 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.control import Law, LawState
-from scara_pin.engine import LoweredController
+from scara_pin.control import Law, LawState, LoweredController
+from scara_pin.engines.reference import ReferenceController
 from scara_pin.errors import ModelError
 
-from .base import JointLaw, joint_torque
+from .base import JointLaw
 
 __all__ = ["Stack"]
 
@@ -22,8 +22,8 @@ class Stack(Law):
     The laws' desired accelerations are gathered into one acceleration vector and one
     RNEA gives ``M a + C q̇ + g`` for all their joints at once, so the inertial coupling
     between the groups (``M_JR a_R``) is compensated too; each law then adds its own
-    switching and feed-forward terms on its joints (:func:`joint_torque`).  Joints of no
-    law get zero torque.
+    switching and feed-forward terms on its joints (their kernels' ``extra``).  Joints of
+    no law get zero torque.
 
     The stack holds no state of its own: a run's state is the tuple of its laws' states,
     so the same law can be part of several stacks and runs.  Log channels of shape
@@ -111,21 +111,12 @@ class Stack(Law):
         """
         state = LawState(period)
         state.children = tuple(c.initial_state(period) for c in self.controllers)
-        state.data = self.model.create_data()
-        state.a = np.zeros(self.nv)
-        state.views = None  # each law's view of the log rows, made at the first sample
+        state.runner = None  # the reference engine's controller, made at the first sample
         return state
-
-    def _views(self, log: dict) -> list[dict[str, np.ndarray]]:
-        views = []
-        for c, mine in zip(self.controllers, self._slices, strict=True):
-            views.append({name: (log[name][mine[name]] if name in mine else log[name])
-                          for name in c.log_shapes})
-        return views
 
     def output(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
                log: dict) -> np.ndarray:
-        """The laws' commands, assembled with one RNEA.
+        """The laws' kernels at one sample, assembled with one RNEA (reference engine).
 
         Parameters
         ----------
@@ -138,29 +129,26 @@ class Stack(Law):
         -------
         numpy.ndarray, shape (nv,)
         """
-        views = state.views
-        if views is None or views[1] is not log:
-            views = state.views = (self._views(log), log)
-        parts = [(c.sel, *c.command(t, q, v, cs, cl)) for c, cs, cl in
-                 zip(self.controllers, state.children, views[0], strict=True)]
-        return joint_torque(self.model.pin_model, state.data, q, v, state.a, parts, self.nv)
+        runner = state.runner
+        if runner is None or runner[1] is not log:
+            runner = state.runner = (ReferenceController(
+                self.lower(), state.period, tuple(cs.flat for cs in state.children), log), log)
+        return runner[0](t, q, v)
 
-    def lower(self) -> LoweredController | str:
-        """The stack as a controller of the compiled engine, or why it cannot be.
+    def lower(self) -> LoweredController:
+        """The stack as a controller of both engines: its laws' kernels, in order.
 
         Returns
         -------
-        LoweredController or str
+        LoweredController
         """
-        if self.model.has_continuous:
-            return "the controller's robot has a continuous joint"
-        laws = []
-        for c in self.controllers:
-            law = c.lower_law()
-            if isinstance(law, str):
-                return law
-            laws.append(law)
-        return LoweredController(self.model, tuple(laws))
+        views = []
+        for c, mine in zip(self.controllers, self._slices, strict=True):
+            views.append({name: ((mine[name].start, mine[name].stop) if name in mine
+                                 else (0, int(np.prod(shape))))
+                          for name, shape in c.log_shapes.items()})
+        return LoweredController(self.model, tuple(c.lower_law() for c in self.controllers),
+                                 dict(self.log_shapes), tuple(views))
 
     def describe(self) -> list[dict[str, Any]]:
         """Descriptions of the stacked laws.

@@ -1,7 +1,7 @@
 r"""Task-space sliding-mode laws: the paper's force law along a contact normal, and hybrid
 force/motion control of a frame point on a plane, for any robot.
 
-Notation (see :mod:`scara_pin.frames`): the contact point ``p(q)`` of a frame, the plane
+Notation (see :mod:`scara_pin.model.frames`): the contact point ``p(q)`` of a frame, the plane
 ``(p0, n)``, the penetration ``delta = n . (p0 - p)`` and its Jacobian
 ``J_delta = -n^T J_p``; the robot is pushed out of the surface by ``-J_delta^T f``.
 
@@ -73,28 +73,33 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from scara_pin import dynamics
-from scara_pin.control import LawState
-from scara_pin.errors import ModelError, ScaraPinError, SolverError
-from scara_pin.frames import (
-    ContactPlane,
-    frame_id,
-    offset_vector,
-    point_acceleration_bias,
-    point_kinematics,
-    rotation_error,
-)
+from scara_pin.control import LawState, LoweredLaw
+from scara_pin.engines.dynamics import cholesky_into, cholesky_solve_into
+from scara_pin.engines.registry import law_kernel
+from scara_pin.engines.task_kinematics import jlog3_into, log3_into
+from scara_pin.errors import ModelError, ScaraPinError
+from scara_pin.jit import jit
 from scara_pin.model import RobotModel
-from scara_pin.setvalued import implicit_switch
+from scara_pin.model.frames import ContactPlane, frame_id, offset_vector
+from scara_pin.solvers.setvalued import implicit_switch_kernel
 
 from .base import JointLaw, gains
-from .force import integral_sliding
-from .sliding import DISCRETIZATIONS, implicit_scalar, sample_clock, start_clock
+from .sliding import (
+    DISCRETIZATIONS,
+    SWITCH_BOUNDARY,
+    SWITCH_CODES,
+    SWITCH_UNIT,
+    implicit_scalar_kernel,
+    integral_sliding_kernel,
+    joint_error_kernel,
+    sample_clock_kernel,
+    start_clock,
+)
 from .task_path import TaskPath
 
-__all__ = ["ORIENTATIONS", "HybridForceMotion", "TaskSingularityError", "TaskSpaceForce"]
+__all__ = ["ORIENTATIONS", "HybridForceMotion", "TaskSingularityError", "TaskSpaceForce",
+           "hybrid_kernel", "task_force_kernel"]
 
 #: Which rotations a hybrid law holds: all three, only the one about the plane's normal
 #: (a SCARA, whose tool can only turn about the vertical), or none.
@@ -108,6 +113,270 @@ ORIENTATIONS = ("full", "normal", "none")
 #: examples the value stays above 0.4 (UR5) and 0.04 (Panda), and a SCARA driven to full
 #: stretch passes from 1e-2 to 5e-6 within one 1 ms sample.
 RANK_TOLERANCE = 1e-4
+
+
+_F = 18  # the Jacobians' offset in a frame array (scara_pin.engines.layout)
+
+
+@jit
+def _normal_rows(frame, p, v, Jd):  # pragma: no cover - compiled
+    """``J_delta = -n^T J_p`` into ``Jd``; the penetration, its rate, ``n . Jdot_p v``."""
+    nv = v.shape[0]
+    rate = 0.0
+    for j in range(nv):
+        x = -(p[3] * frame[_F + j] + p[4] * frame[_F + nv + j] + p[5] * frame[_F + 2 * nv + j])
+        Jd[j] = x
+        rate += x * v[j]
+    depth = 0.0
+    nb = 0.0
+    for i in range(3):
+        depth += p[3 + i] * (p[i] - frame[i])
+        nb += p[3 + i] * frame[12 + i]
+    return depth, rate, nb
+
+
+@law_kernel
+@jit
+def task_force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
+                      extra):  # pragma: no cover - compiled
+    """The force law (16)-(18) along a contact normal: the kernel of
+    :class:`TaskSpaceForce` (module docstring).
+
+    ``ip = [n, switching, implicit, estimate, joints (n)]``, ``p = [plane point (3),
+    normal (3), k, f_desired, mu, lam, beta, gamma, s0 (NaN: none), boundary_layer]``;
+    state ``integral, t_prev, ftilde_prev`` (then ``t_last, s_prev, M_prev, xi_prev,
+    p_hat`` when implicit); logs ``f_des, s_normal, xi_normal``.  -3: the law's joints
+    cannot move the point along the normal.
+    """
+    n = ip[0]
+    J = ip[4:4 + n]
+    Jd = work[0]
+    depth, rate, nb = _normal_rows(frame, p, v, Jd)
+    bias = -nb
+    JF = work[1, :n]
+    w = work[2, :n]
+    jfjf = 0.0
+    jdjd = 0.0
+    for j in range(v.shape[0]):
+        jdjd += Jd[j] * Jd[j]
+    for i in range(n):
+        JF[i] = Jd[J[i]]
+        jfjf += JF[i] * JF[i]
+    if n == 1:
+        w[0] = JF[0] / M[J[0], J[0]]
+    else:  # M_FF^-1 J_F^T
+        MF = np.empty((n, n))
+        for i in range(n):
+            for k in range(n):
+                MF[i, k] = M[J[i], J[k]]
+        L = np.empty((n, n))
+        if not cholesky_into(MF, L):
+            return -3
+        cholesky_solve_into(L, JF.copy(), w)
+    inv_m = 0.0
+    for i in range(n):
+        inv_m += JF[i] * w[i]
+    if not (inv_m > 0.0 and jfjf > RANK_TOLERANCE**2 * max(jdjd, 1e-300)):
+        return -3
+    m_n = 1.0 / inv_m
+    k, fd, mu, lam, beta, gamma = p[6], p[7], p[8], p[9], p[10], p[11]
+    fc = 0.5 * k * (depth + abs(depth))
+    ftilde = fc - fd
+    s = integral_sliding_kernel(st, so, 0, t, depth, rate, ftilde, mu, gamma, p[12])
+    a_n = -(lam * s + gamma * ftilde + mu * rate)
+    if ip[2] == 1:
+        has_prev = sample_clock_kernel(st, so[3], t, T)
+        if has_prev < 0:
+            return has_prev
+        xi = implicit_scalar_kernel(m_n, s, st, so, 4, beta, 1.0 - T * lam, T,
+                                    ip[3] == 1 and has_prev == 1)
+    elif ip[1] == SWITCH_BOUNDARY:
+        xi = min(1.0, max(-1.0, s / p[13]))
+    else:
+        xi = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    for i in range(n):
+        j = J[i]
+        a[j] += w[i] * (m_n * (a_n - bias))
+        extra[j] += JF[i] * (-beta * xi + fc)
+    log[lo[0]] = fd
+    log[lo[1]] = s
+    log[lo[2]] = xi
+    return 0
+
+
+@law_kernel
+@jit
+def hybrid_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
+                  extra):  # pragma: no cover - compiled
+    """Hybrid force/motion control: the kernel of :class:`HybridForceMotion` (module
+    docstring).  Numbers and state: :meth:`HybridForceMotion.lower_law`.  -3: the task
+    Jacobian lost rank; -1: the implicit motion solve did not converge.
+    """
+    nv = v.shape[0]
+    nr = ip[0]
+    m = 2 + nr
+    nt = 1 + m
+    IQ = ip[4:4 + nv]
+    CONT = ip[4 + nv:4 + 2 * nv]
+    b = 12 + 3 * nr
+    k, fd, fmu, flam, fbeta, fgam = p[b], p[b + 1], p[b + 2], p[b + 3], p[b + 4], p[b + 5]
+    null_kp, null_kd, s0 = p[b + 6], p[b + 7], p[b + 8]
+    mu = p[b + 19:b + 19 + m]
+    lam = p[b + 19 + m:b + 19 + 2 * m]
+    beta = p[b + 19 + 2 * m:b + 19 + 3 * m]
+    R = frame[3:12].reshape((3, 3))
+    Jp = frame[_F:_F + 3 * nv].reshape((3, nv))
+    Jw = frame[_F + 3 * nv:_F + 6 * nv].reshape((3, nv))
+    q_null = st[so[4]:so[4] + nv]
+    R_des = st[so[5]:so[5] + 9].reshape((3, 3))
+    if st[so[3]] == 0.0:  # the first sample: the posture and orientation to hold
+        for i in range(nv):
+            q_null[i] = (math.atan2(q[IQ[i] + 1], q[IQ[i]]) if CONT[i] == 1 else q[IQ[i]])
+        for i in range(3):
+            for j in range(3):
+                R_des[i, j] = p[b + 10 + 3 * i + j] if p[b + 9] == 1.0 else R[i, j]
+        st[so[3]] = 1.0
+    Jt = np.empty((nt, nv))  # the task Jacobian, rows: normal, tangents, rotations
+    Jd = Jt[0]
+    depth, rate, nb = _normal_rows(frame, p, v, Jd)
+    fc = 0.5 * k * (depth + abs(depth))
+    ftilde = fc - fd
+    s_f = integral_sliding_kernel(st, so, 0, t, depth, rate, ftilde, fmu, fgam, s0)
+    a_f = -(flam * s_f + fgam * ftilde + fmu * rate)
+    # the motion: tangential position and orientation, eq. (9) in task space
+    e_m = np.empty(m)
+    de_m = np.empty(m)
+    ad_m = np.zeros(m)
+    bias_m = np.empty(m)
+    for r in range(2):
+        tr = p[6 + 3 * r:9 + 3 * r]
+        e = 0.0
+        dv = 0.0
+        acc = 0.0
+        bb = 0.0
+        for i in range(3):
+            e += tr[i] * (frame[i] - ref[0, i])
+            dv += tr[i] * ref[1, i]
+            acc += tr[i] * ref[2, i]
+            bb += tr[i] * frame[12 + i]
+        row = Jt[1 + r]
+        rv = 0.0
+        for j in range(nv):
+            x = tr[0] * Jp[0, j] + tr[1] * Jp[1, j] + tr[2] * Jp[2, j]
+            row[j] = x
+            rv += x * v[j]
+        e_m[r] = e
+        de_m[r] = rv - dv
+        ad_m[r] = acc
+        bias_m[r] = bb
+    if nr > 0:
+        Re = R @ R_des.T
+        JL = np.empty((3, 3))
+        jlog3_into(Re, JL)
+        S = p[12:12 + 3 * nr].reshape((nr, 3))
+        G = S @ (JL @ Re.T)
+        Jo = G @ Jw
+        lg = np.empty(3)
+        log3_into(Re, lg)
+        er = S @ lg
+        for r in range(nr):
+            row = Jt[3 + r]
+            rv = 0.0
+            for j in range(nv):
+                row[j] = Jo[r, j]
+                rv += Jo[r, j] * v[j]
+            bb = 0.0
+            for i in range(3):
+                bb += G[r, i] * frame[15 + i]
+            e_m[2 + r] = er[r]
+            de_m[2 + r] = rv
+            bias_m[2 + r] = bb
+    s_m = np.empty(m)
+    x_ref = np.empty(nt)
+    x_ref[0] = a_f + nb
+    for i in range(m):
+        s_m[i] = mu[i] * e_m[i] + de_m[i]
+        x_ref[1 + i] = (ad_m[i] - mu[i] * de_m[i] - lam[i] * s_m[i]) - bias_m[i]
+    # the task's inverse inertia, its rank, and the blocks' inertias
+    Linv = Jt @ Minv @ Jt.T
+    ok = True
+    dn = np.empty((nt, nt))
+    for i in range(nt):
+        for j in range(nt):
+            dd = math.sqrt(abs(Linv[i, i])) * math.sqrt(abs(Linv[j, j]))
+            if dd > 0.0:
+                dn[i, j] = Linv[i, j] / dd
+            else:
+                ok = False
+    rank = np.linalg.eigvalsh(dn)[0] if ok else 0.0
+    if not rank > RANK_TOLERANCE:
+        return -3
+    a0 = np.empty(nv)
+    for i in range(nv):
+        a0[i] = -null_kp * joint_error_kernel(q, IQ[i], CONT[i] == 1, q_null[i]) \
+            - null_kd * v[i]
+    m_f = 1.0 / Linv[0, 0]
+    Lmm = np.ascontiguousarray(Linv[1:, 1:])
+    M_m = np.linalg.inv(Lmm)
+    xi_m = np.empty(m)
+    if ip[2] == 1:
+        has_prev = sample_clock_kernel(st, so[6], t, T)
+        if has_prev < 0:
+            return has_prev
+        est = ip[3] == 1 and has_prev == 1
+        xi_f = implicit_scalar_kernel(m_f, s_f, st, so, 7, fbeta, 1.0 - T * flam, T, est)
+        om = np.empty(m)
+        for i in range(m):
+            om[i] = 1.0 - T * lam[i]
+        s_prev = st[so[11]:so[11] + m]
+        M_prev = st[so[12]:so[12] + m * m].reshape((m, m))
+        xi_prev = st[so[13]:so[13] + m]
+        Mb = np.empty((m, m))
+        if implicit_switch_kernel(M_m, np.arange(m), s_m, s_prev, M_prev, xi_prev, om, beta,
+                                  T, est, ip[1] == SWITCH_UNIT, st[so[15]:so[15] + m],
+                                  st[so[14]:so[14] + m], Mb, xi_m) < 0:
+            return -3 if rank < 1e-2 else -1  # an ill-conditioned solve is the singularity's
+        for i in range(m):
+            s_prev[i] = s_m[i]
+            xi_prev[i] = xi_m[i]
+            for j in range(m):
+                M_prev[i, j] = Mb[i, j]
+    else:
+        xi_f = 1.0 if s_f > 0.0 else (-1.0 if s_f < 0.0 else 0.0)
+        if ip[1] == SWITCH_UNIT:
+            ns = 0.0
+            for i in range(m):
+                ns += s_m[i] * s_m[i]
+            ns = math.sqrt(ns)
+            for i in range(m):
+                xi_m[i] = s_m[i] / ns if ns > 0.0 else 0.0
+        else:
+            for i in range(m):
+                xi_m[i] = 1.0 if s_m[i] > 0.0 else (-1.0 if s_m[i] < 0.0 else 0.0)
+    # each block's switching as an acceleration of that block alone, realised by the
+    # minimum-norm right inverse J+ = J^T (J J^T)^-1
+    u = np.empty(nt)
+    u[0] = -Linv[0, 0] * fbeta * xi_f
+    bx = beta * xi_m
+    um = Lmm @ bx
+    for i in range(m):
+        u[1 + i] = -um[i]
+    rhs = x_ref + u - Jt @ a0
+    sol = np.linalg.solve(Jt @ Jt.T, rhs)
+    acc = Jt.T @ sol
+    for j in range(nv):
+        a[j] += acc[j] + a0[j]
+        extra[j] += Jd[j] * fc
+    for i in range(3):
+        log[lo[0] + i] = frame[i]
+        log[lo[1] + i] = ref[0, i]
+    log[lo[2]] = fd
+    log[lo[3]] = s_f
+    log[lo[4]] = xi_f
+    for i in range(m):
+        log[lo[3] + 1 + i] = s_m[i]
+        log[lo[4] + 1 + i] = xi_m[i]
+    return 0
 
 
 class TaskSingularityError(ScaraPinError, RuntimeError):
@@ -262,6 +531,7 @@ class TaskSpaceForce(JointLaw):
             shapes.update({"t_last": (), "s_prev": (1,), "M_prev": (1, 1), "xi_prev": (1,),
                            "p_hat": (1,)})
         self.state_shapes = shapes
+        self.switching_code = SWITCH_CODES[switching]
 
     def initial_state(self, period: float) -> LawState:
         """Fresh memory: the integral not started (NaN), no previous sample.
@@ -278,63 +548,44 @@ class TaskSpaceForce(JointLaw):
         state["integral"][()] = np.nan
         if self.discretization == "implicit":
             start_clock(state, self)
-            state.one_minus_Tlam = 1.0 - period * self.lam
         return state
 
-    def _switch(self, t: float, s: float, m: float, state: LawState) -> float:
-        if self.discretization == "implicit":
-            has_prev = sample_clock(state, t)
-            return implicit_scalar(m, s, state, self.beta, state.one_minus_Tlam,
-                                   self.disturbance_estimation and has_prev)
-        if self.switching == "boundary_layer":
-            return min(1.0, max(-1.0, s / self.boundary_layer))
-        return float(np.sign(s))
-
-    def command(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[np.ndarray, np.ndarray]:
-        """The joint accelerations and torques of the law on its joints.
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
+    def lower_law(self) -> LoweredLaw:
+        """The law's kernel (:func:`task_force_kernel`), numbers and frame point.
 
         Returns
         -------
-        a_ref : numpy.ndarray, shape (n,)
-        extra : numpy.ndarray, shape (n,)
+        LoweredLaw
         """
         c = self.contact
-        pm, data = self.model.pin_model, state.data
-        p, Jp, _ = point_kinematics(pm, data, q, c.fid, c.offset)
-        n = c.plane.normal
-        Jd = -(n @ Jp)  # d(delta)/dq
-        depth = float(n @ (c.plane.point - p))
-        rate = float(Jd @ v)
-        bias = -float(n @ point_acceleration_bias(pm, data, q, v, c.fid, c.offset)[0])
-        JF = Jd[self.sel]
-        M = dynamics.mass_matrix(pm, data, q)
-        MF = M[self.sel][:, self.sel]
-        w = np.linalg.solve(MF, JF) if self.n > 1 else JF / MF[0, 0]  # M_FF^-1 J_F^T
-        inv_m = float(JF @ w)
-        if not (inv_m > 0.0 and float(JF @ JF) > RANK_TOLERANCE**2 * max(
-                float(Jd @ Jd), 1e-300)):
-            raise _singular(t, self.frame, q, "the joints "
-                            f"{list(self.joint_names)} cannot move the point along the normal")
-        m_n = 1.0 / inv_m
-        fc = c.force(depth)
-        ftilde = fc - self.f_desired
-        s = integral_sliding(state, t, depth, rate, ftilde, self.mu, self.gamma, self.s0)
-        a_n = -(self.lam * s + self.gamma * ftilde + self.mu * rate)
-        xi = self._switch(t, s, m_n, state)
-        a_ref = w * (m_n * (a_n - bias))
-        extra = JF * (-self.beta * xi + fc)
-        log["f_des"][0] = self.f_desired
-        log["s_normal"][0] = s
-        log["xi_normal"][0] = xi
-        return a_ref, extra
+        ip = np.concatenate([[self.n, self.switching_code,
+                              int(self.discretization == "implicit"),
+                              int(self.disturbance_estimation)], self.joint_idx])
+        p = np.concatenate([c.plane.point, c.plane.normal,
+                            [c.k, self.f_desired, self.mu, self.lam, self.beta, self.gamma,
+                             np.nan if self.s0 is None else self.s0,
+                             self.boundary_layer or 0.0]])
+        return LoweredLaw(self, task_force_kernel, self.joint_idx.astype(np.int64), p,
+                          ip.astype(np.int64), needs_mass=True, frame=(c.fid, c.offset))
+
+    def kernel_error(self, code: int, t: float, q: np.ndarray) -> ScaraPinError | None:
+        """The error of the kernel's code -3 (the joints cannot move the point along the
+        normal); None for the others.
+
+        Parameters
+        ----------
+        code : int
+        t : float
+        q : numpy.ndarray
+
+        Returns
+        -------
+        ScaraPinError or None
+        """
+        if code != -3:
+            return None
+        return _singular(t, self.frame, q, f"the joints {list(self.joint_names)} cannot "
+                         "move the point along the normal")
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law and its gains.
@@ -484,8 +735,11 @@ class HybridForceMotion(JointLaw):
         self.path_plane = self.contact.plane
         self.log_shapes = {"x": (3,), "x_des": (3,), "f_des": (1,),
                            "s_task": (self.n_task,), "xi_task": (self.n_task,)}
+        # the integral of the force law, then the posture and orientation to hold (taken
+        # at the first sample: "started"), then the implicit discretisation's memory
         shapes: dict[str, tuple[int, ...]] = {"integral": (), "t_prev": (),
-                                              "ftilde_prev": ()}
+                                              "ftilde_prev": (), "started": (),
+                                              "q_null": (model.nv,), "R_des": (3, 3)}
         if implicit:
             shapes.update({"t_last": (), "f_s_prev": (1,), "f_M_prev": (1, 1),
                            "f_xi_prev": (1,), "f_p_hat": (1,), "s_prev": (m,),
@@ -506,142 +760,67 @@ class HybridForceMotion(JointLaw):
         """
         state = super().initial_state(period)
         state["integral"][()] = np.nan
-        state.R_des = self.orientation_target
-        state.q_null = None
         if self.discretization == "implicit":
             start_clock(state, self)
-            state.one_minus_Tlam = 1.0 - period * self.lam
-            state.one_minus_Tlam_f = 1.0 - period * self.force_lam
-            state.index = np.arange(self.n_task - 1)
         return state
 
-    def _switch(self, t: float, s_f: float, s_m: np.ndarray, m_f: float, M_m: np.ndarray,
-                state: LawState) -> tuple[float, np.ndarray]:
-        if self.discretization == "explicit":
-            if self.switching == "unit_vector":
-                ns = math.sqrt(float(s_m @ s_m))
-                xi_m = s_m / ns if ns > 0.0 else np.zeros_like(s_m)
-            else:
-                xi_m = np.sign(s_m)
-            return float(np.sign(s_f)), xi_m
-        has_prev = sample_clock(state, t)
-        est = self.disturbance_estimation and has_prev
-        xi_f = implicit_scalar(m_f, s_f, state, self.force_beta, state.one_minus_Tlam_f, est,
-                               prefix="f_")
-        prev = (state["s_prev"], state["M_prev"], state["xi_prev"]) if est else None
-        xi_m, M = implicit_switch(M_m, state.index, s_m, prev, state.one_minus_Tlam,
-                                  self.beta, state.period, self.switching == "unit_vector",
-                                  state["status"], state["p_hat"])
-        state["s_prev"][:] = s_m
-        state["M_prev"][:] = M
-        state["xi_prev"][:] = xi_m
-        return xi_f, xi_m
+    def lower_law(self) -> LoweredLaw:
+        """The law's kernel (:func:`hybrid_kernel`), numbers and frame point.
 
-    def command(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[np.ndarray, np.ndarray]:
-        """The joint accelerations ``a`` and the torque ``J^T F`` (module docstring).
-
-        :meth:`output` adds ``RNEA(q, v, a)``.
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
+        ``ip = [rotations held, switching, implicit, estimate, configuration indices (nv),
+        continuous (nv)]``; ``p = [plane point (3), normal (3), tangents (3, 3), the
+        selected rotation axes (3 each), k, f_desired, force_mu, force_lam, force_beta,
+        force_gamma, null_kp, null_kd, s0, has orientation_target, orientation_target
+        (9), mu, lam, beta]``.
 
         Returns
         -------
-        a : numpy.ndarray, shape (nv,)
-        extra : numpy.ndarray, shape (nv,)
-
-        Raises
-        ------
-        TaskSingularityError
-            The task Jacobian lost rank.
+        LoweredLaw
         """
         c = self.contact
-        pm, data = self.model.pin_model, state.data
-        p, Jp, Jw = point_kinematics(pm, data, q, c.fid, c.offset)
-        R = data.oMf[c.fid].rotation.copy()
-        b_lin, b_ang = point_acceleration_bias(pm, data, q, v, c.fid, c.offset)
-        plane = c.plane
-        n, T2 = plane.normal, plane.tangents
-        if state.q_null is None:
-            state.q_null = self.model.joint_positions(q)
-            if state.R_des is None:
-                state.R_des = R
-        # the normal: the force law (16)-(18) on the penetration
-        Jd = -(n @ Jp)
-        depth = float(n @ (plane.point - p))
-        rate = float(Jd @ v)
-        fc = c.force(depth)
-        ftilde = fc - self.f_desired
-        s_f = integral_sliding(state, t, depth, rate, ftilde, self.force_mu,
-                               self.force_gamma, self.s0)
-        a_f = -(self.force_lam * s_f + self.force_gamma * ftilde + self.force_mu * rate)
-        # the motion: tangential position and orientation, eq. (9) in task space
-        xd, vd, ad = self.path(t)
-        Jt = T2 @ Jp
-        e = [T2 @ (p - xd)]
-        de = [Jt @ v - T2 @ vd]
-        ad_m = [T2 @ ad]
-        bias_m = [T2 @ b_lin]
-        rows = [Jd[None, :], Jt]
-        if self._S.shape[0]:
-            Re = R @ state.R_des.T
-            # d/dt log3(Re) = Jlog3(Re) Re^T omega (omega in world axes); the derivative of
-            # that map is neglected in the bias (second order in the error)
-            G = self._S @ pin.Jlog3(Re) @ Re.T
-            Jo = G @ Jw
-            e.append(self._S @ rotation_error(R, state.R_des))
-            de.append(Jo @ v)
-            ad_m.append(np.zeros(self._S.shape[0]))
-            bias_m.append(G @ b_ang)
-            rows.append(Jo)
-        e_m, de_m = np.concatenate(e), np.concatenate(de)
-        s_m = self.mu * e_m + de_m
-        a_m = np.concatenate(ad_m) - self.mu * de_m - self.lam * s_m
-        J = np.vstack(rows)
-        x_ref = np.concatenate(([a_f + float(n @ b_lin)], a_m - np.concatenate(bias_m)))
-        # the task's inverse inertia, its rank, and the blocks' inertias
-        Minv = dynamics.minverse(pm, data, q)
-        Linv = J @ Minv @ J.T
-        d = np.sqrt(np.abs(np.diag(Linv)))
-        rank = (float(np.linalg.eigvalsh(Linv / np.outer(d, d))[0]) if np.all(d > 0.0)
-                else 0.0)
-        if not rank > RANK_TOLERANCE:
-            raise _singular(t, self.frame, q, self._what(rank))
-        a0 = -self.null_kp * self.position_error(q, state.q_null) - self.null_kd * v
-        # each block's switching, as an acceleration of that block alone (its inertia
-        # (Linv_bb)^-1): the blocks' switchings do not couple
-        m_f = 1.0 / Linv[0, 0]
-        M_m = np.linalg.inv(Linv[1:, 1:])
-        try:
-            xi_f, xi_m = self._switch(t, s_f, s_m, m_f, M_m, state)
-        except SolverError:
-            if rank < 1e-2:  # the ill-conditioned solve is the singularity's
-                raise _singular(t, self.frame, q, self._what(rank)) from None
-            raise
-        u = np.concatenate(([-Linv[0, 0] * self.force_beta * xi_f],
-                            -(Linv[1:, 1:] @ (self.beta * xi_m))))
-        # realised by the minimum-norm right inverse J+ = J^T (J J^T)^-1: joints the task
-        # does not move (a hand's fingers) follow the posture alone
-        Jpinv = J.T @ np.linalg.inv(J @ J.T)
-        a = Jpinv @ (x_ref + u - J @ a0) + a0
-        log["x"][:] = p
-        log["x_des"][:] = xd
-        log["f_des"][0] = self.f_desired
-        log["s_task"][0] = s_f
-        log["s_task"][1:] = s_m
-        log["xi_task"][0] = xi_f
-        log["xi_task"][1:] = xi_m
-        return a, Jd * fc
+        model = self.model
+        ip = np.concatenate([[self._S.shape[0], SWITCH_CODES[self.switching],
+                              int(self.discretization == "implicit"),
+                              int(self.disturbance_estimation)],
+                             model.configuration_indices,
+                             model.continuous_joints.astype(np.int64)])
+        Rd = self.orientation_target
+        p = np.concatenate([c.plane.point, c.plane.normal, *c.plane.tangents,
+                            self._S.ravel(),
+                            [c.k, self.f_desired, self.force_mu, self.force_lam,
+                             self.force_beta, self.force_gamma, self.null_kp, self.null_kd,
+                             np.nan if self.s0 is None else self.s0,
+                             0.0 if Rd is None else 1.0],
+                            np.zeros(9) if Rd is None else Rd.ravel(),
+                            self.mu, self.lam, self.beta])
+        return LoweredLaw(self, hybrid_kernel, np.arange(model.nv, dtype=np.int64), p,
+                          ip.astype(np.int64), needs_mass=True, needs_inverse=True,
+                          reference=self.path, compiled_reference=self.path.lower(),
+                          frame=(c.fid, c.offset))
 
-    def _what(self, rank: float) -> str:
+    def kernel_error(self, code: int, t: float, q: np.ndarray) -> ScaraPinError | None:
+        """The error of the kernel's code -3 (the task Jacobian lost rank); None for the
+        others.
+
+        Parameters
+        ----------
+        code : int
+        t : float
+        q : numpy.ndarray
+
+        Returns
+        -------
+        ScaraPinError or None
+        """
+        if code != -3:
+            return None
+        return _singular(t, self.frame, q, self._what())
+
+    def _what(self) -> str:
         parts = "normal, tangents" + ("" if self.orientation == "none" else
                                       " and orientation")
-        return f"{parts}; normalised smallest eigenvalue of J M^-1 J^T {rank:.2g}"
+        return (f"{parts}; the normalised smallest eigenvalue of J M^-1 J^T fell below "
+                f"{RANK_TOLERANCE:g}")
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law, its gains and path.

@@ -1,7 +1,7 @@
 r"""Desired paths of a point in a plane: a circle and a line segment, with two derivatives.
 
 A :class:`TaskPath` is a function of time ``t -> (x_d, xdot_d, xddot_d)`` in world
-coordinates, lying in a :class:`~scara_pin.frames.ContactPlane` (its normal component is
+coordinates, lying in a :class:`~scara_pin.model.frames.ContactPlane` (its normal component is
 the plane's: a hybrid law controls the force, not the position, along the normal).  The
 in-plane axes are the plane's ``tangents`` ``(t1, t2)``.
 """
@@ -14,10 +14,60 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.control import LoweredReference
+from scara_pin.engines.registry import reference_kernel
 from scara_pin.errors import ModelError
-from scara_pin.frames import ContactPlane
+from scara_pin.jit import jit
+from scara_pin.model.frames import ContactPlane
 
-__all__ = ["TaskPath"]
+__all__ = ["TaskPath", "circle_kernel", "fixed_kernel", "line_kernel"]
+
+
+# ------------------------------------------------------------------- the kernels
+# Each path's one definition: TaskPath.__call__ evaluates it from Python, the compiled
+# loop from numba (a reference kernel: rows x_d, xdot_d, xddot_d of out).
+@reference_kernel
+@jit
+def circle_kernel(t, data, n, out):  # pragma: no cover - compiled
+    """``x_d = c + r (cos th t1 + sin th t2)``, ``th = omega t + phase``;
+    ``data = c (3), t1 (3), t2 (3), r, omega, phase``."""
+    r, w = data[9], data[10]
+    th = w * t + data[11]
+    c, s = math.cos(th), math.sin(th)
+    for i in range(3):
+        radial = c * data[3 + i] + s * data[6 + i]
+        along = -s * data[3 + i] + c * data[6 + i]
+        out[0, i] = data[i] + r * radial
+        out[1, i] = (r * w) * along
+        out[2, i] = (-r * w * w) * radial
+
+
+@reference_kernel
+@jit
+def line_kernel(t, data, n, out):  # pragma: no cover - compiled
+    """From ``start`` to ``end`` in ``duration`` by the quintic time law, then held;
+    ``data = start (3), end (3), duration``."""
+    T = data[6]
+    u = min(max(t / T, 0.0), 1.0)
+    s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    inside = 0.0 < u < 1.0
+    ds = 30.0 * u * u * (1.0 - u) ** 2 / T if inside else 0.0
+    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T) if inside else 0.0
+    for i in range(3):
+        d = data[3 + i] - data[i]
+        out[0, i] = data[i] + s * d
+        out[1, i] = ds * d
+        out[2, i] = dds * d
+
+
+@reference_kernel
+@jit
+def fixed_kernel(t, data, n, out):  # pragma: no cover - compiled
+    """A point held still: ``data = point (3)``."""
+    for i in range(3):
+        out[0, i] = data[i]
+        out[1, i] = 0.0
+        out[2, i] = 0.0
 
 
 def _finite(value: Any, name: str, *, positive: bool = False) -> float:
@@ -62,13 +112,30 @@ class TaskPath:
 
     def __init__(self, plane: ContactPlane, kind: str, params: dict[str, Any]) -> None:
         if not isinstance(plane, ContactPlane):
-            raise ModelError(f"path plane: expected a scara_pin.frames.ContactPlane, got "
+            raise ModelError(f"path plane: expected a scara_pin.model.frames.ContactPlane, got "
                              f"{plane!r}")
         self.plane = plane
         self.kind = kind
         self._p = params
         self.description = {"type": kind, **{k: (v.tolist() if isinstance(v, np.ndarray)
                                                 else v) for k, v in params.items()}}
+        if kind == "circle":
+            t1, t2 = plane.tangents
+            data = np.concatenate([params["center"], t1, t2, [params["radius"],
+                                                              params["omega"],
+                                                              params["phase"]]])
+            kernel = circle_kernel
+        elif kind == "line":
+            data = np.concatenate([params["start"], params["end"], [params["duration"]]])
+            kernel = line_kernel
+        elif kind == "fixed":
+            data = np.asarray(params["point"], dtype=float)
+            kernel = fixed_kernel
+        else:
+            raise ModelError(f"path kind {kind!r}; expected 'circle', 'line' or 'fixed'")
+        data = np.ascontiguousarray(data, dtype=float)
+        data.flags.writeable = False
+        self._lowered = LoweredReference(kernel, data, 3)
 
     @staticmethod
     def _on_plane(plane: ContactPlane, x: np.ndarray) -> np.ndarray:
@@ -152,22 +219,15 @@ class TaskPath:
         -------
         tuple of numpy.ndarray
         """
-        p = self._p
-        if self.kind == "circle":
-            t1, t2 = self.plane.tangents
-            r, w = p["radius"], p["omega"]
-            th = w * t + p["phase"]
-            c, s = math.cos(th), math.sin(th)
-            radial = c * t1 + s * t2
-            along = -s * t1 + c * t2
-            return p["center"] + r * radial, (r * w) * along, (-r * w * w) * radial
-        if self.kind == "line":
-            d = p["end"] - p["start"]
-            T = p["duration"]
-            u = min(max(t / T, 0.0), 1.0)
-            s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-            ds = 30.0 * u * u * (1.0 - u) ** 2 / T if 0.0 < u < 1.0 else 0.0
-            dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T) if 0.0 < u < 1.0 else 0.0
-            return p["start"] + s * d, ds * d, dds * d
-        zero = np.zeros(3)
-        return p["point"].copy(), zero, zero.copy()
+        out = np.empty((3, 3))
+        self._lowered.kernel(float(t), self._lowered.data, 3, out)
+        return out[0], out[1], out[2]
+
+    def lower(self) -> LoweredReference:
+        """The path as its kernel and numbers.
+
+        Returns
+        -------
+        LoweredReference
+        """
+        return self._lowered

@@ -7,16 +7,89 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.control import LawState
-from scara_pin.engine import LAW_SLIDING, LoweredLaw
+from scara_pin.control import LoweredLaw
+from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
+from scara_pin.jit import jit
 from scara_pin.model import RobotModel
+from scara_pin.solvers.setvalued import implicit_switch_kernel, solve_sgn_1d
 
 from .base import gains
-from .sliding import SlidingLaw
+from .sliding import (
+    SWITCH_UNIT,
+    SlidingLaw,
+    joint_error_kernel,
+    sample_clock_kernel,
+    switch_explicit_kernel,
+)
 from .trajectory import Trajectory
 
-__all__ = ["SlidingModeTracker"]
+__all__ = ["SlidingModeTracker", "tracker_kernel"]
+
+
+@law_kernel
+@jit
+def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
+                   extra):  # pragma: no cover - compiled
+    """The sliding-mode tracker, eq. (9): the kernel of :class:`SlidingModeTracker`.
+
+    ``ip = [n, switching, implicit, estimate, joints (n), configuration indices (n),
+    continuous (n)]``, ``p = [mu (n), lam (n), beta (n), boundary_layer]``; state (when
+    implicit) ``t_last, s_prev, M_prev, xi_prev, p_hat, status``; logs ``q_des, s, xi``.
+    """
+    n = ip[0]
+    sw = ip[1]
+    J = ip[4:4 + n]
+    s = work[0, :n]
+    xi = work[1, :n]
+    for i in range(n):
+        j = J[i]
+        mu, lam = p[i], p[n + i]
+        de = v[j] - ref[1, i]
+        s[i] = mu * joint_error_kernel(q, ip[4 + n + i], ip[4 + 2 * n + i] == 1, ref[0, i]) + de
+        a[j] += ref[2, i] - mu * de - lam * s[i]
+        log[lo[0] + j] = ref[0, i]
+    beta = p[2 * n:3 * n]
+    if ip[2] == 1:  # implicit: the switching solved for the predicted s (module sliding)
+        has_prev = sample_clock_kernel(st, so[0], t, T)
+        if has_prev < 0:
+            return has_prev
+        use = ip[3] == 1 and has_prev == 1
+        s_prev = st[so[1]:so[1] + n]
+        M_prev = st[so[2]:so[2] + n * n].reshape((n, n))
+        xi_prev = st[so[3]:so[3] + n]
+        p_hat = st[so[4]:so[4] + n]
+        status = st[so[5]:so[5] + n]
+        om = work[2, :n]
+        for i in range(n):
+            om[i] = 1.0 - T * p[n + i]
+        if n == 1:  # in one dimension, in floats: sign and unit vector coincide
+            j = J[0]
+            m = M[j, j]
+            if use:
+                p_hat[0] = M_prev[0, 0] * (s[0] - om[0] * s_prev[0]) / T + beta[0] * xi_prev[0]
+            xi[0] = solve_sgn_1d(m, m * om[0] * s[0] + T * p_hat[0], T * beta[0])[1]
+            s_prev[0] = s[0]
+            M_prev[0, 0] = m
+            xi_prev[0] = xi[0]
+        else:
+            Mb = work[8:8 + n, :n]
+            if implicit_switch_kernel(M, J, s, s_prev, M_prev, xi_prev, om, beta, T, use,
+                                      sw == SWITCH_UNIT, status, p_hat, Mb, xi) < 0:
+                return -1
+            for i in range(n):
+                s_prev[i] = s[i]
+                xi_prev[i] = xi[i]
+                for k in range(n):
+                    M_prev[i, k] = Mb[i, k]
+    else:
+        switch_explicit_kernel(s, xi, sw, p[3 * n])
+    for i in range(n):
+        j = J[i]
+        extra[j] += -beta[i] * xi[i]
+        log[lo[1] + j] = s[i]
+        log[lo[2] + j] = xi[i]
+    return 0
 
 
 class SlidingModeTracker(SlidingLaw):
@@ -102,41 +175,21 @@ class SlidingModeTracker(SlidingLaw):
         qd, vd, _ = self.trajectory(t)
         return self.mu * self.position_error(q, qd) + (v[self.sel] - vd)
 
-    def surface(self, t: float, q: np.ndarray, v: np.ndarray, state: LawState,
-                log: dict) -> tuple[np.ndarray, np.ndarray, None]:
-        """Sliding variable (eq. 8) and the acceleration of eq. (9).
-
-        Parameters
-        ----------
-        t : float
-        q, v : numpy.ndarray
-        state : LawState
-        log : dict of str to numpy.ndarray
+    def lower_law(self) -> LoweredLaw:
+        """The tracker's kernel (:func:`tracker_kernel`) and numbers.
 
         Returns
         -------
-        s : numpy.ndarray
-        a_ref : numpy.ndarray
-            ``qdd_d - mu edot - lam s``.
-        tau_ff : None
+        LoweredLaw
         """
-        qd, vd, ad = self.trajectory(t)
-        sel = self.sel
-        de = v[sel] - vd
-        s = self.mu * self.position_error(q, qd) + de
-        a_ref = ad - self.mu * de - self.lam * s
-        log["q_des"][sel] = qd
-        return s, a_ref, None
-
-    def lower_law(self) -> LoweredLaw | str:
-        """The tracker as arrays for the compiled engine (:mod:`scara_pin.engine`).
-
-        Returns
-        -------
-        LoweredLaw or str
-        """
-        return self._lowered(LAW_SLIDING, np.concatenate([self.mu, self.lam, self.beta]),
-                             self.trajectory)
+        ip = np.concatenate([[self.n, self.switching_code,
+                              int(self.discretization == "implicit"),
+                              int(self.disturbance_estimation)], self.joint_arrays()])
+        p = np.concatenate([self.mu, self.lam, self.beta, [self.boundary_layer or 0.0]])
+        return LoweredLaw(self, tracker_kernel, self.joint_idx.astype(np.int64), p,
+                          ip.astype(np.int64), needs_mass=self.discretization == "implicit",
+                          reference=self.trajectory,
+                          compiled_reference=self.trajectory.lower())
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the law, its gains and trajectory.

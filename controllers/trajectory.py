@@ -8,12 +8,87 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.compiled import jit
-from scara_pin.engine import lowered_trajectory
+from scara_pin.control import LoweredReference
+from scara_pin.engines.registry import reference_kernel
+from scara_pin.jit import jit
 
-__all__ = ["Trajectory"]
+__all__ = ["Trajectory", "constant_kernel", "cubic_spline_kernel", "sinusoids_kernel"]
 
 Vec = Callable[[float], np.ndarray]
+
+
+# ------------------------------------------------------------------- the kernels
+# Each kind's one definition: Trajectory.__call__ evaluates it from Python (the
+# reference engine), the compiled loop from numba.
+@reference_kernel
+@jit
+def sinusoids_kernel(t, data, n, out):  # pragma: no cover - compiled
+    """``q_d = a sin(w t + phase) + offset``; ``data = a, w, phase, offset`` (``n`` each)."""
+    for i in range(n):
+        a, w = data[i], data[n + i]
+        arg = w * t + data[2 * n + i]
+        sn = math.sin(arg)
+        out[0, i] = a * sn + data[3 * n + i]
+        out[1, i] = a * w * math.cos(arg)
+        out[2, i] = -a * w * w * sn
+
+
+@reference_kernel
+@jit
+def constant_kernel(t, data, n, out):  # pragma: no cover - compiled
+    """A set point: ``q_d = data``, zero velocity and acceleration."""
+    for i in range(n):
+        out[0, i] = data[i]
+        out[1, i] = 0.0
+        out[2, i] = 0.0
+
+
+@reference_kernel
+@jit
+def cubic_spline_kernel(t, data, n, out):  # pragma: no cover - compiled
+    """A cubic spline held outside its breakpoints.
+
+    ``data = [pieces, breakpoints (pieces + 1), c (4, pieces, n) in C order]`` (SciPy's
+    ``PPoly`` coefficients, highest power first).
+    """
+    pieces = int(data[0])
+    x0, x1 = data[1], data[1 + pieces]
+    inside = x0 <= t <= x1
+    tc = min(max(t, x0), x1)
+    seg = 0
+    while seg < pieces - 1 and data[1 + seg + 1] <= tc:
+        seg += 1
+    dx = tc - data[1 + seg]
+    c0 = 2 + pieces
+    for i in range(n):
+        k3 = data[c0 + (0 * pieces + seg) * n + i]
+        k2 = data[c0 + (1 * pieces + seg) * n + i]
+        k1 = data[c0 + (2 * pieces + seg) * n + i]
+        k0 = data[c0 + (3 * pieces + seg) * n + i]
+        out[0, i] = ((k3 * dx + k2) * dx + k1) * dx + k0
+        if inside:
+            out[1, i] = (3.0 * k3 * dx + 2.0 * k2) * dx + k1
+            out[2, i] = 6.0 * k3 * dx + 2.0 * k2
+        else:
+            out[1, i] = 0.0
+            out[2, i] = 0.0
+
+
+def _kernel_trajectory(cls: type, kernel: Any, data: np.ndarray, n: int,
+                       description: dict[str, Any]) -> Trajectory:
+    """A trajectory evaluated by one of the kernels above."""
+    data = np.ascontiguousarray(data, dtype=float)
+    data.flags.writeable = False
+
+    def evaluate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        out = np.empty((3, n))
+        kernel(float(t), data, n, out)
+        return out[0], out[1], out[2]
+
+    traj = cls(lambda t: evaluate(t)[0], lambda t: evaluate(t)[1],
+               lambda t: evaluate(t)[2], evaluate=evaluate, description=description)
+    traj._lowered = LoweredReference(kernel, data, n)
+    return traj
 
 
 class Trajectory:
@@ -36,6 +111,7 @@ class Trajectory:
     """
 
     spline: Any = None  # the cubic spline of a waypoint trajectory
+    _lowered: LoweredReference | None = None  # set by the constructors, never by a label
 
     def __init__(
         self,
@@ -100,22 +176,10 @@ class Trajectory:
         w = np.broadcast_to(np.asarray(omega, dtype=float), a.shape).copy()
         p = np.broadcast_to(np.asarray(phase, dtype=float), a.shape).copy()
         o = np.broadcast_to(np.asarray(offset, dtype=float), a.shape).copy()
-        aw, aw2 = a * w, -a * w * w
-        n = a.shape[0]
-
-        def evaluate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            out = np.empty((3, n))
-            _sinusoids_kernel(a, w, p, o, float(t), out)  # one compiled call, not six ufuncs
-            return out[0], out[1], out[2]
-
-        return cls(
-            lambda t: a * np.sin(w * t + p) + o,
-            lambda t: aw * np.cos(w * t + p),
-            lambda t: aw2 * np.sin(w * t + p),
-            evaluate=evaluate,
-            description={"type": "sinusoids", "amplitude": a.tolist(), "omega": w.tolist(),
-                         "phase": p.tolist(), "offset": o.tolist()},
-        )
+        return _kernel_trajectory(
+            cls, sinusoids_kernel, np.concatenate([a, w, p, o]), a.shape[0],
+            {"type": "sinusoids", "amplitude": a.tolist(), "omega": w.tolist(),
+             "phase": p.tolist(), "offset": o.tolist()})
 
     @classmethod
     def constant(cls, values: Sequence[float] | np.ndarray) -> Trajectory:
@@ -130,9 +194,8 @@ class Trajectory:
         Trajectory
         """
         q = np.atleast_1d(np.asarray(values, dtype=float)).copy()
-        z = np.zeros_like(q)
-        return cls(lambda t: q, lambda t: z, lambda t: z, evaluate=lambda t: (q, z, z),
-                   description={"type": "constant", "values": q.tolist()})
+        return _kernel_trajectory(cls, constant_kernel, q, q.shape[0],
+                                  {"type": "constant", "values": q.tolist()})
 
     @classmethod
     def waypoints(
@@ -172,44 +235,26 @@ class Trajectory:
         if np.any(np.diff(tt) <= 0):
             raise ValueError("waypoints: times must be strictly increasing")
         spline = CubicSpline(tt, pp, bc_type=bc_type)
-        d1, d2 = spline.derivative(1), spline.derivative(2)
-        t0, t1 = float(tt[0]), float(tt[-1])
-        n = pp.shape[1]
-        zero = np.zeros(n)
-
-        def clip(t: float) -> float:
-            return min(max(t, t0), t1)
-
-        def pos(t: float) -> np.ndarray:
-            return spline(clip(t))
-
-        def vel(t: float) -> np.ndarray:
-            return d1(t) if t0 <= t <= t1 else zero
-
-        def acc(t: float) -> np.ndarray:
-            return d2(t) if t0 <= t <= t1 else zero
-
-        traj = cls(pos, vel, acc, description={"type": "waypoints", "times": tt.tolist(),
-                                               "positions": pp.tolist()})
+        c = np.asarray(spline.c, dtype=float)  # (4, pieces, n)
+        x = np.asarray(spline.x, dtype=float)
+        traj = _kernel_trajectory(
+            cls, cubic_spline_kernel, np.concatenate([[x.shape[0] - 1.0], x, c.ravel()]),
+            pp.shape[1], {"type": "waypoints", "times": tt.tolist(),
+                          "positions": pp.tolist()})
         traj.spline = spline
         return traj
 
-    def lower(self) -> Any:
-        """The trajectory as arrays for the compiled engine, or why it cannot be.
+    def lower(self) -> LoweredReference | str:
+        """The trajectory as its kernel and numbers, or why it has none.
+
+        Only the constructors :meth:`sinusoids`, :meth:`constant` and :meth:`waypoints`
+        give a kernel; a trajectory built from functions of yours runs as written on the
+        reference engine (its ``description`` is a label, never what is run).
 
         Returns
         -------
-        scara_pin.engine.LoweredTrajectory or str
+        LoweredReference or str
         """
-        return lowered_trajectory(self.description.get("type", "custom"), self.size,
-                                  self.description, self.spline)
-
-
-@jit
-def _sinusoids_kernel(a, w, p, o, t, out):  # pragma: no cover - compiled
-    for i in range(a.shape[0]):
-        arg = w[i] * t + p[i]
-        sn = math.sin(arg)
-        out[0, i] = a[i] * sn + o[i]
-        out[1, i] = a[i] * w[i] * math.cos(arg)
-        out[2, i] = -a[i] * w[i] * w[i] * sn
+        if self._lowered is None:
+            return "a trajectory built from Python functions"
+        return self._lowered

@@ -17,7 +17,7 @@ import numpy as np
 
 from scara_pin import CoulombFriction, FrameContact, Plant, RobotModel, Sinusoid, simulate
 from scara_pin.controllers import HybridForceMotion, TaskPath
-from scara_pin.frames import ContactPlane, frame_id, point_position
+from scara_pin.model.frames import ContactPlane, frame_id, point_position
 from scara_pin.viz import replay, write_figures
 
 TOOL = "panda_hand_tcp"

@@ -17,7 +17,7 @@ import numpy as np
 
 from scara_pin import CoulombFriction, FrameContact, Plant, RobotModel, Sinusoid, simulate
 from scara_pin.controllers import HybridForceMotion, TaskPath
-from scara_pin.frames import ContactPlane, frame_id, point_position
+from scara_pin.model.frames import ContactPlane, frame_id, point_position
 from scara_pin.viz import replay, write_figures
 
 TABLE = ContactPlane(point=[0.43, 0.25, 0.42], normal=[0.0, 0.0, 1.0])  # z = 0.42 m

@@ -18,8 +18,8 @@ import importlib.util as _util
 import sys as _sys
 from pathlib import Path as _Path
 
-from .control import Controller, Law, LawSession, LawState
-from .errors import (
+from scara_pin.control import Controller, Law, LawSession, LawState
+from scara_pin.errors import (
     MetadataError,
     ModelError,
     OverrideError,
@@ -32,8 +32,9 @@ from .errors import (
     StepSizeError,
     URDFError,
 )
-from .model import STANDARD_GRAVITY, RobotModel
-from .plant import (
+from scara_pin.model import STANDARD_GRAVITY, RobotModel
+from scara_pin.model.robots import example_robot_data_dir, example_robot_names, scara_urdf_path
+from scara_pin.plant import (
     BoundedNoise,
     Constant,
     CoulombFriction,
@@ -43,10 +44,9 @@ from .plant import (
     Sinusoid,
     UnilateralSpring,
 )
-from .results import RobotInfo, RunMetadata, SimResult
-from .robots import example_robot_data_dir, example_robot_names, scara_urdf_path
-from .setvalued import solve_norm, solve_sgn, solve_sgn_1d
-from .simulate import ZeroController, control_ratio, simulate
+from scara_pin.results import RobotInfo, RunMetadata, SimResult
+from scara_pin.simulate import ZeroController, control_ratio, simulate
+from scara_pin.solvers.setvalued import solve_norm, solve_sgn, solve_sgn_1d
 
 __version__ = "0.1.0"
 

@@ -32,6 +32,31 @@ This module is the one place where the protocol is written down.
    :meth:`Law.start` gives the same thing as an object: ``run = law.start(period)``, then
    ``tau = run(t, q, v)``, with ``run.state`` and ``run.log`` to look at.
 
+**Kernels: one numeric definition, two engines.**  A law that can run compiled says so
+by :meth:`Law.lower`, which returns a :class:`LoweredLaw`: its *kernel* (a numba
+function, registered with :func:`scara_pin.engines.registry.law_kernel`), its numbers
+(``params``, ``iparams``) and what it needs each sample (the mass matrix, its inverse,
+its reference signal ``(q_d, q̇_d, q̈_d)``, the kinematics of a frame point).  The kernel
+is the law's only numeric definition: the reference engine calls it from its Python
+loop with Pinocchio's quantities, the compiled engine from numba with the compiled
+dynamics, and :meth:`Law.start` with ``engine="compiled"`` from a loop of yours.  Its
+signature is fixed::
+
+    kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a, extra) -> int
+
+``t, T``: the sample's time and the control period; ``q, v``: the measured state;
+``M, Minv``: the controller's mass matrix and its inverse at ``q`` (``Minv`` filled when
+the law asks for it); ``ref``: rows ``q_d, q̇_d, q̈_d`` of its reference at ``t``;
+``frame``: its frame point's kinematics (:mod:`scara_pin.engines.layout`);
+``p, ip``: its numbers; ``st`` its state, flat, with ``so`` the offset of each entry of
+:attr:`Law.state_shapes` in declared order; ``log`` the sample's flat log row with ``lo``
+the offset of each of its :attr:`Law.log_shapes` channels; ``work`` scratch; it *adds*
+its joint accelerations to ``a`` and its torques to ``extra``: the engine's torque is
+``[RNEA(q, v, a)]_J + extra_J`` on the law's joints ``J``.  It returns 0, or a negative
+code (:data:`KERNEL_ERRORS`) that the engine turns into the law's error.  A law without a
+kernel (a Python callable, a user's :class:`Law` with only :meth:`Law.output`) runs on
+the reference engine, and ``engine="auto"`` says why.
+
 Each consumer owns its Pinocchio workspace: a law that needs one makes it in
 :meth:`Law.initial_state` (``model.create_data()``) and keeps it in ``state.data``; the
 plant has its own.  Nothing is shared between runs.
@@ -54,13 +79,32 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any, TypeAlias
 
 import numpy as np
 
-from .errors import ScaraPinError, ShapeError, StepSizeError
+from scara_pin.errors import ScaraPinError, ShapeError, StepSizeError
 
-__all__ = ["Controller", "Law", "LawSession", "LawState", "check_controller", "resolve_period"]
+__all__ = [
+    "KERNEL_ERRORS",
+    "Controller",
+    "Law",
+    "LawSession",
+    "LawState",
+    "LoweredController",
+    "LoweredLaw",
+    "LoweredReference",
+    "check_controller",
+    "resolve_period",
+]
+
+#: What a kernel's negative return codes mean (the engines raise them as errors).
+KERNEL_ERRORS = {
+    -1: "the implicit switching solve did not converge",
+    -2: "an implicit law was called after another interval than its control period",
+    -3: "the task Jacobian lost rank",
+}
 
 
 class LawState(dict):
@@ -171,20 +215,38 @@ class Law:
         """
         return {name: np.full(shape, np.nan) for name, shape in self.log_shapes.items()}
 
-    def start(self, period: float | None = None) -> LawSession:
+    def start(self, period: float | None = None, *, engine: str = "reference") -> Any:
         """A running instance of the law for your own loop (or another physics engine).
 
         Parameters
         ----------
         period : float, optional
             The control period [s]; default the law's own (:attr:`period`).
+        engine : {"reference", "compiled"}, optional
+            ``"reference"`` (default): :meth:`output` from Python, around Pinocchio;
+            ``"compiled"``: the law's kernels from numba, on its model's compiled dynamics
+            (:class:`scara_pin.engines.compiled.CompiledSession`), the same numbers per
+            sample (tested to 1e-12) for a fraction of the cost.
 
         Returns
         -------
-        LawSession
-            Call it as ``tau = session(t, q, v)`` once per sample.
+        LawSession or CompiledSession
+            Call it as ``tau = session(t, q, v)`` once per sample; ``.state`` and ``.log``.
+
+        Raises
+        ------
+        EngineUnsupported
+            ``engine="compiled"`` for a law without a kernel (the message says why).
         """
-        return LawSession(self, resolve_period(self, period, None))
+        resolved = resolve_period(self, period, None)
+        if engine == "reference":
+            return LawSession(self, resolved)
+        if engine != "compiled":
+            raise ScaraPinError(f"engine={engine!r}; expected 'reference' or 'compiled'")
+        # the engines sit above the protocol (they import it): imported when asked for
+        from scara_pin.engines.compiled import CompiledSession
+
+        return CompiledSession(self, resolved)
 
     def __call__(self, t: float, q: Any, v: Any) -> np.ndarray:
         """The law's output at one sample from a fresh state (no memory between calls).
@@ -200,6 +262,18 @@ class Law:
         numpy.ndarray, shape (nv,)
         """
         return self.start()(t, q, v)
+
+    def lower(self) -> LoweredController | str:
+        """The law as its kernel and arrays for both engines, or why it has none.
+
+        Laws of :mod:`scara_pin.controllers` override it; a law that only implements
+        :meth:`output` runs on the reference engine.
+
+        Returns
+        -------
+        LoweredController or str
+        """
+        return f"the law {type(self).__name__} has no kernel (it only implements output())"
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description (for results).
@@ -340,3 +414,83 @@ def check_controller(controller: Any) -> None:
             f"controller is a {type(controller).__name__}; expected a callable "
             "(t, q, v) -> tau or a scara_pin.control.Law"
         )
+
+
+@dataclass(frozen=True, eq=False)
+class LoweredReference:
+    """A reference signal (joint trajectory or task path) as its compiled kernel sees it.
+
+    Attributes
+    ----------
+    kernel : callable
+        A reference kernel ``kernel(t, data, n, out)`` writing ``q_d, q̇_d, q̈_d`` into the
+        rows of ``out`` (3, >= n), registered with
+        :func:`scara_pin.engines.registry.reference_kernel`.
+    data : numpy.ndarray
+        Its numbers.
+    size : int
+        ``n``, the signal's size.
+    """
+
+    kernel: Any
+    data: np.ndarray
+    size: int
+
+
+@dataclass(frozen=True, eq=False)
+class LoweredLaw:
+    """A law as both engines run it: its kernel, its numbers and what it needs.
+
+    Attributes
+    ----------
+    law : Law
+        The law (its name and declared state and logs).
+    kernel : callable
+        The law's kernel (module docstring), registered with
+        :func:`scara_pin.engines.registry.law_kernel`.
+    joints : numpy.ndarray of int
+        Velocity indices where the engine applies ``[RNEA(q, v, a)] + extra``.
+    params : numpy.ndarray of float
+    iparams : numpy.ndarray of int
+    needs_mass, needs_inverse : bool
+        It reads ``M`` / ``Minv``.
+    reference : callable or None
+        ``t -> (q_d, q̇_d, q̈_d)`` (the law's trajectory or path) for the reference engine.
+    compiled_reference : LoweredReference or str or None
+        The same signal as a kernel, or why it has none (a trajectory of Python functions).
+    frame : tuple of (int, numpy.ndarray) or None
+        The Pinocchio frame id and point offset whose kinematics the law reads.
+    """
+
+    law: Any
+    kernel: Any
+    joints: np.ndarray
+    params: np.ndarray
+    iparams: np.ndarray
+    needs_mass: bool = False
+    needs_inverse: bool = False
+    reference: Callable[[float], tuple] | None = None
+    compiled_reference: LoweredReference | str | None = None
+    frame: tuple[int, np.ndarray] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class LoweredController:
+    """A controller as the engines run it: its laws on one model, in order.
+
+    Attributes
+    ----------
+    model : RobotModel
+        The controller's model.
+    laws : tuple of LoweredLaw
+    log_shapes : dict of str to tuple of int
+        The controller's log channels (a :class:`~scara_pin.controllers.Stack`'s merged).
+    log_views : tuple of dict
+        Per law, ``{channel: (start, stop)}``: where in the channel the law writes (the
+        whole channel, or its slice of a concatenated one).
+    """
+
+    model: Any
+    laws: tuple[LoweredLaw, ...]
+    log_shapes: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    log_views: tuple[dict[str, tuple[int, int]], ...] = ()

@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import MetadataError, ScaraPinError
-from .io import atomic_write_bytes
-from .model import (
+from scara_pin.errors import MetadataError, ScaraPinError
+from scara_pin.io import atomic_write_bytes
+from scara_pin.model import (
     JOINT_KINDS,
     STANDARD_GRAVITY,
     RobotModel,
@@ -171,7 +171,7 @@ class RunMetadata:
     discretization : str or None
         ``"explicit"`` or ``"implicit"`` (the label of a run in figures).
     engine : str or None
-        ``"reference"`` or ``"compiled"``: the engine that ran it (:mod:`scara_pin.engine`).
+        ``"reference"`` or ``"compiled"``: the engine that ran it.
     scenario_name : str or None
     seed : int or None
     scenario : dict or None

@@ -10,9 +10,19 @@ from typing import Any
 
 import numpy as np
 
-from .control import Controller, Law, check_controller, resolve_period
-from .engine import ENGINES, EngineUnsupported, compiled_support, pack_run, run_loop
-from .errors import (
+from scara_pin.control import Controller, Law, check_controller, resolve_period
+from scara_pin.engines.compiled import (
+    ENGINES,
+    EngineUnsupported,
+    RunArrays,
+    compiled_support,
+    controller_arrays,
+    decode_failure,
+    plant_arrays,
+)
+from scara_pin.engines.dynamics import compile_model
+from scara_pin.engines.reference import log_offsets
+from scara_pin.errors import (
     ResourceError,
     ScaraPinError,
     ShapeError,
@@ -20,8 +30,8 @@ from .errors import (
     SolverError,
     StepSizeError,
 )
-from .plant import Plant
-from .results import RobotInfo, RunMetadata, SimResult
+from scara_pin.plant import Plant
+from scara_pin.results import RobotInfo, RunMetadata, SimResult
 
 __all__ = [
     "ZeroController",
@@ -159,7 +169,7 @@ def simulate(
         (:func:`result_bytes` tells the size).
     engine : {"reference", "compiled", "auto"}, optional
         The Python loop around Pinocchio (default, the definition of the scheme), the
-        same scheme as one compiled loop (:mod:`scara_pin.engine`; ``callback`` and the
+        same scheme as one compiled loop (:mod:`scara_pin.engines.compiled`; ``callback`` and the
         progress bar are not available there), or compiled where the plant and the
         controller are supported and the reference otherwise.  The result's
         ``metadata.engine`` says which ran.
@@ -345,9 +355,6 @@ def simulate(
     )
 
 
-_LOG_SLOTS = ("q_des", "s", "xi", "f_des")
-
-
 def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarray,
                        t0: float, t_final: float, dt: float, period: float, ratio: int,
                        n_steps: int, every: int, N: int, lo_far: np.ndarray,
@@ -356,36 +363,29 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
     lowered = controller.lower()
-    args, n_fdes = pack_run(plant, lowered, period, t_final)
-    declared = controller.new_log()
-    unknown = [name for name in declared if name not in _LOG_SLOTS]
-    if unknown:
-        raise EngineUnsupported(f"engine='compiled': log channels {unknown} are not compiled")
-    T_REC = np.empty(N)
-    Q = np.empty((N, nq))
-    V = np.empty((N, nv))
-    TAU = np.empty((N, nv))
-    FC = np.zeros((N, nc))
-    FR = np.empty((N, nv))
-    W = np.empty((N, nv))
-    widths = {"q_des": nv, "s": nv, "xi": nv, "f_des": n_fdes}
-    logs = {name: np.full((N, widths[name]) if name in declared else (N, 0), np.nan)
-            for name in _LOG_SLOTS}
-    rows = {name: np.full(widths[name], np.nan) for name in _LOG_SLOTS}
+    state = controller.initial_state(period)
+    children = getattr(state, "children", None) or (state,)
+    pa = plant_arrays(plant, t_final)
+    ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
+                                   compile_model(model.pin_model))
+    layout, size, _ = log_offsets(lowered)
+    ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
+                   np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),
+                   np.zeros((N, nc)), np.empty((N, nv)), np.empty((N, nv)),
+                   np.full((N, size), np.nan))
     tau = np.zeros(nv)
-    code, k, r = run_loop(*args, q, v, tau, float(t0), float(dt), int(n_steps), int(ratio),
-                          int(every), lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W,
-                          logs["q_des"], logs["s"], logs["xi"], logs["f_des"],
-                          rows["q_des"], rows["s"], rows["xi"], rows["f_des"])
-    logs = {name: logs[name] for name in declared}
+    code, k, r = module.run_loop(pa, ca, ra, q, v, tau)
+    logs = {name: ra.LOG[:, off:off + int(np.prod(shape, dtype=np.int64))].reshape(
+        (N, *shape)) for name, (off, shape) in layout.items()}
     meta = _metadata(plant, dt, ratio, t0, t_final).replace(engine="compiled")
     names = model.joint_names
+    arrays = dict(t=ra.T, q=ra.Q, v=ra.V, tau=ra.TAU, contact_force=ra.FC, friction=ra.FR,
+                  disturbance=ra.W)
     if code == 0:
-        return SimResult(t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR,
-                         disturbance=W, logs=logs, joint_names=names, success=True,
+        return SimResult(**arrays, logs=logs, joint_names=names, success=True,
                          message=f"reached t_final={t_final!r}", metadata=meta)
-    if code == 3:
-        raise SolverError(f"implicit switching solve did not converge at t={t0 + dt * k:.6g} s")
+    if code < 0:
+        raise decode_failure(lowered, code, t0 + dt * k, q)
     t_sample = t0 + dt * (k - k % ratio)
     if not np.all(np.isfinite(tau)):
         j = int(np.flatnonzero(~np.isfinite(tau))[0])
@@ -395,15 +395,14 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
     elif code == 1:
         t_bad = t0 + dt * k
         msg, joint = (f"simulation diverged at t={t_bad:.6g} s: the plant's step failed "
-                      f"(friction solver did not converge in {10 * nv + 20} pivots at "
+                      f"(friction solver did not converge in {pa.max_pivots} pivots at "
                       f"q={q})"), names[0]
     else:
         t_bad = t0 + dt * (k + 1)
         msg, joint = _divergence(q, v, lo_far, hi_far, model, t_bad)
-    partial = SimResult(
-        t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r], friction=FR[:r],
-        disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()}, joint_names=names,
-        success=False, message=msg, metadata=meta)
+    partial = SimResult(**{n: a[:r] for n, a in arrays.items()},
+                        logs={n: a[:r] for n, a in logs.items()}, joint_names=names,
+                        success=False, message=msg, metadata=meta)
     raise SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
 
 

@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from scara_pin import RobotModel
-from scara_pin import compiled_dynamics as cd
+from scara_pin.engines import dynamics as cd
 from scara_pin.errors import ModelError, ShapeError
 
 RTOL = 1e-12

@@ -1,4 +1,4 @@
-"""The compiled frame-point kinematics agree with :mod:`scara_pin.frames` to 1e-12.
+"""The compiled frame-point kinematics agree with :mod:`scara_pin.model.frames` to 1e-12.
 
 Tolerance: ``|ours - reference|_max <= 1e-12 * max(1, |reference|_max)``, as in
 ``test_compiled_dynamics.py``: both compose the same placements in double precision in
@@ -16,11 +16,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from scara_pin import RobotModel, frames
-from scara_pin import compiled_dynamics as cd
-from scara_pin import compiled_frames as cf
-from scara_pin.compiled import jit
+from scara_pin import RobotModel
+from scara_pin.engines import dynamics as cd
+from scara_pin.engines import frames as cf
 from scara_pin.errors import ModelError, ShapeError
+from scara_pin.jit import jit
+from scara_pin.model import frames
 
 RTOL = 1e-12
 
@@ -50,7 +51,7 @@ def support_columns(model: pin.Model, fid: int) -> set[int]:
 
 
 def compare(model: pin.Model, cm: cd.CompiledModel, frame: str, offset, q) -> None:
-    """The compiled point kinematics against scara_pin.frames at one configuration."""
+    """The compiled point kinematics against scara_pin.model.frames at one configuration."""
     fp = cf.compile_frame_point(model, cm, frame, offset)
     fid = frames.frame_id(model, frame)
     data = model.createData()

@@ -1,4 +1,4 @@
-"""scara_pin.dynamics against Pinocchio's own functions and inv(CRBA), on three robots."""
+"""scara_pin.model.dynamics against Pinocchio's own functions and inv(CRBA), on three robots."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from scara_pin import RobotModel, dynamics
+from scara_pin import RobotModel
+from scara_pin.model import dynamics
 
 RTOL = 1e-12
 ROBOTS = ("scara", "ur5", "panda")

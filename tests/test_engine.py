@@ -1,4 +1,4 @@
-"""The compiled closed loop (scara_pin.engine) against the reference engine (issue 14)."""
+"""The compiled closed loop (scara_pin.engines.compiled) against the reference (issue 14)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from scara_pin.app.runner import simulate_scenario
 from scara_pin.app.scenario import load_scenario
 from scara_pin.app.sweep.run import run_batch, run_sample
 from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
-from scara_pin.engine import EngineUnsupported, compiled_support
+from scara_pin.engines.compiled import EngineUnsupported, compiled_support
 
 ROOT = Path(__file__).resolve().parent.parent
 SKIP = {"wall_time_s", "engine", "engine_reason", "versions"}
@@ -151,18 +151,18 @@ def test_divergence_is_reported_like_the_reference():
 
 
 def test_unsupported_parts_fall_back_with_the_reason():
-    """Task-space laws, a callable controller: auto runs the reference and says why;
-    compiled refuses in one line."""
+    """A trajectory of Python functions, a callable controller: auto runs the reference
+    and says why; the task-space laws run compiled (issue 18)."""
     scenario, path = load_scenario(str(ROOT / "examples" / "ur5_press.toml"),
                                    ["duration=0.01"])
     _, summary, _ = simulate_scenario(scenario, path.parent, progress=False)
-    assert summary["engine"] == "reference"
-    assert "HybridForceMotion is not compiled" in summary["engine_reason"]
+    assert summary["engine"] == "compiled" and summary["engine_reason"] is None
     b = build(load_scenario("paper")[0])
-    assert "does not lower" in compiled_support(b.plant, lambda t, q, v: np.zeros(4))
-    with pytest.raises(EngineUnsupported, match="engine='compiled' cannot run this"):
-        simulate(b.plant, lambda t, q, v: np.zeros(4), b.q0, b.v0, 0.01, dt=1e-3,
-                 engine="compiled")
+    assert "Python callable" in compiled_support(b.plant, lambda t, q, v: np.zeros(4))
+    model = b.plant.model
+    custom = Trajectory(lambda t: np.zeros(4), lambda t: np.zeros(4), lambda t: np.zeros(4))
+    law = ComputedTorquePD(model, custom, kp=1.0, kd=1.0)
+    assert "trajectory built from Python functions" in compiled_support(b.plant, law)
 
 
 def test_cli_engine_option_and_summary(tmp_path, capsys):

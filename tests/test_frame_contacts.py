@@ -32,7 +32,7 @@ from scara_pin.controllers import (
     TaskSingularityError,
     TaskSpaceForce,
 )
-from scara_pin.frames import (
+from scara_pin.model.frames import (
     ContactPlane,
     frame_id,
     point_acceleration_bias,
@@ -79,7 +79,7 @@ class ConstantTorque:
 
 
 def world_point(model, fid, offset, q):
-    """The point through Pinocchio directly (not through scara_pin.frames)."""
+    """The point through Pinocchio directly (not through scara_pin.model.frames)."""
     data = model.pin_model.createData()
     pin.framesForwardKinematics(model.pin_model, data, q)
     return data.oMf[fid].act(np.asarray(offset, dtype=float))

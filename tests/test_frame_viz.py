@@ -20,7 +20,7 @@ import pytest
 
 from scara_pin import Plant, RobotModel, simulate
 from scara_pin.errors import ScaraPinError
-from scara_pin.frames import ContactPlane, frame_id, point_kinematics, point_position
+from scara_pin.model.frames import ContactPlane, frame_id, point_kinematics, point_position
 from scara_pin.plant import FrameContact
 from scara_pin.results import SimResult
 from scara_pin.viz import (

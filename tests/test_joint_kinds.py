@@ -227,15 +227,18 @@ def test_tracker_and_pd_read_positions_by_configuration_index(arm):
     law = _tracker(arm, ["j3"], [0.0])
     assert law.position_error(q, np.array([0.0])) == pytest.approx([-0.3], abs=1e-15)
     pd = ComputedTorquePD(arm, Trajectory.constant([0.0]), joints=["j3"], kp=4.0, kd=1.0)
-    a_ref, _ = pd.command(0.0, q, np.zeros(3), pd.initial_state(1e-3), pd.new_log())
-    assert a_ref == pytest.approx([-4.0 * -0.3], abs=1e-15)  # qdd_d - kp e - kd edot
+    tau = pd.start(1e-3)(0.0, q, np.zeros(3))
+    a = np.array([0.0, 0.0, -4.0 * -0.3])  # qdd_d - kp e - kd edot on j3 alone
+    assert tau == pytest.approx([0.0, 0.0, arm.inverse_dynamics(q, np.zeros(3), a)[2]],
+                                abs=1e-12)
 
 
 def test_pd_error_wrapped(arm):
     pd = ComputedTorquePD(arm, Trajectory.constant([3.0]), joints=["j1"], kp=4.0, kd=1.0)
     q = arm.configuration([-3.0, 0.0, 0.0])
-    a_ref, _ = pd.command(0.0, q, np.zeros(3), pd.initial_state(1e-3), pd.new_log())
-    assert a_ref == pytest.approx([-4.0 * (2 * math.pi - 6.0)], abs=1e-12)
+    tau = pd.start(1e-3)(0.0, q, np.zeros(3))
+    a = np.array([-4.0 * (2 * math.pi - 6.0), 0.0, 0.0])  # the error wrapped: 2 pi - 6
+    assert tau[0] == pytest.approx(arm.inverse_dynamics(q, np.zeros(3), a)[0], abs=1e-12)
 
 
 def test_force_law_refuses_a_continuous_joint(arm):
@@ -245,9 +248,9 @@ def test_force_law_refuses_a_continuous_joint(arm):
                                  lam=1.0, beta=1.0, gamma=1.0)
     law = IntegralSlidingModeForce(arm, joint="j3", k=100.0, d0=0.1, f_desired=1.0, mu=1.0,
                                    lam=1.0, beta=1.0, gamma=1.0)
-    _, _, fc = law.surface(0.0, arm.configuration([0.0, 0.0, 0.3]), np.zeros(3),
-                           law.initial_state(1e-3), law.new_log())
-    assert fc == pytest.approx(100.0 * (0.3 - 0.1))  # eq. (16) on j3's own position
+    # the kernel reads j3's own position: its configuration index (3), not its velocity's
+    assert law.lower_law().iparams[4] == arm.configuration_indices[2] == 3
+    assert law.spring_force(0.3) == pytest.approx(100.0 * (0.3 - 0.1))  # eq. (16)
 
 
 def test_sliding_conditions_on_a_continuous_arm(arm):

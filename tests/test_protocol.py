@@ -149,8 +149,10 @@ def test_implicit_laws_estimate_the_disturbance_by_default(scara):
 def test_each_consumer_owns_its_pinocchio_workspace(scara):
     plant = paper_plant(scara)
     law = Stack([tracker(scara), force(scara)])
-    s1, s2 = law.initial_state(T), law.initial_state(T)
-    datas = [s1.data, s2.data, *(c.data for c in s1.children), *(c.data for c in s2.children)]
+    runs = [law.start(T), law.start(T), tracker(scara).start(T)]
+    for r in runs:
+        r(0.0, np.array([0.1, 0.2, 0.3, 0.0]), np.zeros(4))
+    datas = [r.state.runner[0].data for r in runs]  # each run's reference controller's
     assert len({id(d) for d in datas}) == len(datas)
     assert all(d is not scara.pin_data for d in datas)
     assert plant._pin[1] is not scara.pin_data

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scara_pin import SolverError, solve_norm, solve_sgn, solve_sgn_1d
-from scara_pin.setvalued import solve_sgn_dual
+from scara_pin.solvers.setvalued import solve_sgn_dual
 
 
 def random_problem(seed: int, n: int, zero_c: bool = False):

@@ -22,7 +22,7 @@ force is the normal force; each is named after its joint or frame.
 A run of a task-space law (logs ``x``, the world position of its contact point, and
 ``x_des``, the desired one) also gets a path figure (:func:`path_figure`): (a) the path of
 the point in the plane of the first frame contact against the desired path, in the plane's
-coordinates (:attr:`scara_pin.frames.ContactPlane.tangents`), and (b) the path error, the
+coordinates (:attr:`scara_pin.model.frames.ContactPlane.tangents`), and (b) the path error, the
 tangential part ``|(I - n n^T)(x - x_des)|``, on a logarithmic axis.
 
 A second result can be compared with the first, e.g. the explicit and the implicit
@@ -59,8 +59,8 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from scara_pin.errors import MetadataError, ModelError, ScaraPinError
-from scara_pin.frames import ContactPlane
 from scara_pin.io import atomic_write_bytes
+from scara_pin.model.frames import ContactPlane
 from scara_pin.results import RunMetadata, SimResult
 
 __all__ = [
@@ -707,7 +707,7 @@ class PathData:
     ----------
     t : numpy.ndarray, shape (N,)
         Sample times [s].
-    plane : scara_pin.frames.ContactPlane
+    plane : scara_pin.model.frames.ContactPlane
         The plane of the in-plane coordinates: that of the first frame contact, else the
         best-fit plane of the desired path.
     plane_name : str
@@ -963,7 +963,7 @@ def path_figure(
 
     (a) The path of the law's point (``logs["x"]``) in the plane of the first frame
     contact, against the desired path (``logs["x_des"]``), in the plane's coordinates
-    ``(t1, t2)`` (:meth:`scara_pin.frames.ContactPlane.in_plane`) at equal scales; a dot
+    ``(t1, t2)`` (:meth:`scara_pin.model.frames.ContactPlane.in_plane`) at equal scales; a dot
     marks where the point starts.  (b) The path error on a logarithmic axis: the
     tangential part ``|(I - n n^T)(x - x_des)|`` of the error (the normal direction is
     force-controlled).  Without a frame contact the plane is the best-fit plane of the

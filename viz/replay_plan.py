@@ -19,7 +19,7 @@ Data of its own, everything :mod:`scara_pin.viz.replay_scene` draws:
   "normal": ...}`` (a point of a URDF frame against a plane) the plane, a thin square
   plate centred at the projection on the plane of the contact point's initial position,
   sized after the robot's reach; the contact point, a small sphere that follows the frame
-  point (:func:`scara_pin.frames.point_position`); and the normal force on the robot as
+  point (:func:`scara_pin.model.frames.point_position`); and the normal force on the robot as
   an arrow beside the contact point, along the plane's outward normal, its length as
   for joint contacts;
 * the desired tool path (forward kinematics of the log ``q_des``; NaN entries mean "no
@@ -50,8 +50,8 @@ import pinocchio as pin
 from lxml import etree
 
 from scara_pin.errors import ScaraPinError
-from scara_pin.frames import ContactPlane, frame_id, point_position
 from scara_pin.model import RobotModel, configuration_from_positions, positions_from_configuration
+from scara_pin.model.frames import ContactPlane, frame_id, point_position
 from scara_pin.results import RunMetadata
 
 __all__ = [
@@ -146,7 +146,7 @@ class PlannedContact:
         Normal damping, if known.
     point_positions : numpy.ndarray or None, shape (n_frames, 3)
         World position of the contact point at every frame
-        (:func:`scara_pin.frames.point_position`).
+        (:func:`scara_pin.model.frames.point_position`).
     point_radius : float
         Radius of the sphere drawn at the contact point [m] (0 for a joint spring).
     """

@@ -26,8 +26,9 @@ from scara_pin.controllers import (
     Trajectory,
 )
 from scara_pin.errors import ScaraPinError, ScenarioError
-from scara_pin.frames import ContactPlane, deepest_reach, frame_id, point_position
 from scara_pin.model import RobotModel
+from scara_pin.model.frames import ContactPlane, deepest_reach, frame_id, point_position
+from scara_pin.model.robots import example_robot_names
 from scara_pin.plant import (
     BoundedNoise,
     Constant,
@@ -37,7 +38,6 @@ from scara_pin.plant import (
     Sinusoid,
     UnilateralSpring,
 )
-from scara_pin.robots import example_robot_names
 from scara_pin.simulate import control_ratio
 
 from .schema import FrameContactSpec, RobotSpec, Scenario

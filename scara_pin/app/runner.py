@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.controllers import check_sliding_conditions
-from scara_pin.engine import compiled_support
+from scara_pin.engines.compiled import compiled_support
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text, default_mode
 from scara_pin.plant import Plant

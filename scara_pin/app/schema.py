@@ -456,7 +456,7 @@ class Scenario(_Strict):
     """A whole scenario (see the module docstring); ``Scenario.model_fields`` lists keys.
 
     ``record_every`` keeps every k-th plant step in the result (1: all), for long runs.
-    ``engine``: ``"compiled"`` (one compiled loop, :mod:`scara_pin.engine`),
+    ``engine``: ``"compiled"`` (one compiled loop, :mod:`scara_pin.engines.compiled`),
     ``"reference"`` (the Python loop around Pinocchio) or ``"auto"`` (compiled where every
     part of the scenario is supported, else the reference, saying why).
     """

@@ -1,10 +1,10 @@
 """Robot model: a URDF loaded by Pinocchio, with parameter overrides applied through yourdfpy.
 
-The URDF files are found by :mod:`scara_pin.robots`; the overrides and the URDF checks are
-:mod:`scara_pin.urdf_overrides`.  :class:`RobotModel` wraps one immutable
+The URDF files are found by :mod:`scara_pin.model.robots`; the overrides and the URDF checks are
+:mod:`scara_pin.model.urdf_overrides`.  :class:`RobotModel` wraps one immutable
 ``pinocchio.Model`` and its own ``pinocchio.Data`` workspace (Pinocchio's Model/Data
 split).  Vectors follow the model's joint order (:attr:`RobotModel.joint_names`).  The
-dynamics methods check shapes and call :mod:`scara_pin.dynamics`, the unchecked functions
+dynamics methods check shapes and call :mod:`scara_pin.model.dynamics`, the unchecked functions
 that hot loops call directly, each consumer with its own workspace
 (:meth:`RobotModel.create_data`).
 
@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from . import dynamics
-from .errors import ModelError, ShapeError, URDFError
-from .robots import example_robot_data_dir, example_robot_urdf_path, scara_urdf_path
-from .urdf_overrides import read_urdf, urdf_with_overrides
+from scara_pin.errors import ModelError, ShapeError, URDFError
+from scara_pin.model import dynamics
+from scara_pin.model.robots import example_robot_data_dir, example_robot_urdf_path, scara_urdf_path
+from scara_pin.model.urdf_overrides import read_urdf, urdf_with_overrides
 
 __all__ = [
     "JOINT_KINDS",
@@ -623,7 +623,7 @@ class RobotModel:
     def create_data(self) -> pin.Data:
         """A fresh ``pinocchio.Data`` workspace of this model, for one consumer.
 
-        Give each consumer that calls :mod:`scara_pin.dynamics` in its loop (a plant, a
+        Give each consumer that calls :mod:`scara_pin.model.dynamics` in its loop (a plant, a
         law) its own workspace, rather than sharing :attr:`pin_data`.
 
         Returns

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import ModelError
+from scara_pin.errors import ModelError
 
 __all__ = [
     "ContactPlane",

@@ -1,6 +1,6 @@
 r"""Compiled kinematics of a point fixed in a robot frame, built from a Pinocchio model.
 
-The compiled counterpart of :func:`scara_pin.frames.point_kinematics`: the world position
+The compiled counterpart of :func:`scara_pin.model.frames.point_kinematics`: the world position
 ``p`` of a point fixed in a URDF frame and its Jacobians in world axes
 (Pinocchio's ``LOCAL_WORLD_ALIGNED`` convention),
 
@@ -9,7 +9,7 @@ The compiled counterpart of :func:`scara_pin.frames.point_kinematics`: the world
 :func:`compile_frame_point` reads the frame (its parent joint, its placement in that
 joint, the offset of the point in the frame) into a :class:`FramePoint` of plain arrays;
 :func:`point_kinematics_into` is a numba kernel on those arrays and the arrays of a
-:class:`~scara_pin.compiled_dynamics.CompiledModel`, callable from another compiled loop;
+:class:`~scara_pin.engines.dynamics.CompiledModel`, callable from another compiled loop;
 :func:`point_kinematics` is its Python wrapper.
 
 Algorithm
@@ -24,14 +24,14 @@ origin ``o_j`` and world axis ``a_j``. With ``p = oMi (t_f + R_f r)``, the colum
 * prismatic: ``J_w[:, j] = 0``, ``J_p[:, j] = a_j``;
 
 every column of a joint off the support is zero. The joint kinds are those of
-:mod:`scara_pin.compiled_dynamics` (revolute and prismatic, any axis); a model with other
-kinds is refused by :func:`~scara_pin.compiled_dynamics.compile_model` already.
+:mod:`scara_pin.engines.dynamics` (revolute and prismatic, any axis); a model with other
+kinds is refused by :func:`~scara_pin.engines.dynamics.compile_model` already.
 
 Cost
 ----
 Measured on one (loaded, two-core) machine, :func:`point_kinematics_into` called from a
 compiled loop: 0.24 us (SCARA, ``link3``), 0.36 us (UR5, ``tool0``), 0.41 us (Panda,
-``panda_hand_tcp``) per call, against 21-31 us for :func:`scara_pin.frames.point_kinematics`
+``panda_hand_tcp``) per call, against 21-31 us for :func:`scara_pin.model.frames.point_kinematics`
 (Pinocchio's ``computeFrameJacobian`` from Python); the sines and cosines are about half of
 it.
 """
@@ -44,8 +44,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from scara_pin.compiled import jit
-from scara_pin.compiled_dynamics import (
+from scara_pin.engines.dynamics import (
     _J_IQ,
     _J_IV,
     _J_KIND,
@@ -57,7 +56,8 @@ from scara_pin.compiled_dynamics import (
     _inline,
 )
 from scara_pin.errors import ModelError, ShapeError
-from scara_pin.frames import frame_id, offset_vector
+from scara_pin.jit import jit
+from scara_pin.model.frames import frame_id, offset_vector
 
 __all__ = [
     "FREAL_SIZE",
@@ -72,8 +72,11 @@ __all__ = [
 
 # freal layout
 _F_POINT = 0  # 3: the point in the parent joint's frame, t_f + R_f r
-FREAL_SIZE = 3
-"""Entries of ``FramePoint.freal``: the point in the parent joint's frame (3)."""
+_F_ROT = 3  # 9: the frame's rotation in the parent joint's frame, R_f, row-major
+FREAL_SIZE = 12
+"""Entries of ``FramePoint.freal``: the point in the parent joint's frame (3), then the
+frame's rotation in that frame (9, row-major; read by
+:func:`scara_pin.compiled_task_kinematics.point_task_kinematics_into`)."""
 
 # workspace columns, one row per joint of the support
 _WS_O = 0  # 3: world origin of the joint
@@ -114,7 +117,8 @@ class FramePoint:
         (both included; empty for a frame of the fixed base), in that order.
     freal : ndarray, shape (FREAL_SIZE,)
         Kernel input: the point in the parent joint's frame,
-        ``placement_translation + placement_rotation @ offset``.
+        ``placement_translation + placement_rotation @ offset`` (entries 0-2), then
+        ``placement_rotation`` row-major (entries 3-11).
     """
 
     frame_name: str
@@ -188,6 +192,7 @@ def compile_frame_point(pin_model: pin.Model, cm: CompiledModel, frame_name: str
     trans = np.array(frame.placement.translation, dtype=float).reshape(3)
     freal = np.zeros(FREAL_SIZE)
     freal[_F_POINT:_F_POINT + 3] = trans + rot @ r
+    freal[_F_ROT:_F_ROT + 9] = rot.reshape(9)
     return FramePoint(
         frame_name=str(frame_name),
         frame_id=int(fid),
@@ -203,7 +208,11 @@ def compile_frame_point(pin_model: pin.Model, cm: CompiledModel, frame_name: str
 # ---------------------------------------------------------------------------- kernels
 @_inline
 def _support_pass(jint, jreal, path, freal, q, p_out, ws):  # pragma: no cover - compiled
-    """World origin and axis of every joint of the support into ws, the point into p_out."""
+    """World origin and axis of every joint of the support into ws, the point into p_out.
+
+    Returns the world rotation of the last joint of the support (row-major, 9 floats;
+    the identity for a frame of the fixed base).
+    """
     # running placement oMi = (R, t), starting at the universe
     r00, r01, r02 = 1.0, 0.0, 0.0
     r10, r11, r12 = 0.0, 1.0, 0.0
@@ -291,6 +300,7 @@ def _support_pass(jint, jreal, path, freal, q, p_out, ws):  # pragma: no cover -
     p_out[0] = r00 * x0 + r01 * x1 + r02 * x2 + t0
     p_out[1] = r10 * x0 + r11 * x1 + r12 * x2 + t1
     p_out[2] = r20 * x0 + r21 * x1 + r22 * x2 + t2
+    return r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
 @jit
@@ -377,7 +387,7 @@ def _config(cm: CompiledModel, q: Any) -> np.ndarray:
 
 
 def point_position(cm: CompiledModel, fp: FramePoint, q: Any) -> np.ndarray:
-    """World position of a frame point, as :func:`scara_pin.frames.point_position`.
+    """World position of a frame point, as :func:`scara_pin.model.frames.point_position`.
 
     Parameters
     ----------
@@ -399,7 +409,7 @@ def point_position(cm: CompiledModel, fp: FramePoint, q: Any) -> np.ndarray:
 
 def point_kinematics(cm: CompiledModel, fp: FramePoint,
                      q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, point Jacobian and angular Jacobian, as :func:`scara_pin.frames.point_kinematics`.
+    """Position, point and angular Jacobians, as :func:`scara_pin.model.frames.point_kinematics`.
 
     Parameters
     ----------

@@ -23,7 +23,7 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
-from .errors import ModelError, OverrideError, URDFError
+from scara_pin.errors import ModelError, OverrideError, URDFError
 
 __all__ = [
     "JOINT_FIELDS",

@@ -22,8 +22,8 @@ import math
 
 import numpy as np
 
-from .compiled import jit
-from .errors import SolverError
+from scara_pin.errors import SolverError
+from scara_pin.jit import jit
 
 __all__ = [
     "coulomb_step",

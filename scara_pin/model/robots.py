@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .errors import URDFError
+from scara_pin.errors import URDFError
 
 __all__ = [
     "EXAMPLE_ROBOTS",
@@ -40,7 +40,7 @@ def scara_urdf_path() -> Path:
         ``scara_pin/urdf/scara.urdf`` in an installed wheel, ``urdf/scara.urdf`` of the
         source tree in an editable install.
     """
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parent.parent  # the package: scara_pin/
     for candidate in (here / "urdf" / "scara.urdf", here.parent / "urdf" / "scara.urdf"):
         if candidate.is_file():
             return candidate

@@ -14,7 +14,7 @@ joint (eq. 4, :class:`UnilateralSpring`) or a point of a robot frame against a p
 
     q_{k+1} = q_k \oplus h\, v_{k+1}  \quad(\texttt{pinocchio.integrate}),
 
-solved exactly (:func:`scara_pin.setvalued.solve_sgn`): a joint whose net torque stays
+solved exactly (:func:`scara_pin.solvers.setvalued.solve_sgn`): a joint whose net torque stays
 within its Coulomb level ends the step with ``v == 0.0`` exactly.  The contact forces
 ``tau_c`` are explicit (evaluated at the start of the step).
 
@@ -34,13 +34,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from . import dynamics
-from .errors import ModelError, ScaraPinError, ShapeError, SolverError
-from .frames import ContactPlane, frame_id, offset_vector, point_kinematics
-from .model import RobotModel
-from .setvalued import coulomb_step
+from scara_pin.errors import ModelError, ScaraPinError, ShapeError, SolverError
+from scara_pin.jit import jit
+from scara_pin.model import RobotModel, dynamics
+from scara_pin.model.frames import ContactPlane, frame_id, offset_vector, point_kinematics
+from scara_pin.solvers.setvalued import coulomb_step
 
 __all__ = [
+    "SIGNAL_CONSTANT",
+    "SIGNAL_NOISE",
+    "SIGNAL_SINUSOID",
     "BoundedNoise",
     "Constant",
     "CoulombFriction",
@@ -49,9 +52,64 @@ __all__ = [
     "Signal",
     "Sinusoid",
     "UnilateralSpring",
+    "frame_contact_force",
+    "signal_value",
+    "spring_force",
 ]
 
 JointValues = float | Sequence[float] | Mapping[str, float] | np.ndarray
+
+
+# ---------------------------------------------------------------------- kernels
+# The plant terms' one numeric definition: the reference plant (below) calls them from
+# Python, the compiled loop (scara_pin.engines.loop) from numba.
+
+#: Kinds of :func:`signal_value`.
+SIGNAL_SINUSOID, SIGNAL_CONSTANT, SIGNAL_NOISE = 0, 1, 2
+
+
+@jit
+def spring_force(k, d0, d):  # pragma: no cover - compiled
+    """A joint spring's force (eq. 4): ``k (d - d0)`` for ``d >= d0``, else 0."""
+    return k * (d - d0) if d >= d0 else 0.0
+
+
+@jit
+def frame_contact_force(k, c, depth, rate):  # pragma: no cover - compiled
+    """A frame contact's normal force: ``max(0, k delta - c n.J_p v)`` inside, else 0.
+
+    ``rate`` is ``n . J_p v`` (minus the penetration rate).
+    """
+    if depth <= 0.0:
+        return 0.0
+    f = k * depth
+    if c > 0.0:
+        f = max(0.0, f - c * rate)
+    return f
+
+
+@jit
+def signal_value(kind, pool, off, t):  # pragma: no cover - compiled
+    """A disturbance signal's value at ``t``; its numbers at ``pool[off:]``.
+
+    Sinusoid: ``amplitude, omega, phase, offset``; constant: ``value``; noise:
+    ``period, count, knots...`` (linear between knots, the last held past them).
+    """
+    if kind == SIGNAL_SINUSOID:
+        return pool[off] * math.sin(pool[off + 1] * t + pool[off + 2]) + pool[off + 3]
+    if kind == SIGNAL_CONSTANT:
+        return pool[off]
+    period = pool[off]
+    if t < 0.0:
+        t = 0.0
+    x = t / period
+    i = int(x)
+    frac = x - i
+    k0 = off + 2
+    nk = int(pool[off + 1])
+    if i + 1 >= nk:  # past the knots drawn: hold the last
+        return pool[k0 + nk - 1]
+    return (1.0 - frac) * pool[k0 + i] + frac * pool[k0 + i + 1]
 
 
 # ---------------------------------------------------------------------- friction
@@ -113,7 +171,7 @@ class UnilateralSpring:
         -------
         float
         """
-        return self.k * (d - self.d0) if d >= self.d0 else 0.0
+        return spring_force(self.k, self.d0, float(d))
 
     def describe(self) -> dict[str, Any]:
         """``{"joint", "k", "d0"}`` (JSON; the run metadata's description of the contact).
@@ -136,7 +194,7 @@ class FrameContact:
                \qquad f = 0 \ \text{otherwise},
 
     (damping only in contact, and never pulling), applied to the robot as the
-    generalised force ``J_p(q)^T n f`` (:mod:`scara_pin.frames`).
+    generalised force ``J_p(q)^T n f`` (:mod:`scara_pin.model.frames`).
 
     Parameters
     ----------
@@ -211,6 +269,20 @@ class Signal:
     def __call__(self, t: float) -> float:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def lowered(self, t_final: float) -> tuple[int, np.ndarray] | None:
+        """The signal as :func:`signal_value`'s kind and numbers, or None (not compiled).
+
+        Parameters
+        ----------
+        t_final : float
+            End of the run (how far a noise's knots must reach).
+
+        Returns
+        -------
+        tuple of (int, numpy.ndarray) or None
+        """
+        return None
+
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description.
 
@@ -240,9 +312,23 @@ class Sinusoid(Signal):
         self.amplitude, self.omega = float(amplitude), float(omega)
         self.phase, self.offset = float(phase), float(offset)
         self.bound = abs(self.amplitude) + abs(self.offset)
+        self._pool = np.array([self.amplitude, self.omega, self.phase, self.offset])
 
     def __call__(self, t: float) -> float:
-        return self.amplitude * math.sin(self.omega * t + self.phase) + self.offset
+        return signal_value(SIGNAL_SINUSOID, self._pool, 0, float(t))
+
+    def lowered(self, t_final: float) -> tuple[int, np.ndarray]:
+        """``(SIGNAL_SINUSOID, [amplitude, omega, phase, offset])``.
+
+        Parameters
+        ----------
+        t_final : float
+
+        Returns
+        -------
+        tuple of (int, numpy.ndarray)
+        """
+        return SIGNAL_SINUSOID, self._pool.copy()
 
     def describe(self) -> dict[str, Any]:
         return {"type": "sinusoid", "amplitude": self.amplitude, "omega": self.omega,
@@ -263,6 +349,19 @@ class Constant(Signal):
 
     def __call__(self, t: float) -> float:
         return self.value
+
+    def lowered(self, t_final: float) -> tuple[int, np.ndarray]:
+        """``(SIGNAL_CONSTANT, [value])``.
+
+        Parameters
+        ----------
+        t_final : float
+
+        Returns
+        -------
+        tuple of (int, numpy.ndarray)
+        """
+        return SIGNAL_CONSTANT, np.array([self.value])
 
     def describe(self) -> dict[str, Any]:
         return {"type": "constant", "value": self.value}
@@ -294,20 +393,33 @@ class BoundedNoise(Signal):
         self.bound, self.seed, self.period = float(bound), int(seed), float(period)
         self._rng = np.random.default_rng(self.seed)
         self._knots = np.empty(0)
+        self._pool = np.array([self.period, 0.0])
 
     def _ensure(self, n: int) -> None:
+        if self._knots.shape[0] > n:
+            return
         while self._knots.shape[0] <= n:
             more = self._rng.uniform(-self.bound, self.bound, size=self._CHUNK)
             self._knots = np.concatenate([self._knots, more])
+        self._pool = np.concatenate(([self.period, float(self._knots.shape[0])], self._knots))
 
     def __call__(self, t: float) -> float:
-        if t < 0.0:
-            t = 0.0
-        x = t / self.period
-        i = int(x)
-        self._ensure(i + 1)
-        frac = x - i
-        return float((1.0 - frac) * self._knots[i] + frac * self._knots[i + 1])
+        self._ensure(int(max(t, 0.0) / self.period) + 1)
+        return signal_value(SIGNAL_NOISE, self._pool, 0, float(t))
+
+    def lowered(self, t_final: float) -> tuple[int, np.ndarray]:
+        """``(SIGNAL_NOISE, [period, count, knots...])`` with knots past ``t_final``.
+
+        Parameters
+        ----------
+        t_final : float
+
+        Returns
+        -------
+        tuple of (int, numpy.ndarray)
+        """
+        knots = self.knots(int(max(t_final, 0.0) / self.period) + 2)
+        return SIGNAL_NOISE, np.concatenate(([self.period, float(knots.shape[0])], knots))
 
     def knots(self, count: int) -> np.ndarray:
         """The first ``count`` knots of the signal (drawn as :meth:`__call__` draws them).
@@ -475,8 +587,8 @@ class Plant:
         """
         if self._springs_only:
             ql = q.tolist()
-            return np.array([k * (ql[iq] - d0) if ql[iq] >= d0 else 0.0
-                             for _, iq, _, k, d0 in self._contact_idx])
+            return np.array([spring_force(k, d0, ql[iq]) for _, iq, _, k, d0 in
+                             self._contact_idx])
         return self._contact_forces(q, v)[0]
 
     def _contact_forces(
@@ -486,7 +598,7 @@ class Plant:
         out = np.zeros(len(self.contacts))
         ql = q.tolist()
         for col, iq, _, k, d0 in self._contact_idx:
-            out[col] = k * (ql[iq] - d0) if ql[iq] >= d0 else 0.0
+            out[col] = spring_force(k, d0, ql[iq])
         pm, pd = self._pin
         frames = []
         for col, fid, offset, p0, n, k, c in self._frame_contacts:
@@ -495,9 +607,10 @@ class Plant:
             if depth <= 0.0:
                 continue
             Jn = n @ Jp  # d(n.p)/dq: the penetration rate is -Jn v
-            f = k * depth
-            if c > 0.0 and v is not None:
-                f = max(0.0, f - c * float(Jn @ v))
+            if v is None:
+                f = frame_contact_force(k, 0.0, depth, 0.0)
+            else:
+                f = frame_contact_force(k, c, depth, float(Jn @ v))
             out[col] = f
             frames.append((col, Jn, f))
         return out, frames

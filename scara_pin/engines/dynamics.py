@@ -55,8 +55,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from scara_pin.compiled import jit
 from scara_pin.errors import ModelError, ShapeError
+from scara_pin.jit import jit
 
 try:  # the helpers are inlined into the kernels (measured: about 20 % faster)
     import numba

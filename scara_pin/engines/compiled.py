@@ -1,0 +1,459 @@
+r"""The compiled engine: a plant and a lowered controller as named arrays, run by the
+compiled loop (:mod:`scara_pin.engines.loop`).
+
+:func:`scara_pin.simulate` runs either engine:
+
+* ``"reference"``: the Python loop around Pinocchio (the plant's :meth:`Plant.step`, each
+  law's kernel called from Python with Pinocchio's quantities), the definition of the
+  scheme;
+* ``"compiled"``: the same scheme as one compiled function, with the rigid-body dynamics
+  of :mod:`scara_pin.engines.dynamics` (built from the Pinocchio model, tested against
+  it to 1e-12), the frame kinematics of :mod:`scara_pin.engines.frames` and
+  :mod:`scara_pin.engines.task_kinematics`, and *the same kernels*: each law's, each
+  reference signal's, each plant term's, the exact set-valued friction step;
+* ``"auto"``: compiled where every part of the run is supported, else the reference,
+  with the reason (:func:`compiled_support`).
+
+Arrays cross into the loop as three named structures, :class:`PlantArrays`,
+:class:`ControllerArrays` and :class:`RunArrays` (``typing.NamedTuple``, which numba
+reads by field name): no positional list whose order must match.
+
+The same controller arrays serve a loop of yours: :class:`CompiledSession` (made by
+``law.start(period, engine="compiled")``) runs one sample per call on the controller's
+own compiled model.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from scara_pin.control import LoweredController, LoweredReference
+from scara_pin.engines.dynamics import compile_model, unsupported_reason
+from scara_pin.engines.frames import compile_frame_point
+from scara_pin.engines.layout import frame_width
+from scara_pin.engines.reference import kernel_error, log_offsets, state_offsets
+from scara_pin.engines.registry import kernel_kinds, loop_module
+from scara_pin.engines.task_kinematics import frame_arrays
+from scara_pin.errors import ScaraPinError, ShapeError
+from scara_pin.plant import FrameContact, Plant, UnilateralSpring
+
+__all__ = [
+    "ENGINES",
+    "CompiledSession",
+    "ControllerArrays",
+    "EngineUnsupported",
+    "PlantArrays",
+    "RunArrays",
+    "compiled_support",
+    "controller_arrays",
+    "decode_failure",
+    "plant_arrays",
+]
+
+#: The engines :func:`scara_pin.simulate` knows.
+ENGINES = ("auto", "compiled", "reference")
+
+
+class EngineUnsupported(ScaraPinError):
+    """``engine="compiled"`` was asked for a run the compiled engine does not support."""
+
+
+class PlantArrays(NamedTuple):
+    """The plant as the compiled loop reads it.
+
+    Model arrays (``jint, jreal, grav, armature``, workspace ``ws``) of
+    :class:`~scara_pin.engines.dynamics.CompiledModel`; Coulomb levels ``alpha``, viscous
+    coefficients, the joints with friction (``active``) and whether any; joint springs
+    ``(column, configuration index, velocity index, k, d0)`` rows; frame contacts as
+    ``fc_int`` rows ``(column, path offset, path length)``, ``fc_real`` rows ``(point in
+    the parent joint (3), plane point (3), normal (3), k, damping)``, their joint paths
+    and kinematics workspaces; disturbance signals as rows ``(kind, joint, offset)``
+    into ``sig_pool`` (:func:`scara_pin.plant.plant.signal_value`); the friction solver's
+    pivot limit.
+    """
+
+    jint: np.ndarray
+    jreal: np.ndarray
+    grav: np.ndarray
+    armature: np.ndarray
+    ws: np.ndarray
+    alpha: np.ndarray
+    viscous: np.ndarray
+    active: np.ndarray
+    has_coulomb: bool
+    has_viscous: bool
+    springs: np.ndarray
+    fc_int: np.ndarray
+    fc_real: np.ndarray
+    fc_path: np.ndarray
+    fws: np.ndarray
+    fp_p: np.ndarray
+    fp_Jp: np.ndarray
+    fp_Jw: np.ndarray
+    sig_rows: np.ndarray
+    sig_pool: np.ndarray
+    max_pivots: int
+
+
+class ControllerArrays(NamedTuple):
+    """A lowered controller as the compiled loop reads it.
+
+    The controller's compiled model (``jint, jreal, grav, armature``, ``ws``) and
+    ``same``: its numbers equal the plant's (its mass matrix is then the plant's);
+    per law ``i``: its kernel's kind number ``kinds[i]`` in the generated dispatch, its
+    numbers ``p_pool[p_off[i]:p_off[i + 1]]`` and ``ip_pool[...]``, its flat state
+    ``st[s_off[i]:...]`` with the offsets of its entries ``so_pool[...]``, its log
+    channels' offsets ``lo_pool[...]`` in the row ``log``, its reference kernel's kind
+    (-1: none), numbers and size, its frame point (``fr_has``, joint path, real data);
+    the joints that get a torque (``mask``); whether a law reads ``M`` / ``Minv``; the
+    period ``T``; and the buffers of a sample.
+    """
+
+    jint: np.ndarray
+    jreal: np.ndarray
+    grav: np.ndarray
+    armature: np.ndarray
+    ws: np.ndarray
+    same: bool
+    kinds: np.ndarray
+    p_pool: np.ndarray
+    p_off: np.ndarray
+    ip_pool: np.ndarray
+    ip_off: np.ndarray
+    st: np.ndarray
+    s_off: np.ndarray
+    so_pool: np.ndarray
+    so_off: np.ndarray
+    lo_pool: np.ndarray
+    lo_off: np.ndarray
+    log: np.ndarray
+    ref_kind: np.ndarray
+    ref_pool: np.ndarray
+    ref_off: np.ndarray
+    ref_n: np.ndarray
+    fr_has: np.ndarray
+    fr_path: np.ndarray
+    fr_off: np.ndarray
+    fr_real: np.ndarray
+    fr_ws: np.ndarray
+    mask: np.ndarray
+    need_M: bool
+    need_Minv: bool
+    T: float
+    M: np.ndarray
+    Minv: np.ndarray
+    chol: np.ndarray
+    work_m: np.ndarray
+    ref: np.ndarray
+    frame: np.ndarray
+    work: np.ndarray
+    a: np.ndarray
+    extra: np.ndarray
+    rnea: np.ndarray
+    Mp: np.ndarray
+    nle: np.ndarray
+
+
+class RunArrays(NamedTuple):
+    """The run's clock, limits and result rows (time-major), for the compiled loop."""
+
+    t0: float
+    dt: float
+    n_steps: int
+    ratio: int
+    every: int
+    lo_far: np.ndarray
+    hi_far: np.ndarray
+    T: np.ndarray
+    Q: np.ndarray
+    V: np.ndarray
+    TAU: np.ndarray
+    FC: np.ndarray
+    FR: np.ndarray
+    W: np.ndarray
+    LOG: np.ndarray
+
+
+def _controller_reason(lowered: LoweredController | str) -> str | None:
+    if isinstance(lowered, str):
+        return lowered
+    reason = unsupported_reason(lowered.model.pin_model)
+    if reason is not None:
+        return f"the controller's robot: {reason}"
+    for lw in lowered.laws:
+        ref = lw.compiled_reference
+        if isinstance(ref, str):
+            return f"{type(lw.law).__name__}: {ref} is not compiled"
+        if lw.reference is not None and ref is None:
+            return f"{type(lw.law).__name__}: its reference has no kernel"
+    return None
+
+
+def compiled_support(plant: Plant, controller: Any) -> str | None:
+    """Why the compiled engine cannot run this plant and controller (None: it can).
+
+    Parameters
+    ----------
+    plant : Plant
+    controller : Law or callable
+
+    Returns
+    -------
+    str or None
+        One line naming the part that is not supported.
+    """
+    reason = unsupported_reason(plant.model.pin_model)
+    if reason is not None:
+        return f"the plant's robot: {reason}"
+    if any(not isinstance(c, UnilateralSpring | FrameContact) for c in plant.contacts):
+        return "a contact that is neither a joint spring nor a frame contact"
+    if plant.disturbance_function is not None:
+        return "the disturbance is a Python callable w(t)"
+    for _, sig in plant.disturbance_signals:
+        if not hasattr(sig, "lowered") or sig.lowered(0.0) is None:
+            return f"the disturbance signal {type(sig).__name__} has no kernel"
+    lower = getattr(controller, "lower", None)
+    if lower is None:
+        return f"the controller {type(controller).__name__} is a Python callable"
+    lowered = lower()
+    reason = _controller_reason(lowered)
+    if reason is not None:
+        return reason
+    if lowered.model.nv != plant.model.nv:
+        return "the controller's model and the plant's have different sizes"
+    return None
+
+
+def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:
+    """The plant's arrays for the compiled loop.
+
+    Parameters
+    ----------
+    plant : Plant
+    t_final : float
+        End of the run (how many noise knots to draw).
+
+    Returns
+    -------
+    PlantArrays
+    """
+    pm = compile_model(plant.model.pin_model)
+    nv = plant.model.nv
+    pin_model = plant.model.pin_model
+    springs = np.array([[col, pin_model.joints[pin_model.getJointId(c.joint)].idx_q,
+                         plant.model.joint_index(c.joint), c.k, c.d0]
+                        for col, c in enumerate(plant.contacts)
+                        if isinstance(c, UnilateralSpring)], dtype=float).reshape(-1, 5)
+    fc_int, fc_real, fc_path = [], [], []
+    for col, c in enumerate(plant.contacts):
+        if isinstance(c, FrameContact):
+            fp = compile_frame_point(pin_model, pm, c.frame, c.offset)
+            path, freal = fp.arrays
+            fc_int.append((col, len(fc_path), len(path)))
+            fc_path += [int(j) for j in path]
+            fc_real.append([*freal[:3], *c.plane_point, *c.normal, c.k, c.damping])
+    rows, pool = [], []
+    for joint, sig in plant.disturbance_signals:
+        kind, data = sig.lowered(t_final)
+        rows.append((kind, joint, len(pool)))
+        pool += data.tolist()
+    return PlantArrays(
+        *pm.arrays, pm.workspace(), plant.alpha.copy(), plant.viscous.copy(),
+        (plant.alpha > 0.0).copy(), bool(np.any(plant.alpha > 0.0)),
+        bool(np.any(plant.viscous > 0.0)), springs,
+        np.array(fc_int, dtype=np.int64).reshape(-1, 3),
+        np.array(fc_real, dtype=float).reshape(-1, 11), np.array(fc_path, dtype=np.int64),
+        np.zeros((max([1, *(n for _, _, n in fc_int)]), 6)), np.empty(3), np.empty((3, nv)),
+        np.empty((3, nv)), np.array(rows, dtype=np.int64).reshape(-1, 3),
+        np.array(pool, dtype=float), 10 * nv + 20)
+
+
+def _pool(parts: list[np.ndarray], dtype: Any) -> tuple[np.ndarray, np.ndarray]:
+    off = np.zeros(len(parts) + 1, dtype=np.int64)
+    for i, x in enumerate(parts):
+        off[i + 1] = off[i] + len(x)
+    flat = np.concatenate([np.asarray(x, dtype=dtype).ravel() for x in parts]) if parts \
+        else np.zeros(0, dtype=dtype)
+    return flat.astype(dtype), off
+
+
+def controller_arrays(lowered: LoweredController, period: float,
+                      states: list[np.ndarray], plant_model: Any = None
+                      ) -> tuple[ControllerArrays, Any]:
+    """A lowered controller's arrays and the compiled loop for its kernels.
+
+    Parameters
+    ----------
+    lowered : LoweredController
+    period : float
+        The control period.
+    states : list of numpy.ndarray
+        Each law's initial flat state (copied).
+    plant_model : CompiledModel, optional
+        The plant's compiled model; when its numbers equal the controller's, the loop
+        shares the plant's mass matrix.
+
+    Returns
+    -------
+    arrays : ControllerArrays
+    module : module
+        The generated loop (:func:`scara_pin.engines.registry.loop_module`).
+    """
+    model = lowered.model
+    cm = compile_model(model.pin_model)
+    nv = model.nv
+    laws = lowered.laws
+    kernels, kinds = kernel_kinds([lw.kernel for lw in laws])
+    refs = [lw.compiled_reference if isinstance(lw.compiled_reference, LoweredReference)
+            else None for lw in laws]
+    ref_kernels, ref_kinds = kernel_kinds([r.kernel for r in refs if r is not None])
+    it = iter(ref_kinds)
+    ref_kind = np.array([next(it) if r is not None else -1 for r in refs], dtype=np.int64)
+    width = max([3, nv, *(r.size for r in refs if r is not None)])
+    _, log_size, lo = log_offsets(lowered)
+    fr_paths, fr_reals = [], []
+    for lw in laws:
+        if lw.frame is None:
+            fr_paths.append(np.zeros(0, dtype=np.int64))
+            fr_reals.append(np.zeros(0))
+            continue
+        path, real = frame_arrays(model.pin_model, cm, lw.frame[0], lw.frame[1])
+        fr_paths.append(path)
+        fr_reals.append(real)
+    fr_path, fr_off = _pool(fr_paths, np.int64)
+    real_w = max([1, *(len(x) for x in fr_reals)])
+    fr_real = np.zeros((len(laws), real_w))
+    for i, x in enumerate(fr_reals):
+        fr_real[i, :len(x)] = x
+    mask = np.zeros(nv, dtype=np.bool_)
+    for lw in laws:
+        mask[lw.joints] = True
+    p_pool, p_off = _pool([lw.params for lw in laws], float)
+    ip_pool, ip_off = _pool([lw.iparams for lw in laws], np.int64)
+    st, s_off = _pool([np.array(s, dtype=float) for s in states], float)
+    so_pool, so_off = _pool([state_offsets(lw.law) for lw in laws], np.int64)
+    lo_pool, lo_off = _pool(lo, np.int64)
+    ref_pool, ref_off = _pool([r.data if r is not None else np.zeros(0) for r in refs], float)
+    same = plant_model is not None and all(
+        np.array_equal(x, y) for x, y in zip(plant_model.arrays, cm.arrays, strict=True))
+    arrays = ControllerArrays(
+        *cm.arrays, cm.workspace(), bool(same), np.array(kinds, dtype=np.int64), p_pool,
+        p_off, ip_pool, ip_off, st, s_off, so_pool, so_off, lo_pool, lo_off,
+        np.full(log_size, np.nan), ref_kind, ref_pool, ref_off,
+        np.array([r.size if r is not None else 0 for r in refs], dtype=np.int64),
+        np.array([lw.frame is not None for lw in laws], dtype=np.bool_), fr_path, fr_off,
+        fr_real, np.zeros((max(1, cm.njoints), 12)), mask,
+        any(lw.needs_mass or lw.needs_inverse for lw in laws),
+        any(lw.needs_inverse for lw in laws), float(period), np.zeros((nv, nv)),
+        np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv)),
+        np.zeros((len(laws), 3, width)), np.zeros((len(laws), frame_width(nv))),
+        np.zeros((8 + nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv),
+        np.zeros((nv, nv)), np.zeros(nv))
+    return arrays, loop_module(kernels, ref_kernels)
+
+
+def decode_failure(lowered: LoweredController, ret: int, t: float, q: np.ndarray,
+                   period: float = math.nan, t_last: float = math.nan) -> ScaraPinError:
+    """The error of a failed compiled sample (``1000 code - law index``).
+
+    Parameters
+    ----------
+    lowered : LoweredController
+    ret : int
+        What the loop returned (< 0).
+    t : float
+    q : numpy.ndarray
+    period, t_last : float, optional
+        The control period and the previous sample's time.
+
+    Returns
+    -------
+    ScaraPinError
+    """
+    li, code = (-ret) % 1000, -((-ret) // 1000)
+    return kernel_error(code, lowered.laws[li].law, t, q, period, t_last)
+
+
+class CompiledSession:
+    """A law running compiled in a loop of yours: one sample per call.
+
+    Made by ``law.start(period, engine="compiled")``; it is called like the reference
+    session (:class:`scara_pin.control.LawSession`), ``tau = session(t, q, v)``, on the
+    law's own compiled model, with the same kernels.
+
+    Parameters
+    ----------
+    law : Law
+        A law with a kernel (:meth:`~scara_pin.control.Law.lower`).
+    period : float
+        The control period [s].
+
+    Attributes
+    ----------
+    law : Law
+    state : LawState
+        The run's memory (views of the compiled arrays: updated by each call).
+    log : dict of str to numpy.ndarray
+        The last sample's log rows (views of the compiled row).
+    """
+
+    def __init__(self, law: Any, period: float) -> None:
+        lowered = law.lower()
+        reason = _controller_reason(lowered)
+        if reason is not None:
+            raise EngineUnsupported(f"engine='compiled' cannot run {type(law).__name__}: "
+                                    f"{reason}")
+        if not (math.isfinite(period) and period > 0.0):
+            raise EngineUnsupported(f"engine='compiled' needs a control period > 0, got "
+                                    f"{period!r}")
+        self.law = law
+        state = law.initial_state(period)
+        children = getattr(state, "children", None) or (state,)
+        arrays, module = controller_arrays(lowered, period, [s.flat for s in children])
+        self._arrays = arrays
+        self._sample = module.sample_once
+        self._lowered = lowered
+        for cs, lo, hi in zip(children, arrays.s_off[:-1], arrays.s_off[1:], strict=True):
+            flat = arrays.st[lo:hi]
+            for name in list(cs):  # the state's entries become views of the compiled arrays
+                old = cs[name]
+                off = (old.__array_interface__["data"][0]
+                       - cs.flat.__array_interface__["data"][0]) // 8
+                cs[name] = flat[off:off + old.size].reshape(old.shape)
+            cs.flat = flat
+        self.state = state
+        layout, _, _ = log_offsets(lowered)
+        self.log = {name: arrays.log[off:off + int(np.prod(shape, dtype=np.int64))]
+                    .reshape(shape) for name, (off, shape) in layout.items()}
+        self._tau = np.zeros(lowered.model.nv)
+        self._nq, self._nv = lowered.model.nq, lowered.model.nv
+        self._t_last = math.nan
+
+    def __call__(self, t: float, q: Any, v: Any) -> np.ndarray:
+        """One control sample.
+
+        Parameters
+        ----------
+        t : float
+        q, v : array_like
+            Measured configuration and velocity.
+
+        Returns
+        -------
+        numpy.ndarray
+            The torque (a new array).
+        """
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        if q.shape != (self._nq,) or v.shape != (self._nv,):
+            raise ShapeError(f"{type(self.law).__name__}: q and v must have shapes "
+                             f"({self._nq},) and ({self._nv},), got {q.shape} and {v.shape}")
+        code = self._sample(float(t), q, v, self._arrays, self._tau)
+        if code < 0:
+            raise decode_failure(self._lowered, code, float(t), q, self._arrays.T,
+                                 self._t_last)
+        self._t_last = float(t)
+        return self._tau.copy()

@@ -1,0 +1,245 @@
+r"""The kernels both engines run, and the compiled loop generated for a set of them.
+
+A law's kernel (signature in :mod:`scara_pin.control`) and a reference signal's kernel
+(``kernel(t, data, n, out)``: rows ``q_d, q̇_d, q̈_d`` of ``out``) are registered here
+by the decorators :func:`law_kernel` and :func:`reference_kernel`, where they are
+defined, beside the class that builds them::
+
+    @law_kernel
+    @jit
+    def my_law_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
+                      extra):
+        ...
+        return 0
+
+The compiled loop (:mod:`scara_pin.engines.loop`) dispatches to the kernels of a run by
+a number; :func:`loop_module` writes the loop's source with that dispatch for the
+kernels the run uses (one line per kind) into a cache folder and compiles it, cached on
+disk by numba: a run compiles only what it uses, and a kernel defined in a user's own
+file joins the loop without editing the package.  The file's name is a hash of the
+loop's source and of the kernels' sources, so a changed kernel is compiled anew.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import inspect
+import os
+import sys
+import tempfile
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from scara_pin.errors import ModelError
+
+__all__ = ["cache_dir", "law_kernel", "loop_module", "reference_kernel"]
+
+_LAW_KERNELS: set[Any] = set()
+_REFERENCE_KERNELS: set[Any] = set()
+_MODULES: dict[str, ModuleType] = {}
+_LOCK = threading.Lock()
+
+
+def _dispatcher(fn: Any, what: str) -> Any:
+    if not (callable(fn) and hasattr(fn, "py_func")):
+        raise ModelError(f"{what}: {fn!r} is not a compiled kernel; decorate it with "
+                         "scara_pin.jit.jit below the registration")
+    return fn
+
+
+def law_kernel(fn: Any) -> Any:
+    """Register a law's kernel (a decorator, above :func:`scara_pin.jit.jit`).
+
+    Parameters
+    ----------
+    fn : numba dispatcher
+        The kernel, with the signature of :mod:`scara_pin.control`.
+
+    Returns
+    -------
+    numba dispatcher
+        ``fn`` itself.
+    """
+    _LAW_KERNELS.add(_dispatcher(fn, "law_kernel"))
+    return fn
+
+
+def reference_kernel(fn: Any) -> Any:
+    """Register a reference signal's kernel ``kernel(t, data, n, out)`` (a decorator).
+
+    Parameters
+    ----------
+    fn : numba dispatcher
+
+    Returns
+    -------
+    numba dispatcher
+        ``fn`` itself.
+    """
+    _REFERENCE_KERNELS.add(_dispatcher(fn, "reference_kernel"))
+    return fn
+
+
+def is_law_kernel(fn: Any) -> bool:
+    """Whether ``fn`` was registered by :func:`law_kernel`.
+
+    Parameters
+    ----------
+    fn : object
+
+    Returns
+    -------
+    bool
+    """
+    return fn in _LAW_KERNELS
+
+
+def is_reference_kernel(fn: Any) -> bool:
+    """Whether ``fn`` was registered by :func:`reference_kernel`.
+
+    Parameters
+    ----------
+    fn : object
+
+    Returns
+    -------
+    bool
+    """
+    return fn in _REFERENCE_KERNELS
+
+
+def cache_dir() -> Path:
+    """Where the generated loops are written (and numba caches them).
+
+    ``$SCARA_PIN_CACHE_DIR``, else ``$XDG_CACHE_HOME/scara-pin`` (``~/.cache/scara-pin``),
+    else a folder in the temporary directory when that one cannot be written.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    env = os.environ.get("SCARA_PIN_CACHE_DIR")
+    base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME",
+                                                     Path.home() / ".cache")) / "scara-pin"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        probe = base / f".probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+        return base
+    except OSError:
+        alt = Path(tempfile.gettempdir()) / f"scara-pin-{os.getuid()}"
+        alt.mkdir(parents=True, exist_ok=True)
+        return alt
+
+
+def _source(fn: Any) -> str:
+    py = fn.py_func
+    try:
+        text = inspect.getsource(py)
+    except (OSError, TypeError):
+        text = repr(py.__code__.co_code)
+    return f"{py.__module__}.{py.__qualname__}\n{text}"
+
+
+def _call_law(i: int) -> str:
+    return (f"    if kind == {i}:\n        return _law_{i}(t, T, q, v, M, Minv, ref, frame, p, "
+            "ip, st, so, log, lo, work, a, extra)\n")
+
+
+def _call_reference(i: int) -> str:
+    return f"    if kind == {i}:\n        _ref_{i}(t, data, n, out)\n        return\n"
+
+
+def loop_module(laws: Sequence[Any], references: Sequence[Any]) -> ModuleType:
+    """The compiled loop with the dispatch of these kernels (kind ``i`` is ``laws[i]``).
+
+    Parameters
+    ----------
+    laws : sequence of numba dispatchers
+        Registered law kernels, in the order of their kind numbers.
+    references : sequence of numba dispatchers
+        Registered reference kernels, likewise.
+
+    Returns
+    -------
+    module
+        With :func:`~scara_pin.engines.loop.run_loop` and
+        :func:`~scara_pin.engines.loop.sample_once` compiled for these kernels.
+
+    Raises
+    ------
+    ModelError
+        A kernel that was not registered.
+    """
+    for fn in laws:
+        if not is_law_kernel(fn):
+            raise ModelError(f"{fn!r} is not a registered law kernel (scara_pin.engines."
+                             "registry.law_kernel)")
+    for fn in references:
+        if not is_reference_kernel(fn):
+            raise ModelError(f"{fn!r} is not a registered reference kernel")
+    template = Path(__file__).with_name("loop.py").read_text(encoding="utf-8")
+    digest = hashlib.sha256(template.encode())
+    for fn in (*laws, *references):
+        digest.update(_source(fn).encode())
+    digest.update(str(len(laws)).encode())
+    key = digest.hexdigest()[:20]
+    with _LOCK:
+        mod = _MODULES.get(key)
+        if mod is not None:
+            return mod
+        lines = ["\n\n# ---- generated by scara_pin.engines.registry.loop_module: the dispatch\n",
+                 "@jit\ndef _law(kind, t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, "
+                 "lo, work, a, extra):  # noqa: F811\n"]
+        lines += [_call_law(i) for i in range(len(laws))]
+        lines.append("    return -9\n\n\n@jit\ndef _reference(kind, t, data, n, out):  "
+                     "# noqa: F811\n")
+        lines += [_call_reference(i) for i in range(len(references))]
+        lines.append("    return\n")
+        source = template + "".join(lines)
+        folder = cache_dir() / "loops"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"loop_{key}.py"
+        if not path.is_file() or path.read_text(encoding="utf-8") != source:
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
+            tmp.write_text(source, encoding="utf-8")
+            os.replace(tmp, path)
+        name = f"scara_pin_generated_loop_{key}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        for i, fn in enumerate(laws):  # the kernels, as the generated dispatch's globals
+            setattr(mod, f"_law_{i}", fn)
+        for i, fn in enumerate(references):
+            setattr(mod, f"_ref_{i}", fn)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+        _MODULES[key] = mod
+        return mod
+
+
+def kernel_kinds(kernels: Sequence[Callable]) -> tuple[tuple[Any, ...], list[int]]:
+    """The distinct kernels of a run in first-seen order, and each one's kind number.
+
+    Parameters
+    ----------
+    kernels : sequence of numba dispatchers
+
+    Returns
+    -------
+    distinct : tuple
+    kinds : list of int
+        ``distinct.index(k)`` for each kernel.
+    """
+    distinct: list[Any] = []
+    kinds = []
+    for fn in kernels:
+        if fn not in distinct:
+            distinct.append(fn)
+        kinds.append(distinct.index(fn))
+    return tuple(distinct), kinds
