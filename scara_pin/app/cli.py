@@ -182,7 +182,10 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", metavar="DIR", default=None,
                        help="sweep folder; running the command again resumes it "
                             "(default: under runs/, named after the plan)")
-    sweep.add_argument("--seed", type=int, default=0, help="seed of the sampling")
+    sweep.add_argument("--force", action="store_true",
+                       help="write into an --out folder that holds other files (not a "
+                            "sweep); a folder of another sweep is always refused")
+    sweep.add_argument("--seed", type=int, default=0, help="seed of the sampling (>= 0)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_memory_option(sweep)
     _add_engine_option(sweep)

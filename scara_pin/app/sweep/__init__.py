@@ -20,8 +20,11 @@ from .command import default_out, sweep_main
 from .figure import sweep_figure
 from .outputs import write_outputs
 from .plan import (
+    MAX_GRID_POINTS,
+    MAX_SAMPLES,
     Distribution,
     SweepPlan,
+    check_plan_size,
     check_sweep_memory,
     parse_vary,
     plan_sweep,
@@ -31,8 +34,11 @@ from .report import failed_criteria, holds, sweep_report, table_columns
 from .run import run_sample, run_sweep
 
 __all__ = [
+    "MAX_GRID_POINTS",
+    "MAX_SAMPLES",
     "Distribution",
     "SweepPlan",
+    "check_plan_size",
     "check_sweep_memory",
     "default_out",
     "failed_criteria",

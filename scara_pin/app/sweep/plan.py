@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
 import tomllib
 from collections.abc import Sequence
@@ -28,13 +29,23 @@ from ..scenario import load_scenario, validate_scenario
 from ..setlang import apply_set, parse_value
 
 __all__ = [
+    "MAX_GRID_POINTS",
+    "MAX_SAMPLES",
     "Distribution",
     "SweepPlan",
+    "check_plan_size",
     "check_sweep_memory",
     "parse_vary",
     "plan_sweep",
     "toml_value",
 ]
+
+#: The most samples a sweep may plan (its rows, seeds and values are drawn up front): a
+#: larger ``--samples`` or grid is refused before anything is drawn.
+MAX_SAMPLES = 1_000_000
+
+#: The most points of one ``linspace(a,b,n)`` grid axis.
+MAX_GRID_POINTS = 100_000
 
 _DIST = re.compile(r"^\s*(uniform|normal|choice|linspace)\s*\((.*)\)\s*$")
 
@@ -120,16 +131,27 @@ def parse_vary(spec: str) -> Distribution:
     args = tuple(parse_value(a.strip()) for a in body.split(",")) if body.strip() else ()
     if kind in ("uniform", "normal", "linspace"):
         need = 3 if kind == "linspace" else 2
-        if len(args) != need or not all(isinstance(a, int | float) for a in args):
+        if len(args) != need or not all(isinstance(a, int | float) and not isinstance(
+                a, bool) for a in args):
             raise ScenarioError(f"--vary {spec!r}: {kind} takes {need} numbers")
+        if not all(math.isfinite(a) for a in args):
+            raise ScenarioError(f"--vary {spec!r}: {kind} takes finite numbers, got "
+                                f"{', '.join(str(a) for a in args)}")
         if kind == "uniform" and not args[0] < args[1]:
             raise ScenarioError(f"--vary {spec!r}: uniform(a,b) needs a < b")
+        if kind == "uniform" and not math.isfinite(float(args[1]) - float(args[0])):
+            raise ScenarioError(f"--vary {spec!r}: uniform(a,b) needs b - a finite")
         if kind == "normal" and not args[1] > 0:
             raise ScenarioError(f"--vary {spec!r}: normal(m,s) needs s > 0")
         if kind == "linspace" and not (float(args[2]).is_integer() and args[2] >= 1):
             raise ScenarioError(f"--vary {spec!r}: linspace(a,b,n) needs a whole n >= 1")
+        if kind == "linspace" and args[2] > MAX_GRID_POINTS:
+            raise ScenarioError(f"--vary {spec!r}: linspace(a,b,n) takes at most "
+                                f"n = {MAX_GRID_POINTS:,} points, got {int(args[2]):,}")
     elif not args:
         raise ScenarioError(f"--vary {spec!r}: choice needs at least one value")
+    elif any(isinstance(a, float) and not math.isfinite(a) for a in args):
+        raise ScenarioError(f"--vary {spec!r}: choice takes finite numbers")
     return Distribution(key, kind, tuple(float(a) if isinstance(a, int) and not isinstance(
         a, bool) else a for a in args))
 
@@ -261,6 +283,7 @@ def plan_sweep(
     keys = [d.key for d in vary]
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"--vary names a key twice: {keys}")
+    check_plan_size(vary, samples=samples, seed=seed)  # before anything is drawn
     _, path = load_scenario(scenario, sets)  # the base scenario must itself be valid
     base = _base_data(path, sets)
 
@@ -270,11 +293,7 @@ def plan_sweep(
         build(validate_scenario(data, f"'{path.name}' with --vary {d.key}"), path.parent)
     grids = [d for d in vary if d.is_grid]
     randoms = [d for d in vary if not d.is_grid]
-    if randoms and samples is None:
-        raise ScenarioError("--samples N is needed when a --vary draws random values")
     n = 1 if samples is None else samples
-    if n < 1:
-        raise ScenarioError(f"--samples {n}: expected at least 1")
     rng = np.random.default_rng(seed)
     plan = []
     for point in itertools.product(*(g.grid() for g in grids)):
@@ -286,6 +305,52 @@ def plan_sweep(
                          "values": values})
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     return SweepPlan(str(path), tuple(sets), tuple(vary), int(seed), tuple(plan), digest)
+
+
+def check_plan_size(vary: Sequence[Distribution], *, samples: int | None,
+                    seed: int = 0) -> int:
+    """Refuse a sweep too large to plan, or a bad seed, before anything is drawn.
+
+    Parameters
+    ----------
+    vary : sequence of Distribution
+        What varies (the grids multiply the random samples).
+    samples : int or None
+        Random samples per grid point (None: 1, allowed only when nothing is random).
+    seed : int, optional
+        Seed of the sampling: a whole number >= 0.
+
+    Returns
+    -------
+    int
+        The number of samples the plan will hold.
+
+    Raises
+    ------
+    ScenarioError
+        ``--samples`` missing with a random ``--vary``, or below 1; a negative or
+        non-integer ``--seed``; a plan of more than :data:`MAX_SAMPLES` samples.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ScenarioError(f"--seed {seed!r}: expected a whole number >= 0")
+    randoms = [d for d in vary if not d.is_grid]
+    if randoms and samples is None:
+        raise ScenarioError("--samples N is needed when a --vary draws random values")
+    n = 1 if samples is None else samples
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ScenarioError(f"--samples {n!r}: expected a whole number >= 1")
+    total = int(n)
+    for d in vary:
+        if d.is_grid:
+            total *= int(d.args[2])
+    if total > MAX_SAMPLES:
+        grid = " x ".join(f"{int(d.args[2]):,} ({d.key})" for d in vary if d.is_grid)
+        how = (f"{int(n):,} random sample{'s' * (n != 1)} per grid point x {grid} grid "
+               "points" if grid else f"{int(n):,} random samples")
+        raise ScenarioError(
+            f"the sweep would plan {total:,} samples ({how}); at most {MAX_SAMPLES:,} are "
+            "allowed: lower --samples or the linspace counts")
+    return total
 
 
 #: The scenario keys a result's size depends on (with the robot, contacts and laws).

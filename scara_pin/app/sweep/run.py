@@ -30,6 +30,7 @@ from scara_pin.simulate import default_memory_limit
 from ..metrics import objectives_not_run
 from ..runner import json_default, simulate_scenario
 from ..scenario import load_scenario
+from .folder import check_sweep_folder, remove_if_unused, sweep_lock
 from .outputs import write_outputs
 from .plan import SweepPlan, check_sweep_memory, toml_value
 
@@ -243,8 +244,15 @@ def run_sweep(
     executor: cf.Executor | None = None,
     progress: bool | None = None,
     memory_limit: float | None = None,
+    force: bool = False,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a sweep into folder ``out``; return the rows in sample order.
+
+    ``out`` must be new, empty, or hold this plan (a resume); a folder with other files
+    is refused unless ``force``, one holding another plan always
+    (:func:`scara_pin.app.sweep.folder.check_sweep_folder`).  The sweep holds the
+    folder's lock while it runs: a second sweep into the same folder is refused
+    (:func:`scara_pin.app.sweep.folder.sweep_lock`; a killed sweep leaves no lock).
 
     On local workers, a sweep whose samples running at once would not fit in memory is
     refused before it starts (:func:`check_sweep_memory`), and each sample may hold its
@@ -268,6 +276,8 @@ def run_sweep(
         Bytes the results of the samples running at once may hold, on local workers
         (default: half the available memory); with Dask or ``executor``, the limit of each
         sample (default: half the memory available to its worker).
+    force : bool, optional
+        Write into a folder that holds files of its own (not a sweep).
 
     Returns
     -------
@@ -277,24 +287,44 @@ def run_sweep(
     ------
     ResourceError
         On local workers: the largest sample times the workers exceeds the limit.
+    ScaraPinError
+        ``out`` holds another sweep, or other files (without ``force``), or a sweep is
+        running in it.
     """
     plan_file = out / "plan.json"
     plan_json = plan.to_json()
-    if plan_file.exists() and plan_file.read_text() != plan_json:
-        raise ScaraPinError(
-            f"'{out}' holds another sweep (its plan.json differs); choose another --out"
-        )
+    check_sweep_folder(out, plan_json, force=force)  # nothing of the user's overwritten
     log = out / "samples.jsonl"
+    own = executor is None
+    if own and not scheduler:  # the samples that run at once share this machine
+        _local_workers(workers)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with sweep_lock(out):  # one sweep at a time per folder
+            check_sweep_folder(out, plan_json, force=force)  # another sweep may have begun
+            return _run_locked(plan, out, log, plan_file, plan_json, workers=workers,
+                               scheduler=scheduler, executor=executor, progress=progress,
+                               memory_limit=memory_limit)
+    except BaseException:
+        if created:  # refused before a sample ran (memory): leave no empty folder behind
+            remove_if_unused(out)
+        raise
+
+
+def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_json: str, *,
+                workers: int | None, scheduler: str | None, executor: cf.Executor | None,
+                progress: bool | None, memory_limit: float | None) -> list[dict[str, Any]]:
+    """:func:`run_sweep` once the folder is checked and locked."""
     done = _read_samples(log, plan)
     todo = [s for s in plan.samples if s["index"] not in done]
     per_sample = memory_limit
     own = executor is None
-    if todo and own and not scheduler:  # the samples that run at once share this machine
+    if todo and own and not scheduler:
         concurrent = min(_local_workers(workers), len(todo))
-        check_sweep_memory(plan, concurrent, memory_limit)  # before anything is written
+        check_sweep_memory(plan, concurrent, memory_limit)  # before a sample runs
         total = default_memory_limit() if memory_limit is None else memory_limit
         per_sample = total / concurrent
-    out.mkdir(parents=True, exist_ok=True)
     if not plan_file.exists():
         atomic_write_text(plan_file, plan_json)
     if todo:
