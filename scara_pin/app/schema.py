@@ -82,6 +82,28 @@ def _at_least_one(n: int) -> int:
     return n
 
 
+def _folder_name(name: str) -> str:
+    """A scenario name is the first part of its run folder's name (``runs/<name>-<time>``):
+    one folder name, never a path."""
+    bad = sorted({c for c in name if c in "/\\" or ord(c) < 32 or ord(c) == 127})
+    if not name.strip():
+        raise ValueError("must be a non-empty name")
+    if bad:
+        shown = ", ".join(repr(c) for c in bad)
+        raise ValueError(f"must be a plain name for the run folder, without {shown}, got "
+                         f"{name!r} (e.g. {'-'.join(_plain_words(name)) or 'my-run'!r})")
+    if name.startswith("."):
+        raise ValueError(f"must not start with '.' (a hidden or parent folder), got {name!r}")
+    if len(name) > 100:
+        raise ValueError(f"must be at most 100 characters, got {len(name)}")
+    return name
+
+
+def _plain_words(name: str) -> list[str]:
+    return [w for w in "".join(c if c.isalnum() or c in "_." else " " for c in name).split()
+            if w.strip(".")]
+
+
 # every number of a scenario is finite; the messages say the range it must be in
 Num = Annotated[float, BeforeValidator(_number), AfterValidator(_finite)]
 PosNum = Annotated[float, BeforeValidator(_number), AfterValidator(_positive)]
@@ -455,13 +477,17 @@ class ObjectivesSpec(_Strict):
 class Scenario(_Strict):
     """A whole scenario (see the module docstring); ``Scenario.model_fields`` lists keys.
 
+    ``name`` names the run folder (``runs/<name>-<time>``): a plain folder name, without
+    ``/``, ``\\`` or control characters and not starting with ``.``; a path is refused
+    (never sanitised silently), the message suggesting a plain name.
+
     ``record_every`` keeps every k-th plant step in the result (1: all), for long runs.
     ``engine``: ``"compiled"`` (one compiled loop, :mod:`scara_pin.engine`),
     ``"reference"`` (the Python loop around Pinocchio) or ``"auto"`` (compiled where every
     part of the scenario is supported, else the reference, saying why).
     """
 
-    name: str
+    name: Annotated[str, AfterValidator(_folder_name)]
     description: str = ""
     seed: int = 0
     duration: PosNum
