@@ -27,6 +27,7 @@ from .model import (
     configuration_layout,
     positions_from_configuration,
 )
+from .result_files import read_metadata, read_npz_arrays
 
 __all__ = ["RobotInfo", "RunMetadata", "SimResult"]
 
@@ -461,14 +462,10 @@ class SimResult:
         path = Path(path)
         if not path.is_file():
             raise ScaraPinError(f"result file '{path}' does not exist")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except Exception as exc:
-            raise ScaraPinError(f"'{path}' is not a scara-pin result file: {exc}") from None
+        arrays = read_npz_arrays(path)  # never unpickles
         if _META_KEY not in arrays:
             raise ScaraPinError(f"'{path}' is not a scara-pin result file (no metadata)")
-        meta = json.loads(arrays.pop(_META_KEY).tobytes().decode())
+        meta = read_metadata(arrays.pop(_META_KEY), path)  # a JSON object, or MetadataError
         missing = [k for k in _CORE if k not in arrays]
         if missing:
             raise ScaraPinError(f"result file '{path}' lacks the arrays {missing}")
