@@ -9,7 +9,7 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,7 @@ from scara_pin.viz import write_figures
 
 from .build import Built, build
 from .metrics import summarize
+from .recording import keep_every
 from .schema import Scenario
 
 __all__ = [
@@ -156,10 +157,12 @@ def simulate_scenario(
     report = sliding_report(built, A, B)
     choice = engine or scenario.engine
     reason = compiled_support(built.plant, built.controller) if choice != "reference" else None
+    every = scenario.record_every
+    full = every == 1 or _full_record_fits(built, memory_limit)  # metrics from every step
     start = time.perf_counter()
     result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
                       dt=scenario.dt, control_period=built.control_period, progress=progress,
-                      record_every=scenario.record_every, memory_limit=math.inf,
+                      record_every=1 if full else every, memory_limit=math.inf,
                       engine=choice)
     wall = time.perf_counter() - start
     result.metadata = result.metadata.replace(
@@ -177,6 +180,8 @@ def simulate_scenario(
         laws=built.laws, model=built.controller_model, bounds_a=A, bounds_b=B,
         sliding_conditions=report.to_dict(), objectives=scenario.objectives,
     )
+    result = keep_every(result, every) if full else result  # the rows record_every keeps
+    summary["metrics_from"] = "every step" if full else f"one step in {every}"
     diff = _mismatch(scenario)
     if diff:
         summary["model_mismatch"] = diff
@@ -185,7 +190,20 @@ def simulate_scenario(
         choice == "auto") else None
     summary["plant_friction"] = friction_provenance(built.plant)
     summary["warnings"] = list(built.warnings)
+    if not full:
+        summary["warnings"].append(
+            f"the metrics come from the rows kept (one step in {every}): recording every "
+            "step for them would exceed the memory limit; a contact or a peak between two "
+            "kept rows is missed")
     return result, summary, built
+
+
+def _full_record_fits(built: Built, limit: float | None) -> bool:
+    """Whether the run's record of every step fits in memory (as ``record_every = 1``)."""
+    full = estimate_run(replace(built, scenario=built.scenario.model_copy(
+        update={"record_every": 1})))
+    allowed = default_memory_limit() if limit is None else float(limit)
+    return full.bytes <= allowed
 
 
 def friction_provenance(plant: Plant) -> dict[str, dict[str, dict[str, Any]]]:
