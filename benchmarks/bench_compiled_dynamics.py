@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     robots = [
         ("scara", RobotModel.scara().pin_model),
         ("ur5", RobotModel.from_example_robot_data("ur5").pin_model),
-        ("panda", RobotModel.from_example_robot_data("panda").pin_model),
+        ("panda", RobotModel.from_example_robot_data("panda", mimic="independent").pin_model),
     ]
     rows = []
     for name, model in robots:

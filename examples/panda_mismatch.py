@@ -26,7 +26,7 @@ BETA = [8.0, 15.0, 6.0, 10.0, 3.0, 3.0, 2.0]
 
 def run(law: str, mismatch: float, duration: float, dt: float = 1e-3):
     """One run; returns (t, tracking error of the arm (N, 7))."""
-    nominal = RobotModel.from_example_robot_data("panda")
+    nominal = RobotModel.from_example_robot_data("panda", mimic="independent")
     real = nominal.with_overrides({"*.mass": f"*{1.0 + mismatch}"}) if mismatch else nominal
     # what differs from the controller's model: the masses, and a little Coulomb friction
     plant = Plant(real, CoulombFriction(0.05))

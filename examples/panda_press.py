@@ -28,7 +28,7 @@ def main(duration: float = 10.0, out: Path | None = Path("runs/panda-press-examp
          dt: float = 1e-3, discretization: str = "implicit"):
     """Simulate, write figures and replay into ``out`` (None: nothing); return the result,
     the steady normal-force error, the path error and the largest null-space drift."""
-    model = RobotModel.from_example_robot_data("panda")
+    model = RobotModel.from_example_robot_data("panda", mimic="independent")
     posture = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.785, 0.02, 0.02])
     q0 = model.configuration(posture)
     plant = Plant(model, CoulombFriction(0.5), [FrameContact(TOOL, 5000.0, TABLE.point,

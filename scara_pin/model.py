@@ -30,6 +30,7 @@ import pinocchio as pin
 from . import dynamics
 from .errors import ModelError, ShapeError, URDFError
 from .robots import example_robot_data_dir, example_robot_urdf_path, scara_urdf_path
+from .urdf_checks import check_moved_inertia, check_urdf_tree
 from .urdf_overrides import read_urdf, urdf_with_overrides
 
 __all__ = [
@@ -218,6 +219,10 @@ class RobotModel:
         Folder of the URDF file, against which relative mesh paths are resolved.
     overrides : mapping, optional
         The overrides that were applied (kept for :attr:`overrides`).
+    mimic : {"refuse", "independent"}, optional
+        A URDF ``<mimic>`` joint is refused (default), or, with ``"independent"``, made an
+        independent degree of freedom as any other joint (what a caller that drives or
+        holds it itself, like the Panda examples' finger joints, asks for explicitly).
     """
 
     def __init__(
@@ -229,14 +234,17 @@ class RobotModel:
         package_dirs: Iterable[str | os.PathLike[str]] = (),
         base_dir: str | os.PathLike[str] | None = None,
         overrides: Mapping[str, Any] | None = None,
+        mimic: str = "refuse",
     ) -> None:
         g = float(gravity)
         if not math.isfinite(g):
             raise ModelError(f"gravity {gravity!r} is invalid; expected a finite number")
+        check_urdf_tree(urdf_xml, mimic=mimic)  # a missing link, a mimic, a bad limit or axis
         try:
             model = pin.buildModelFromXML(urdf_xml)
         except Exception as exc:
             raise URDFError(f"Pinocchio could not build a model from the URDF: {exc}") from None
+        check_moved_inertia(model, f"URDF of '{name or model.name or 'robot'}'")
         names = list(model.names)[1:]
         kinds = {n: _joint_kind(n, model.joints[i + 1]) for i, n in enumerate(names)}
         if model.nv == 0:
@@ -250,6 +258,7 @@ class RobotModel:
         self.package_dirs = tuple(str(p) for p in package_dirs)
         self.base_dir = None if base_dir is None else str(base_dir)
         self.overrides = dict(overrides or {})
+        self.mimic = mimic
         self._joint_names = tuple(names)
         self._index = {n: int(model.joints[i + 1].idx_v) for i, n in enumerate(names)}
         self._nv_of = {n: int(model.joints[i + 1].nv) for i, n in enumerate(names)}
@@ -275,6 +284,7 @@ class RobotModel:
         gravity: float = STANDARD_GRAVITY,
         package_dirs: Iterable[str | os.PathLike[str]] = (),
         name: str | None = None,
+        mimic: str = "refuse",
     ) -> RobotModel:
         """Load a URDF file or URDF text, apply parameter overrides, build the model.
 
@@ -297,6 +307,9 @@ class RobotModel:
             Folders for ``package://`` mesh paths.
         name : str, optional
             Name of the model (default: the URDF's robot name).
+        mimic : {"refuse", "independent"}, optional
+            A ``<mimic>`` joint is refused (default: it would silently become an
+            independent degree of freedom), or made independent when asked for.
 
         Returns
         -------
@@ -305,11 +318,14 @@ class RobotModel:
         Raises
         ------
         URDFError
-            Missing file, malformed XML, or a URDF that Pinocchio rejects.
+            Missing file, malformed XML, a URDF that Pinocchio rejects, a joint naming a
+            link that does not exist, several root links, a ``<mimic>`` joint (unless
+            ``mimic="independent"``), a limit with ``lower > upper``.
         OverrideError
             An override naming an unknown link, joint or field, or with a bad value.
         ModelError
-            A negative or non-finite mass, or an inertia that is not physically valid.
+            A negative or non-finite mass, an inertia that is not physically valid, a
+            zero joint axis, or a joint that moves no mass (named).
         """
         xml, path = read_urdf(path_or_xml)
         source = f"'{path}'" if path is not None else "text"
@@ -322,6 +338,7 @@ class RobotModel:
             package_dirs=package_dirs,
             base_dir=None if path is None else path.resolve().parent,
             overrides=overrides,
+            mimic=mimic,
         )
 
     @classmethod
@@ -351,6 +368,7 @@ class RobotModel:
         overrides: Mapping[str, Any] | None = None,
         *,
         gravity: float = STANDARD_GRAVITY,
+        mimic: str = "refuse",
     ) -> RobotModel:
         """A robot shipped by example-robot-data, e.g. ``"ur5"`` or ``"panda"``.
 
@@ -363,6 +381,10 @@ class RobotModel:
             Parameter overrides, as in :meth:`from_urdf`.
         gravity : float, optional
             Gravity [m/s^2].
+        mimic : {"refuse", "independent"}, optional
+            As in :meth:`from_urdf`: the Panda's second finger mimics the first, so
+            ``from_example_robot_data("panda", mimic="independent")`` loads it with two
+            independent finger joints (which a controller then drives or holds).
 
         Returns
         -------
@@ -371,7 +393,7 @@ class RobotModel:
         share = example_robot_data_dir()
         path = example_robot_urdf_path(name)
         return cls.from_urdf(
-            path, overrides, gravity=gravity, package_dirs=(share,), name=name
+            path, overrides, gravity=gravity, package_dirs=(share,), name=name, mimic=mimic
         )
 
     # ------------------------------------------------------------------ properties
@@ -611,6 +633,7 @@ class RobotModel:
             gravity=self._gravity,
             package_dirs=self.package_dirs,
             name=self.name,
+            mimic=self.mimic,
         )
         new.base_dir = self.base_dir
         new.overrides = {**self.overrides, **dict(overrides)}

@@ -91,12 +91,14 @@ class RobotInfo:
     def to_model(self) -> RobotModel:
         """Rebuild the model (same URDF text, mesh folders and gravity).
 
+        A ``<mimic>`` joint is rebuilt as the independent joint the run simulated.
+
         Returns
         -------
         RobotModel
         """
         return RobotModel(self.urdf, name=self.name, package_dirs=self.package_dirs,
-                          base_dir=self.base_dir, gravity=self.gravity)
+                          base_dir=self.base_dir, gravity=self.gravity, mimic="independent")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form.

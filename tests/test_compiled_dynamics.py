@@ -79,7 +79,7 @@ def robot(request):
     if request.param == "scara":
         model = RobotModel.scara().pin_model
     else:
-        model = RobotModel.from_example_robot_data(request.param).pin_model
+        model = RobotModel.from_example_robot_data(request.param, mimic="independent").pin_model
     return request.param, model
 
 
@@ -124,7 +124,7 @@ def test_robots_hypothesis_states(name, data):
 _ROBOTS = {
     "scara": RobotModel.scara().pin_model,
     "ur5": RobotModel.from_example_robot_data("ur5").pin_model,
-    "panda": RobotModel.from_example_robot_data("panda").pin_model,
+    "panda": RobotModel.from_example_robot_data("panda", mimic="independent").pin_model,
 }
 _COMPILED = {k: cd.compile_model(m) for k, m in _ROBOTS.items()}
 

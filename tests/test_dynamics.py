@@ -16,7 +16,7 @@ N_STATES = 20
 def load(name: str) -> RobotModel:
     if name == "scara":
         return RobotModel.scara()
-    return RobotModel.from_example_robot_data(name)
+    return RobotModel.from_example_robot_data(name, mimic="independent")
 
 
 @pytest.fixture(scope="module", params=ROBOTS)

@@ -144,7 +144,7 @@ def ur5():
 
 @pytest.fixture(scope="module")
 def panda():
-    return RobotModel.from_example_robot_data("panda")
+    return RobotModel.from_example_robot_data("panda", mimic="independent")
 
 
 @pytest.fixture(scope="module")

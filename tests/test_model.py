@@ -200,7 +200,7 @@ def test_structural_properties(state, tau):
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_example_robots_consistent(name):
-    model = RobotModel.from_example_robot_data(name)
+    model = RobotModel.from_example_robot_data(name, mimic="independent")
     rng = np.random.default_rng(1)
     lo, hi = model.position_limits
     for _ in range(20):

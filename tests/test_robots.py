@@ -84,7 +84,7 @@ def test_gravity_through_nonlinear_effects_for_every_robot():
     """The law compensates g(q) through C v + g: at rest on the trajectory, with zero
     error, the tracker's torque is exactly the gravity torque (plus no switching)."""
     for name in ("ur5", "panda"):
-        model = RobotModel.from_example_robot_data(name)
+        model = RobotModel.from_example_robot_data(name, mimic="independent")
         q = model.neutral() + 0.1
         law = SlidingModeTracker(model, Trajectory.constant(q), mu=1.0, lam=1.0, beta=1.0,
                                  switching="boundary_layer", boundary_layer=1.0)

@@ -93,7 +93,8 @@ def _robot(spec: RobotSpec, overrides: Mapping[str, Any], base: Path | None) -> 
     if src == "scara":
         return RobotModel.scara(merged, gravity=spec.gravity)
     if src in example_robot_names():
-        return RobotModel.from_example_robot_data(src, merged, gravity=spec.gravity)
+        return RobotModel.from_example_robot_data(src, merged, gravity=spec.gravity,
+                                                  mimic=spec.mimic)
     path = Path(src)
     if not path.is_absolute() and base is not None:
         path = base / path
@@ -102,7 +103,7 @@ def _robot(spec: RobotSpec, overrides: Mapping[str, Any], base: Path | None) -> 
             f"robot.urdf = '{src}' is neither 'scara', an example-robot-data name "
             f"{example_robot_names()}, nor an existing URDF file"
         )
-    return RobotModel.from_urdf(path, merged, gravity=spec.gravity)
+    return RobotModel.from_urdf(path, merged, gravity=spec.gravity, mimic=spec.mimic)
 
 
 def _joint_vector(model: RobotModel, values: Any, what: str, default: Any) -> Any:

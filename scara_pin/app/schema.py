@@ -132,11 +132,17 @@ class _Strict(BaseModel):
 
 # ---------------------------------------------------------------- schema
 class RobotSpec(_Strict):
-    """Which robot: ``"scara"``, an example-robot-data name, or a URDF path."""
+    """Which robot: ``"scara"``, an example-robot-data name, or a URDF path (relative to
+    the scenario file's folder).
+
+    ``mimic``: a URDF ``<mimic>`` joint is refused (``"refuse"``, the default), or made
+    an independent joint (``"independent"``, e.g. the Panda's second finger).
+    """
 
     urdf: str = "scara"
     gravity: Num = 9.80665
     overrides: dict[str, Any] = {}
+    mimic: Literal["refuse", "independent"] = "refuse"
 
 
 class SinusoidSpec(_Strict):

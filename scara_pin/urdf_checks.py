@@ -1,0 +1,198 @@
+"""Checks of a URDF's structure and of the model built from it, each naming the culprit.
+
+Pinocchio's URDF parser (urdfdom) prints its own lines on stderr and then says only "does
+not contain a valid URDF model"; some faults it does not see at all and a run fails much
+later with a message about something else (a zero joint axis as a divergence, a joint
+that moves no mass as a friction solver that does not converge).  These checks run
+before Pinocchio parses the text (:func:`check_urdf_tree`) and on the model it builds
+(:func:`check_moved_inertia`), and raise one error naming the joint or link and what is
+expected:
+
+* every joint's parent and child name a link of the URDF, no link is the child of two
+  joints, and the links form one tree (one root link, no cycle);
+* no ``<mimic>`` joint unless asked for: a mimic joint is refused rather than silently
+  made an independent degree of freedom (the laws, the friction step and the compiled
+  engine treat every joint as independent; following the URDF would need a coupling
+  constraint this project does not model).  ``mimic="independent"`` (scenario:
+  ``robot.mimic``) makes it an independent joint on purpose, as the Panda examples do
+  with the gripper's second finger; or remove the ``<mimic>`` element, or make the joint
+  ``type="fixed"``;
+* a movable joint's ``<limit lower upper>`` has ``lower <= upper`` (finite numbers), and
+  its ``<axis xyz>`` is three finite numbers, not all zero;
+* every movable joint moves some inertia along or about its axis (at the neutral
+  configuration or half-way between the limits): otherwise M(q) is singular.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+
+from .errors import ModelError, URDFError
+
+__all__ = ["MOVABLE", "check_moved_inertia", "check_urdf_tree"]
+
+#: The URDF joint types that move (one degree of freedom or more).
+MOVABLE = ("revolute", "prismatic", "continuous", "floating", "planar")
+
+
+def _numbers(text: str | None, what: str, joint: str, where: str) -> list[float]:
+    try:
+        values = [float(x) for x in (text or "").split()]
+    except ValueError:
+        raise URDFError(f"URDF {where}: joint '{joint}' {what} is {text!r}; expected "
+                        "numbers") from None
+    return values
+
+
+def check_urdf_tree(xml: str | bytes, source: str = "text", *,
+                    mimic: str = "refuse") -> None:
+    """Check the links and joints of a URDF before Pinocchio parses it.
+
+    Parameters
+    ----------
+    xml : str or bytes
+        The URDF text.
+    source : str, optional
+        What the text is, for messages (``"'path'"`` or ``"text"``).
+    mimic : {"refuse", "independent"}, optional
+        Refuse a ``<mimic>`` joint (default), or accept it as an independent joint.
+
+    Raises
+    ------
+    URDFError
+        A joint's parent or child link is missing, a link has two parent joints, the
+        tree has several roots or a cycle, a joint mimics another, a limit has
+        ``lower > upper`` or is not a number.
+    ModelError
+        A movable joint's axis is zero or not three finite numbers.
+    """
+    if mimic not in ("refuse", "independent"):
+        raise URDFError(f"mimic={mimic!r}; expected 'refuse' or 'independent'")
+    data = xml.encode() if isinstance(xml, str) else xml
+    try:
+        root = etree.fromstring(data, parser=etree.XMLParser(remove_blank_text=True))
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from None
+    if root.tag != "robot":
+        raise URDFError(f"URDF {source}: the root element is <{root.tag}>, expected <robot>")
+    links = [el.get("name") for el in root.findall("link")]
+    if any(not n for n in links):
+        raise URDFError(f"URDF {source}: a <link> has no name; expected name=\"...\"")
+    seen: set[str] = set()
+    for n in links:
+        if n in seen:
+            raise URDFError(f"URDF {source}: link '{n}' is defined twice")
+        seen.add(n)
+    parent_of: dict[str, str] = {}
+    joints: set[str] = set()
+    for el in root.findall("joint"):
+        name = el.get("name") or "?"
+        if name in joints:
+            raise URDFError(f"URDF {source}: joint '{name}' is defined twice")
+        joints.add(name)
+        kind = el.get("type")
+        ends = {}
+        for end in ("parent", "child"):
+            tag = el.find(end)
+            link = None if tag is None else tag.get("link")
+            if not link:
+                raise URDFError(f"URDF {source}: joint '{name}' has no <{end} link=...>")
+            if link not in seen:
+                raise URDFError(f"URDF {source}: joint '{name}' names {end} link '{link}', "
+                                "which the URDF does not define; expected one of "
+                                f"{sorted(seen)[:8]}")
+            ends[end] = link
+        child = ends["child"]
+        if child in parent_of:
+            raise URDFError(f"URDF {source}: link '{child}' is the child of two joints "
+                            f"('{parent_of[child]}' and '{name}'); expected a tree")
+        parent_of[child] = name
+        follows = el.find("mimic")
+        if follows is not None and mimic != "independent":
+            raise URDFError(
+                f"URDF {source}: joint '{name}' mimics joint '{follows.get('joint')}' "
+                "(<mimic>), which is not modelled: pass mimic=\"independent\" (scenario: "
+                "robot.mimic = \"independent\") to make it an independent joint, remove "
+                "the <mimic> element, or make the joint type=\"fixed\"")
+        if kind not in MOVABLE[:3]:
+            continue
+        limit = el.find("limit")
+        if limit is not None and kind != "continuous":
+            lo = _numbers(limit.get("lower", "0"), "limit lower", name, source)
+            hi = _numbers(limit.get("upper", "0"), "limit upper", name, source)
+            if len(lo) != 1 or len(hi) != 1 or not all(map(math.isfinite, lo + hi)):
+                raise URDFError(f"URDF {source}: joint '{name}' has <limit lower="
+                                f"{limit.get('lower')!r} upper={limit.get('upper')!r}>; "
+                                "expected two finite numbers")
+            if lo[0] > hi[0]:
+                raise URDFError(f"URDF {source}: joint '{name}' has <limit lower="
+                                f"\"{lo[0]:g}\" upper=\"{hi[0]:g}\">; expected lower <= upper")
+        axis = el.find("axis")
+        if axis is not None:
+            xyz = _numbers(axis.get("xyz", "1 0 0"), "axis xyz", name, source)
+            if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
+                raise ModelError(f"URDF {source}: joint '{name}' has <axis xyz="
+                                 f"{axis.get('xyz')!r}>; expected three finite numbers")
+            if not any(xyz):
+                raise ModelError(f"URDF {source}: joint '{name}' has the zero axis "
+                                 "<axis xyz=\"0 0 0\">; expected a non-zero direction")
+    roots = [n for n in links if n not in parent_of]
+    if len(roots) > 1:
+        shown = ", ".join(f"'{n}'" for n in roots[:6]) + (", ..." if len(roots) > 6 else "")
+        raise URDFError(f"URDF {source}: {len(roots)} root links ({shown}); expected one "
+                        "tree: attach each link to the others by a joint")
+    if links and not roots:
+        raise URDFError(f"URDF {source}: the joints form a cycle (no root link); expected "
+                        "a tree")
+
+
+def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
+    """Refuse a model in which a movable joint moves no inertia (M(q) singular).
+
+    Joint ``i`` moves inertia when ``M(q)[i, i] > 0`` (the inertia of everything it
+    carries, about or along its axis, armature included).  Checked at the neutral
+    configuration and half-way between the position limits; a joint refused at both.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+    source : str, optional
+        What the model is, for messages.
+
+    Raises
+    ------
+    ModelError
+        Naming the joint and the links it moves.
+    """
+    if model.nv == 0:
+        return
+    data = model.createData()
+    configs = [pin.neutral(model)]
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi - lo < 1e6):
+        configs.append(pin.normalize(model, 0.5 * (lo + hi)))
+    low = np.ones(model.nv, dtype=bool)
+    for q in configs:
+        M = pin.crba(model, data, q)
+        diag = np.diag(M).copy()
+        scale = max(float(np.max(np.abs(diag))), 1e-300)
+        low &= diag <= 1e-12 * scale
+    if not low.any():
+        return
+    v = int(np.flatnonzero(low)[0])
+    j = next(i for i in range(1, model.njoints) if model.joints[i].idx_v <= v
+             < model.joints[i].idx_v + model.joints[i].nv)
+    subtree = set(model.subtrees[j])
+    moved = [f.name for f in model.frames if f.type == pin.FrameType.BODY
+             and f.parentJoint in subtree]
+    names = ", ".join(f"'{n}'" for n in moved[:6]) or "no link"
+    raise ModelError(
+        f"{source}: joint '{model.names[j]}' moves {names} with no mass or inertia along "
+        "or about its axis, so the mass matrix is singular; expected a link with mass "
+        "(and inertia about a revolute axis) behind every movable joint")
+
+
