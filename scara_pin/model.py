@@ -330,6 +330,7 @@ class RobotModel:
         xml, path = read_urdf(path_or_xml)
         source = f"'{path}'" if path is not None else "text"
         overrides = dict(overrides or {})
+        check_urdf_tree(xml, source, mimic=mimic)  # as written (yourdfpy drops <mimic>)
         text = urdf_with_overrides(xml, overrides, source=source)
         return cls(
             text,

@@ -24,7 +24,6 @@ import yourdfpy
 from lxml import etree
 
 from .errors import ModelError, OverrideError, URDFError
-from .urdf_checks import check_urdf_tree
 
 __all__ = [
     "JOINT_FIELDS",
@@ -357,8 +356,6 @@ def urdf_with_overrides(xml: bytes, overrides: Mapping[str, Any], *, source: str
         A link whose inertial is not physically valid (overrides applied).
     """
     strict_parse(xml, source)
-    # before yourdfpy and Pinocchio: names the culprit (mimic: RobotModel decides)
-    check_urdf_tree(xml, source, mimic="independent")
     try:
         urdf = yourdfpy.URDF.load(
             io.BytesIO(xml),
