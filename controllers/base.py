@@ -166,6 +166,9 @@ class JointLaw(Law):
             raise ModelError(f"model: expected a scara_pin.RobotModel, got {model!r}")
         self.model = model
         self.joint_idx = model.joint_indices(joints)
+        if self.joint_idx.size == 0:
+            raise ModelError(f"{type(self).__name__}: joints is empty; expected at least one "
+                             f"of {list(model.joint_names)} (or None for all)")
         self.joint_names = tuple(model.joint_names[i] for i in self.joint_idx)
         self.n = len(self.joint_idx)
         self.nq = model.nq

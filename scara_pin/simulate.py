@@ -22,6 +22,7 @@ from .errors import (
 )
 from .plant import Plant
 from .results import RobotInfo, RunMetadata, SimResult
+from .run_checks import check_declarations, check_law_model, initial_vectors
 
 __all__ = [
     "ZeroController",
@@ -183,15 +184,10 @@ def simulate(
     """
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
-    q = np.array(q0, dtype=float)
-    v = np.array(v0, dtype=float)
-    if q.shape != (nq,):
-        raise ShapeError(f"q0 must have shape ({nq},), got {q.shape}")
-    if v.shape != (nv,):
-        raise ShapeError(f"v0 must have shape ({nv},), got {v.shape}")
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-        raise ShapeError("q0 and v0 must be finite")
+    q, v = initial_vectors(q0, v0, nq, nv)  # ShapeError naming q0 or v0
     check_controller(controller)
+    check_declarations(controller)  # a Law's state and log shapes
+    check_law_model(controller, model)  # a law built on another robot
     period = resolve_period(controller, control_period, dt)
     ratio = control_ratio(dt, period)
     if not (math.isfinite(t_final) and t_final > t0):
