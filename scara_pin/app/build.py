@@ -41,6 +41,7 @@ from scara_pin.robots import example_robot_names
 from scara_pin.simulate import control_ratio
 
 from .schema import FrameContactSpec, RobotSpec, Scenario
+from .start_checks import start_warnings
 
 __all__ = ["Built", "build"]
 
@@ -198,6 +199,7 @@ def build(
                          plant_model.joint_positions(plant_model.neutral()))
     q0 = plant_model.configuration(pos0)
     v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
+    warnings.extend(start_warnings(plant, q0, v0))  # in contact at t = 0, outside limits
     claimed: set[str] = set()
     for law in scenario.controller.laws:
         if law.type in ("sliding_mode", "pd"):

@@ -21,6 +21,7 @@ from scara_pin.errors import ScaraPinError
 from scara_pin.viz import summary_table
 
 from .build import build
+from .metrics import verdict_line
 from .replay_run import replay_run
 from .runner import bounds_of, run_scenario, sliding_report
 from .scenario import load_scenario
@@ -226,6 +227,7 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
         print(f"engine: {out.summary.get('engine')}" + (f" ({why})" if why else ""))
     if not args.quiet:
         print(summary_table(_display(out.summary)))
+        print(verdict_line(out.summary.get("objectives")))
         failing = [c["name"] for c in out.summary["sliding_conditions"]["checks"]
                    if not c["holds"]]
         if failing:

@@ -24,6 +24,7 @@ __all__ = [
     "path_errors",
     "sampling_band",
     "summarize",
+    "verdict_line",
     "versions",
 ]
 
@@ -209,6 +210,48 @@ def judge_objectives(result: SimResult, laws, objectives: ObjectivesSpec) -> dic
     failed = [c for c in CRITERIA if not held[c]]
     return {"holds": not failed, "failed": failed, "tracking": tracking, "force": force,
             "contact": contact}
+
+
+def _measured(part: dict[str, Any], unit: str, none: str) -> str:
+    worst, tol, where = part.get("worst"), part.get("tolerance"), part.get("joint")
+    if worst is None:
+        return none
+    sign = "<=" if part.get("holds") else ">"
+    at = f" ({where})" if where else ""
+    return f"{worst:.3g}{unit}{at} {sign} tolerance {tol:g}{unit}"
+
+
+def verdict_line(objectives: dict[str, Any] | None) -> str:
+    """One line saying whether a run held its objectives, and which criterion failed.
+
+    Parameters
+    ----------
+    objectives : dict or None
+        A summary's ``objectives`` (:func:`judge_objectives`).
+
+    Returns
+    -------
+    str
+        E.g. ``objectives held: tracking 0.0034 (q3) <= tolerance 0.01; force 0.0066 N
+        (d1) <= tolerance 0.1 N; contact kept``, or ``objectives NOT held (failed: force,
+        contact): ...``.
+    """
+    if not objectives:
+        return "objectives: not judged"
+    tracking = objectives.get("tracking", {})
+    force = objectives.get("force", {})
+    contact = objectives.get("contact", {})
+    parts = [f"tracking {_measured(tracking, '', 'not measured (nothing tracked)')}",
+             f"force {_measured(force, ' N', 'not measured (no force law)')}"]
+    lost = contact.get("lost") or []
+    if force.get("worst") is not None or lost:
+        parts.append("contact kept" if not lost else "contact lost (" + ", ".join(lost) + ")")
+    if "ran to the end" in objectives.get("failed", []):
+        parts.insert(0, "the run did not reach its final time")
+    failed = objectives.get("failed", [])
+    head = ("objectives held" if objectives.get("holds")
+            else f"objectives NOT held (failed: {', '.join(failed)})")
+    return f"{head}: " + "; ".join(parts)
 
 
 def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: float):
