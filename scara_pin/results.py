@@ -175,6 +175,9 @@ class RunMetadata:
         ``"explicit"`` or ``"implicit"`` (the label of a run in figures).
     engine : str or None
         ``"reference"`` or ``"compiled"``: the engine that ran it (:mod:`scara_pin.engine`).
+    engine_reason : str or None
+        Why ``engine="auto"`` ran the reference engine (what the compiled one does not
+        cover); None when the engine ran as asked.
     scenario_name : str or None
     seed : int or None
     scenario : dict or None
@@ -194,6 +197,7 @@ class RunMetadata:
     controller: tuple[dict[str, Any], ...] = ()
     discretization: str | None = None
     engine: str | None = None
+    engine_reason: str | None = None
     scenario_name: str | None = None
     seed: int | None = None
     scenario: dict[str, Any] | None = None
@@ -265,7 +269,7 @@ class RunMetadata:
             val = data.get(key) or {}
             _need(isinstance(val, dict), source, repr(key), "a mapping", val)
             kw[key] = dict(val)
-        for key in ("discretization", "engine", "scenario_name"):
+        for key in ("discretization", "engine", "engine_reason", "scenario_name"):
             val = data.get(key)
             _need(val is None or isinstance(val, str), source, repr(key), "a string", val)
             kw[key] = val

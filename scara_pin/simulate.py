@@ -163,7 +163,8 @@ def simulate(
         same scheme as one compiled loop (:mod:`scara_pin.engine`; ``callback`` and the
         progress bar are not available there), or compiled where the plant and the
         controller are supported and the reference otherwise.  The result's
-        ``metadata.engine`` says which ran.
+        ``metadata.engine`` says which ran, and ``metadata.engine_reason`` why ``"auto"``
+        fell back to the reference.
 
     Returns
     -------
@@ -237,6 +238,7 @@ def simulate(
                                       ratio, n_steps, every, N, lo_far, hi_far)
         if engine == "compiled":
             raise EngineUnsupported(f"engine='compiled' cannot run this: {reason}")
+    fallback = reason if engine == "auto" else None  # recorded as metadata.engine_reason
     T_REC = np.empty(N)
     Q = np.empty((N, nq))
     V = np.empty((N, nv))
@@ -272,7 +274,7 @@ def simulate(
             t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r],
             friction=FR[:r], disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()},
             joint_names=names, success=False, message=msg,
-            metadata=_metadata(plant, dt, ratio, t0, t_final),
+            metadata=_metadata(plant, dt, ratio, t0, t_final).replace(engine_reason=fallback),
         )
         return SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
 
@@ -337,7 +339,7 @@ def simulate(
     return SimResult(
         t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR, disturbance=W, logs=logs,
         joint_names=names, success=True, message=message,
-        metadata=_metadata(plant, dt, ratio, t0, t_final),
+        metadata=_metadata(plant, dt, ratio, t0, t_final).replace(engine_reason=fallback),
     )
 
 
