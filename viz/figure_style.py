@@ -1,0 +1,180 @@
+"""How every figure is drawn: the Agg figure and its PNG, the styles of one or two runs,
+the panels' titles, notes and legends, the y-range that leaves out the reaching transient
+(:func:`steady_range`) and the logarithmic error panels (:func:`log_panel`).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .captions import run_caption
+from .figure_data import FigureRun
+
+__all__ = ["TRANSIENT_FRACTION"]
+
+#: Fraction of the run, from its start, that the y-range of the s and tau panels ignores.
+TRANSIENT_FRACTION = 0.1
+
+
+DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.1, "zorder": 4}
+
+
+# drawing style of a run: alone / on top (the smoother run) / underneath (the rougher one)
+ALONE = {"linewidth": 1.3, "alpha": 1.0, "zorder": 3}
+
+
+ON_TOP = {"linewidth": 1.3, "alpha": 1.0, "zorder": 3}
+
+
+UNDERNEATH = {"linewidth": 1.0, "alpha": 0.55, "zorder": 2}
+
+
+NOTE_STYLE = {"fontsize": 7, "color": "0.25", "style": "italic"}
+
+
+# Long chattering signals can overflow Agg's path rasteriser; chunking avoids it.
+_RC = {"agg.path.chunksize": 20_000}
+
+
+def new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
+    # constrained layout gives each row the room its own labels need (the narrow
+    # side-by-side panels, the suptitle's caption line)
+    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def png_bytes(fig: Figure, dpi: int) -> bytes:
+    buf = io.BytesIO()
+    with matplotlib.rc_context(_RC):
+        fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def note(ax: Axes, text: str) -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center",
+            color="0.4", fontsize=10, style="italic")
+    ax.set_yticks([])
+
+
+def finish(ax: Axes, *, zero_line: bool = False) -> None:
+    ax.grid(True, linewidth=0.5, alpha=0.6)
+    if zero_line:
+        ax.axhline(0.0, color="0.5", linewidth=0.6, zorder=0)
+    if len(ax.get_lines()) - int(zero_line) > 1:
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
+
+
+def zero_panel(ax: Axes, ylabel: str, title: str, has_data: bool, missing: str) -> None:
+    """Label a panel whose quantity should go to zero, or say why it is empty."""
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, loc="left", fontsize=9)
+    if not has_data:
+        note(ax, missing)
+    finish(ax, zero_line=has_data)
+
+
+def curve_label(quantity: str, run: FigureRun, overlay: bool) -> str:
+    return f"{quantity} ({run.label})" if overlay else quantity
+
+
+def variation_per_s(t: np.ndarray, y: np.ndarray) -> float:
+    """Total variation of ``y`` per second (NaN samples ignored)."""
+    span = float(t[-1] - t[0]) if t.shape[0] > 1 else 0.0
+    tv = float(np.nansum(np.abs(np.diff(y))))
+    return tv / span if span > 0.0 else tv
+
+
+def run_styles(variations: Sequence[float]) -> list[dict[str, Any]]:
+    """Drawing styles of the runs: the one that varies more underneath, translucent."""
+    if len(variations) == 1:
+        return [ALONE]
+    rough = 0 if variations[0] > variations[1] else 1  # ties: the compared run underneath
+    return [UNDERNEATH if i == rough else ON_TOP for i in range(len(variations))]
+
+
+def panel_title(ax: Axes, text: str) -> None:
+    ax.set_title(text, loc="left", fontsize=9)
+
+
+def steady_range(
+    ax: Axes, series: Sequence[tuple[np.ndarray, np.ndarray]], t_cut: float, unit: str
+) -> None:
+    """Range ``ax`` on the samples at ``t >= t_cut``; shade and note a clipped transient.
+
+    The range is that of the samples after ``t_cut``, padded by 8 % (and a quarter more
+    above, for the note); nothing changes (the axes autoscale) when the earlier samples
+    fit in the padded range too.
+    """
+    steady = [y[(t >= t_cut) & np.isfinite(y)] for t, y in series]
+    every = [y[np.isfinite(y)] for _, y in series]
+    if not any(a.size for a in steady):
+        return
+    after, full = np.concatenate(steady), np.concatenate(every)
+    lo, hi = float(after.min()), float(after.max())
+    span = hi - lo
+    if span <= 1e-12 * max(1.0, abs(lo), abs(hi)):  # flat after the transient
+        span = max(abs(hi), abs(lo), 1e-12)
+    lo, hi = lo - 0.08 * span, hi + 0.08 * span
+    f_lo, f_hi = float(full.min()), float(full.max())
+    if f_lo >= lo and f_hi <= hi:
+        return
+    beyond = f_hi if f_hi - hi >= lo - f_lo else f_lo
+    t_start = min(float(t[0]) for t, _ in series)
+    ax.axvspan(t_start, t_cut, color="0.9", zorder=0, linewidth=0)
+    ax.set_ylim(lo, hi + 0.25 * (hi - lo))  # room for the note above the curve
+    ax.text(0.98, 0.95, f"t < {t_cut:.3g} s clipped (reaches {beyond:.3g} {unit})",
+            transform=ax.transAxes, ha="right", va="top", zorder=10,
+            bbox={"facecolor": "white", "edgecolor": "0.75", "alpha": 0.85, "pad": 1.5},
+            **NOTE_STYLE)
+
+
+def log_panel(
+    ax: Axes, curves: Sequence[tuple[np.ndarray, np.ndarray, FigureRun, dict[str, Any], str]],
+    t_cut: float, ylabel: str, title: str, missing: str,
+) -> None:
+    """``|y|`` of each curve on a logarithmic axis (zeros left out), or a note."""
+    ax.set_ylabel(ylabel)
+    panel_title(ax, title)
+    floors = []
+    for t, y, run, style, label in curves:
+        mag = np.abs(y)
+        mag = np.where(mag > 0.0, mag, np.nan)
+        if not np.any(np.isfinite(mag)):
+            continue
+        ax.plot(t, mag, color=run.color, label=label, **style)
+        later = mag[(t >= t_cut) & np.isfinite(mag)]
+        if later.size:
+            floors.append(float(np.quantile(later, 0.01)) / 2.0)
+    if not ax.get_lines():
+        note(ax, missing)
+        finish(ax)
+        return
+    ax.set_yscale("log")
+    if floors:  # zero crossings dive to any depth: keep the bottom near the steady level
+        ax.set_ylim(bottom=min(floors))
+    finish(ax)
+
+
+def hide_x_labels(*axes: Axes) -> None:
+    for ax in axes:
+        ax.tick_params(labelbottom=False)
+
+
+def figure_title(
+    fig: Figure, title: str, runs: Sequence[FigureRun], joints: Sequence[str] | None
+) -> None:
+    if not runs[0].success:
+        title += " (run stopped early)"
+    caption = run_caption(*(r.metadata for r in runs), joints=joints)
+    if caption:
+        title += "\n" + caption
+    fig.suptitle(title, fontsize=11)

@@ -1,0 +1,106 @@
+"""The force figure (the paper's Figure 7): each contact's force against the desired force,
+and the force error on a logarithmic axis (:func:`force_figure`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from matplotlib.figure import Figure
+
+from scara_pin.errors import ScaraPinError
+from scara_pin.results import SimResult
+
+from .figure_data import FigureRun, contact_names, figure_runs, frame_contacts, has_values
+from .figure_style import (
+    DESIRED_STYLE,
+    TRANSIENT_FRACTION,
+    curve_label,
+    figure_title,
+    finish,
+    log_panel,
+    new_figure,
+    panel_title,
+    run_styles,
+    variation_per_s,
+)
+
+__all__ = ["force_figure"]
+
+def draw_force_figure(runs: list[FigureRun], dpi: int) -> Figure:
+    """Contact force against the desired force (Figure 7 of the paper) and its error on a
+    logarithmic axis, two panels a contact."""
+    main = runs[0]
+    nc = main.contact_force.shape[1]
+    labels = contact_names(main.metadata, nc)
+    frame_contact = frame_contacts(main.metadata, nc)
+    overlay = len(runs) > 1
+    fig = new_figure((7.0, 1.2 + 4.6 * nc), dpi)
+    axes = fig.subplots(2 * nc, 1, sharex=True, squeeze=False)[:, 0]
+    t0, t1 = float(main.t[0]), float(main.t[-1])
+    t_cut = t0 + TRANSIENT_FRACTION * (t1 - t0)
+    for c in range(nc):
+        ax, ax_log = axes[2 * c], axes[2 * c + 1]
+        present = [run for run in runs if c < run.contact_force.shape[1]]
+        styles = run_styles([variation_per_s(r.t, r.contact_force[:, c]) for r in present])
+        errors = []
+        quantity = "normal force" if frame_contact[c] else "contact force"
+        for run, style in zip(present, styles, strict=True):
+            ax.plot(run.t, run.contact_force[:, c], color=run.color,
+                    label=curve_label(quantity, run, overlay), **style)
+            if has_values(run.f_des, c):
+                errors.append((run.t, run.contact_force[:, c] - run.f_des[:, c], run, style,
+                               curve_label("|f − f_des|", run, overlay)))
+        for run in present:
+            if has_values(run.f_des, c):
+                ax.plot(run.t, run.f_des[:, c], label="desired force", **DESIRED_STYLE)
+                break
+        where = f", {labels[c]}" if nc > 1 or frame_contact[c] else ""
+        ax.set_ylabel("f [N]")
+        panel_title(ax, f"({chr(ord('a') + 2 * c)}) {quantity}{where}")
+        finish(ax)
+        log_panel(ax_log, errors, t_cut, "|f − f_des| [N]",
+                   f"({chr(ord('a') + 2 * c + 1)}) force error, logarithmic{where}",
+                   "no desired force")
+    axes[-1].set_xlabel("t [s]")
+    if t1 > t0:
+        axes[-1].set_xlim(t0, t1)
+    joints = [str(c["joint"]) for c in main.metadata.contacts
+              if isinstance(c, Mapping) and "joint" in c]
+    if nc == 1 and frame_contact[0]:
+        title = f"Normal force of the {labels[0]}"
+    else:
+        title = "Contact force of the end effector" if nc == 1 else "Contact forces"
+    # the caption tells the laws of the contact joints; a frame contact's law acts on all
+    figure_title(fig, title, runs, None if any(frame_contact) else joints or None)
+    return fig
+
+
+def force_figure(
+    result: SimResult, *, compare: SimResult | None = None, dpi: int = 100
+) -> Figure:
+    """The force figure (contact force and its error, per contact), as :func:`write_figures`.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with at least one contact (a column of ``contact_force``).
+    compare : SimResult, optional
+        A second run, overlaid.
+    dpi : int, optional
+        Resolution of the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ScaraPinError
+        As :func:`write_figures`, and if the result has no contact.
+    """
+    runs = figure_runs(result, compare, dpi)
+    if runs[0].contact_force.shape[1] == 0:
+        raise ScaraPinError(
+            "the result has no contact (contact_force has 0 columns); it has no force figure"
+        )
+    return draw_force_figure(runs, dpi)
