@@ -1,8 +1,12 @@
 """Visualisation of finished results: matplotlib figures and meshcat replays.
 
 ``viz`` reads :class:`scara_pin.SimResult` and :class:`scara_pin.RobotModel`; it never
-simulates.  ``scara_pin.viz.replay`` is the replay function
+simulates.  The figures are written by :func:`scara_pin.viz.figures.write_figures`, one
+module per kind (:mod:`~scara_pin.viz.joint_figures`, :mod:`~scara_pin.viz.force_figures`,
+:mod:`~scara_pin.viz.path_figures`).  ``scara_pin.viz.replay`` is the replay function
 (:func:`scara_pin.viz.meshcat_replay.replay`); its parts are the modules
+:mod:`~scara_pin.viz.replay_assets` (the robot's visuals),
+:mod:`~scara_pin.viz.replay_contacts` (the contacts' surfaces, points and arrows),
 :mod:`~scara_pin.viz.replay_plan` (what to show, frame by frame),
 :mod:`~scara_pin.viz.replay_scene` (drawing into meshcat),
 :mod:`~scara_pin.viz.replay_html` (the self-contained page) and

@@ -34,7 +34,8 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
-from .replay_plan import ReplayError, ReplayPlan
+from .replay_errors import ReplayError
+from .replay_plan import ReplayPlan
 
 __all__ = [
     "ACTUAL_COLOR",
