@@ -24,7 +24,10 @@ __all__ = ["TRANSIENT_FRACTION"]
 TRANSIENT_FRACTION = 0.1
 
 
-DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.1, "zorder": 4}
+# the desired curve under the runs' curves (a run that tracks it exactly stays visible on
+# top), dashed so that both can be seen where they coincide
+DESIRED_STYLE = {"color": "black", "linestyle": (0, (4, 3)), "linewidth": 1.0, "alpha": 0.8,
+                 "zorder": 1.5}
 
 
 # drawing style of a run: alone / on top (the smoother run) / underneath (the rougher one)
@@ -127,14 +130,25 @@ def steady_range(
     f_lo, f_hi = float(full.min()), float(full.max())
     if f_lo >= lo and f_hi <= hi:
         return
-    beyond = f_hi if f_hi - hi >= lo - f_lo else f_lo
+    top = hi + 0.25 * (hi - lo)  # room for the note above the curve
     t_start = min(float(t[0]) for t, _ in series)
     ax.axvspan(t_start, t_cut, color="0.9", zorder=0, linewidth=0)
-    ax.set_ylim(lo, hi + 0.25 * (hi - lo))  # room for the note above the curve
-    ax.text(0.98, 0.95, f"t < {t_cut:.3g} s clipped (reaches {beyond:.3g} {unit})",
+    ax.set_ylim(lo, top)
+    ax.text(0.98, 0.95, f"t < {t_cut:.3g} s clipped ({clipped_sides(f_lo, f_hi, lo, top, unit)})",
             transform=ax.transAxes, ha="right", va="top", zorder=10,
             bbox={"facecolor": "white", "edgecolor": "0.75", "alpha": 0.85, "pad": 1.5},
             **NOTE_STYLE)
+
+
+def clipped_sides(f_lo: float, f_hi: float, lo: float, hi: float, unit: str) -> str:
+    """Where a clipped curve leaves a panel ranged ``[lo, hi]``: through the top (up to
+    its maximum ``f_hi``), the bottom (down to its minimum ``f_lo``), or both."""
+    sides = []
+    if f_hi > hi:
+        sides.append(f"above: up to {f_hi:.3g} {unit}")
+    if f_lo < lo:
+        sides.append(f"below: down to {f_lo:.3g} {unit}")
+    return "; ".join(sides)
 
 
 def log_panel(

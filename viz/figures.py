@@ -63,17 +63,20 @@ from .figure_data import figure_runs, has_values
 from .figure_style import TRANSIENT_FRACTION, png_bytes
 from .force_figures import draw_force_figure, force_figure
 from .joint_figures import draw_joint_figure, joint_figure
+from .joints_overview import JOINTS_KEY, draw_joints_figure, joints_figure
 from .path_figures import PathData, draw_path_figure, has_path, path_data, path_figure
 from .tables import summary_table
 
 __all__ = [
     "FORCE_KEY",
+    "JOINTS_KEY",
     "PATH_KEY",
     "TRANSIENT_FRACTION",
     "PathData",
     "force_figure",
     "format_seconds",
     "joint_figure",
+    "joints_figure",
     "metric_title",
     "path_data",
     "path_figure",
@@ -111,12 +114,16 @@ def write_figures(
     and ``q_des``, (b) ``e = q - q_des``, (c) ``|e|`` on a logarithmic
     axis, (d) ``s``, (e) ``tau``; (d) and (e) are ranged on the samples after the first
     :data:`TRANSIENT_FRACTION` of the run, with a note when the transient is clipped.  A
-    result without either log (an uncontrolled run) gets a figure for every joint.  If the
-    result has contacts (``contact_force`` with at least one column), a force figure shows
-    the contact force against ``logs["f_des"]`` and ``|f - f_des|`` on a logarithmic axis
-    (a frame contact's normal force, named after its frame).  If the logs have ``"x"`` and
-    ``"x_des"`` (a task-space law), a path figure shows the path in the plane and the path
-    error (:func:`path_figure`).  Panels whose data are missing say so instead of failing.
+    result without either log (an uncontrolled run) gets a figure for every joint, except
+    a task-space run (no joint log but the logs ``"x"`` and ``"x_des"``), which gets one
+    joints figure instead (:func:`joints_figure`: each joint's position and control
+    input), not joint figures with three empty panels.  If the result has contacts
+    (``contact_force`` with at least one column), a force figure shows the contact force
+    against ``logs["f_des"]``, a zoom on the steady window when the force settles, and
+    ``|f - f_des|`` on a logarithmic axis (a frame contact's normal force, named after its
+    frame).  If the logs have ``"x"`` and ``"x_des"`` (a task-space law), a path figure
+    shows the path in the plane and the path error (:func:`path_figure`).  Panels whose
+    data are missing say so instead of failing.
     Each title says how the run was made (:func:`run_caption`).
 
     Parameters
@@ -128,9 +135,10 @@ def write_figures(
     out_dir : path
         Folder of the PNG files; created if needed.
     names : mapping of str to str, optional
-        File name per figure: the key is a joint name, ``"force"`` for the force figure
-        or ``"path"`` for the path figure.  Defaults are ``joint_<name>.png``,
-        ``force.png`` and ``path.png``.  Keys of figures that are not drawn are ignored.
+        File name per figure: the key is a joint name, ``"force"`` for the force figure,
+        ``"path"`` for the path figure or ``"joints"`` for the joints figure.  Defaults
+        are ``joint_<name>.png``, ``force.png``, ``path.png`` and ``joints.png``.  Keys
+        of figures that are not drawn are ignored.
     compare : SimResult, optional
         A second run (matched by joint name): overlaid on (a)–(c) and on the force
         figure, the run whose control input (in the force figure: contact force) varies
@@ -143,8 +151,8 @@ def write_figures(
     Returns
     -------
     list of pathlib.Path
-        The files written: the joint figures in joint order, then the force figure,
-        then the path figure.
+        The files written: the joint figures in joint order (or the joints figure), then
+        the force figure, then the path figure.
 
     Raises
     ------
@@ -152,31 +160,36 @@ def write_figures(
         If an array of ``result`` or ``compare`` does not have the shape its time axis and
         joints imply (the message names the array and the expected shape), if ``compare``
         shares no joint with ``result``, if a joint kind is unknown, or if ``names`` has a
-        key that is neither a joint nor ``"force"`` nor ``"path"`` or maps two figures to
-        one file.
+        key that is neither a joint nor ``"force"``, ``"path"`` or ``"joints"``, or maps
+        two figures to one file.
     """
     runs = figure_runs(result, compare, dpi)
     main = runs[0]
 
     names = dict(names or {})
-    unknown = sorted(set(names) - set(main.joint_names) - {FORCE_KEY, PATH_KEY})
+    unknown = sorted(set(names) - set(main.joint_names) - {FORCE_KEY, PATH_KEY, JOINTS_KEY})
     if unknown:
         raise ScaraPinError(
             f"names has keys {unknown} that are neither joints {list(main.joint_names)} "
-            f"nor {FORCE_KEY!r} nor {PATH_KEY!r}"
+            f"nor {FORCE_KEY!r}, {PATH_KEY!r} or {JOINTS_KEY!r}"
         )
 
     controlled = [
         name for j, name in enumerate(main.joint_names)
         if has_values(main.q_des, j) or has_values(main.s, j)
     ]
-    if main.q_des is None and main.s is None:
+    # a task-space run (no joint trajectory, no joint sliding variable, a path): the
+    # joints figure instead of joint figures with three empty panels out of five
+    task_space = main.q_des is None and main.s is None and has_path(main)
+    if main.q_des is None and main.s is None and not task_space:
         controlled = list(main.joint_names)
 
     # (file name, figure) pairs; the figure is a joint name, FORCE_KEY or PATH_KEY
     jobs: list[tuple[str, str]] = [
         (str(names.get(name, _default_file(name))), name) for name in controlled
     ]
+    if task_space:
+        jobs.append((str(names.get(JOINTS_KEY, "joints.png")), JOINTS_KEY))
     if main.contact_force.shape[1]:
         jobs.append((str(names.get(FORCE_KEY, "force.png")), FORCE_KEY))
     if has_path(main):
@@ -194,6 +207,8 @@ def write_figures(
             fig = draw_force_figure(runs, dpi)
         elif i >= len(controlled) and what == PATH_KEY:
             fig = draw_path_figure(runs, dpi)
+        elif i >= len(controlled) and what == JOINTS_KEY:
+            fig = draw_joints_figure(runs, dpi)
         else:
             fig = draw_joint_figure(what, runs, dpi)
         written.append(atomic_write_bytes(out / file_name, png_bytes(fig, dpi)))

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from scara_pin.errors import ScaraPinError
@@ -25,6 +27,41 @@ from .figure_style import (
 )
 
 __all__ = ["force_figure"]
+
+#: Where the zoom on the steady force sits in the force panel (axes coordinates).
+ZOOM_BOUNDS = (0.40, 0.22, 0.57, 0.42)
+
+
+def steady_zoom(ax: Axes, runs: list[FigureRun], styles: list[dict], c: int,
+                t_from: float) -> Axes | None:
+    """An inset of the force panel ``ax`` on ``t >= t_from`` (the steady window of the
+    metrics), ranged on the forces there: after settling, the force sits on the desired
+    force and two compared runs coincide at the panel's scale; zoomed, each curve shows.
+    None (no inset) when the steady part already fills a tenth of the panel's range."""
+    steady = [run.contact_force[run.t >= t_from, c] for run in runs]
+    steady = [y[np.isfinite(y)] for y in steady]
+    if not any(y.size for y in steady):
+        return None
+    values = np.concatenate(steady)
+    lo, hi = float(values.min()), float(values.max())
+    y0, y1 = ax.get_ylim()
+    if hi - lo >= 0.1 * (y1 - y0):
+        return None
+    span = max(hi - lo, 1e-6 * max(1.0, abs(hi)))
+    inset = ax.inset_axes(ZOOM_BOUNDS)
+    for run, style in zip(runs, styles, strict=True):
+        keep = run.t >= t_from
+        inset.plot(run.t[keep], run.contact_force[keep, c], color=run.color, **style)
+        if has_values(run.f_des, c):
+            inset.plot(run.t[keep], run.f_des[keep, c], **DESIRED_STYLE)
+    inset.set_ylim(lo - 0.15 * span, hi + 0.15 * span)
+    inset.set_xlim(t_from, float(max(run.t[-1] for run in runs)))
+    inset.tick_params(labelsize=7)
+    inset.grid(True, linewidth=0.4, alpha=0.5)
+    inset.set_title(f"t ≥ {t_from:.3g} s, zoomed", fontsize=7, loc="left", pad=2)
+    ax.indicate_inset_zoom(inset, edgecolor="0.5", alpha=0.6)
+    return inset
+
 
 def draw_force_figure(runs: list[FigureRun], dpi: int) -> Figure:
     """Contact force against the desired force (Figure 7 of the paper) and its error on a
@@ -58,6 +95,9 @@ def draw_force_figure(runs: list[FigureRun], dpi: int) -> Figure:
         ax.set_ylabel("f [N]")
         panel_title(ax, f"({chr(ord('a') + 2 * c)}) {quantity}{where}")
         finish(ax)
+        if ax.get_legend() is not None:
+            ax.get_legend().set_loc("upper right")
+        steady_zoom(ax, present, styles, c, t0 + 0.5 * (t1 - t0))
         log_panel(ax_log, errors, t_cut, "|f − f_des| [N]",
                    f"({chr(ord('a') + 2 * c + 1)}) force error, logarithmic{where}",
                    "no desired force")
