@@ -27,6 +27,7 @@ from scara_pin.model import (
     configuration_layout,
     positions_from_configuration,
 )
+from scara_pin.result_files import read_metadata, read_npz_arrays
 
 __all__ = ["RobotInfo", "RunMetadata", "SimResult"]
 
@@ -90,12 +91,14 @@ class RobotInfo:
     def to_model(self) -> RobotModel:
         """Rebuild the model (same URDF text, mesh folders and gravity).
 
+        A ``<mimic>`` joint is rebuilt as the independent joint the run simulated.
+
         Returns
         -------
         RobotModel
         """
         return RobotModel(self.urdf, name=self.name, package_dirs=self.package_dirs,
-                          base_dir=self.base_dir, gravity=self.gravity)
+                          base_dir=self.base_dir, gravity=self.gravity, mimic="independent")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form.
@@ -171,7 +174,10 @@ class RunMetadata:
     discretization : str or None
         ``"explicit"`` or ``"implicit"`` (the label of a run in figures).
     engine : str or None
-        ``"reference"`` or ``"compiled"``: the engine that ran it.
+        ``"reference"`` or ``"compiled"``: the engine that ran it .
+    engine_reason : str or None
+        Why ``engine="auto"`` ran the reference engine (what the compiled one does not
+        cover); None when the engine ran as asked.
     scenario_name : str or None
     seed : int or None
     scenario : dict or None
@@ -191,6 +197,7 @@ class RunMetadata:
     controller: tuple[dict[str, Any], ...] = ()
     discretization: str | None = None
     engine: str | None = None
+    engine_reason: str | None = None
     scenario_name: str | None = None
     seed: int | None = None
     scenario: dict[str, Any] | None = None
@@ -262,7 +269,7 @@ class RunMetadata:
             val = data.get(key) or {}
             _need(isinstance(val, dict), source, repr(key), "a mapping", val)
             kw[key] = dict(val)
-        for key in ("discretization", "engine", "scenario_name"):
+        for key in ("discretization", "engine", "engine_reason", "scenario_name"):
             val = data.get(key)
             _need(val is None or isinstance(val, str), source, repr(key), "a string", val)
             kw[key] = val
@@ -461,14 +468,10 @@ class SimResult:
         path = Path(path)
         if not path.is_file():
             raise ScaraPinError(f"result file '{path}' does not exist")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except Exception as exc:
-            raise ScaraPinError(f"'{path}' is not a scara-pin result file: {exc}") from None
+        arrays = read_npz_arrays(path)  # never unpickles
         if _META_KEY not in arrays:
             raise ScaraPinError(f"'{path}' is not a scara-pin result file (no metadata)")
-        meta = json.loads(arrays.pop(_META_KEY).tobytes().decode())
+        meta = read_metadata(arrays.pop(_META_KEY), path)  # a JSON object, or MetadataError
         missing = [k for k in _CORE if k not in arrays]
         if missing:
             raise ScaraPinError(f"result file '{path}' lacks the arrays {missing}")

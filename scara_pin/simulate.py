@@ -32,6 +32,7 @@ from scara_pin.errors import (
 )
 from scara_pin.plant import Plant
 from scara_pin.results import RobotInfo, RunMetadata, SimResult
+from scara_pin.run_checks import check_declarations, check_law_model, initial_vectors
 
 __all__ = [
     "ZeroController",
@@ -172,7 +173,8 @@ def simulate(
         same scheme as one compiled loop (:mod:`scara_pin.engines.compiled`; ``callback`` and the
         progress bar are not available there), or compiled where the plant and the
         controller are supported and the reference otherwise.  The result's
-        ``metadata.engine`` says which ran.
+        ``metadata.engine`` says which ran, and ``metadata.engine_reason`` why ``"auto"``
+        fell back to the reference.
 
     Returns
     -------
@@ -193,15 +195,10 @@ def simulate(
     """
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
-    q = np.array(q0, dtype=float)
-    v = np.array(v0, dtype=float)
-    if q.shape != (nq,):
-        raise ShapeError(f"q0 must have shape ({nq},), got {q.shape}")
-    if v.shape != (nv,):
-        raise ShapeError(f"v0 must have shape ({nv},), got {v.shape}")
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-        raise ShapeError("q0 and v0 must be finite")
+    q, v = initial_vectors(q0, v0, nq, nv)  # ShapeError naming q0 or v0
     check_controller(controller)
+    check_declarations(controller)  # a Law's state and log shapes
+    check_law_model(controller, model)  # a law built on another robot
     period = resolve_period(controller, control_period, dt)
     ratio = control_ratio(dt, period)
     if not (math.isfinite(t_final) and t_final > t0):
@@ -251,6 +248,7 @@ def simulate(
                                       ratio, n_steps, every, N, lo_far, hi_far)
         if engine == "compiled":
             raise EngineUnsupported(f"engine='compiled' cannot run this: {reason}")
+    fallback = reason if engine == "auto" else None  # recorded as metadata.engine_reason
     T_REC = np.empty(N)
     Q = np.empty((N, nq))
     V = np.empty((N, nv))
@@ -286,7 +284,7 @@ def simulate(
             t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r],
             friction=FR[:r], disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()},
             joint_names=names, success=False, message=msg,
-            metadata=_metadata(plant, dt, ratio, t0, t_final),
+            metadata=_metadata(plant, dt, ratio, t0, t_final).replace(engine_reason=fallback),
         )
         return SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
 
@@ -351,7 +349,7 @@ def simulate(
     return SimResult(
         t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR, disturbance=W, logs=logs,
         joint_names=names, success=True, message=message,
-        metadata=_metadata(plant, dt, ratio, t0, t_final),
+        metadata=_metadata(plant, dt, ratio, t0, t_final).replace(engine_reason=fallback),
     )
 
 

@@ -1,6 +1,6 @@
 """The compiled task-space kinematics agree with Pinocchio to 1e-12.
 
-References, all Pinocchio (through :mod:`scara_pin.frames` where the laws use it):
+References, all Pinocchio (through :mod:`scara_pin.model.frames` where the laws use it):
 
 * position and Jacobians: ``frames.point_kinematics`` (``computeFrameJacobian``,
   ``LOCAL_WORLD_ALIGNED``); rotation: ``data.oMf[fid].rotation``;
@@ -27,12 +27,12 @@ from hypothesis.extra import numpy as hnp
 from test_compiled_frames import random_tree, support_columns
 
 from scara_pin import RobotModel
-from scara_pin.model import frames
 from scara_pin.engines import dynamics as cd
 from scara_pin.engines import frames as cf
 from scara_pin.engines import task_kinematics as ct
-from scara_pin.jit import jit
 from scara_pin.errors import ShapeError
+from scara_pin.jit import jit
+from scara_pin.model import frames
 
 RTOL = 1e-12
 EPS = float(np.finfo(float).eps)

@@ -17,7 +17,7 @@ from scara_pin.app.runner import simulate_scenario
 from scara_pin.app.scenario import load_scenario
 from scara_pin.app.sweep.run import run_batch, run_sample
 from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
-from scara_pin.engines.compiled import EngineUnsupported, compiled_support
+from scara_pin.engines.compiled import compiled_support
 
 ROOT = Path(__file__).resolve().parent.parent
 SKIP = {"wall_time_s", "engine", "engine_reason", "versions"}

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from scara_pin import CoulombFriction, Law, Plant, RobotModel, UnilateralSpring, simulate
+from scara_pin.control import LoweredLaw
 from scara_pin.controllers import (
     ComputedTorquePD,
     HybridForceMotion,
@@ -32,7 +33,6 @@ from scara_pin.controllers import (
     Trajectory,
     gains,
 )
-from scara_pin.control import LoweredLaw
 from scara_pin.engines.compiled import EngineUnsupported, compiled_support
 from scara_pin.engines.registry import law_kernel
 from scara_pin.jit import jit

@@ -41,6 +41,7 @@ from scara_pin.plant import (
 from scara_pin.simulate import control_ratio
 
 from .schema import FrameContactSpec, RobotSpec, Scenario
+from .start_checks import start_warnings
 
 __all__ = ["Built", "build"]
 
@@ -93,7 +94,8 @@ def _robot(spec: RobotSpec, overrides: Mapping[str, Any], base: Path | None) -> 
     if src == "scara":
         return RobotModel.scara(merged, gravity=spec.gravity)
     if src in example_robot_names():
-        return RobotModel.from_example_robot_data(src, merged, gravity=spec.gravity)
+        return RobotModel.from_example_robot_data(src, merged, gravity=spec.gravity,
+                                                  mimic=spec.mimic)
     path = Path(src)
     if not path.is_absolute() and base is not None:
         path = base / path
@@ -102,7 +104,7 @@ def _robot(spec: RobotSpec, overrides: Mapping[str, Any], base: Path | None) -> 
             f"robot.urdf = '{src}' is neither 'scara', an example-robot-data name "
             f"{example_robot_names()}, nor an existing URDF file"
         )
-    return RobotModel.from_urdf(path, merged, gravity=spec.gravity)
+    return RobotModel.from_urdf(path, merged, gravity=spec.gravity, mimic=spec.mimic)
 
 
 def _joint_vector(model: RobotModel, values: Any, what: str, default: Any) -> Any:
@@ -197,6 +199,7 @@ def build(
                          plant_model.joint_positions(plant_model.neutral()))
     q0 = plant_model.configuration(pos0)
     v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
+    warnings.extend(start_warnings(plant, q0, v0))  # in contact at t = 0, outside limits
     claimed: set[str] = set()
     for law in scenario.controller.laws:
         if law.type in ("sliding_mode", "pd"):

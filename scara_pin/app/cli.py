@@ -21,6 +21,7 @@ from scara_pin.errors import ScaraPinError
 from scara_pin.viz import summary_table
 
 from .build import build
+from .metrics import verdict_line
 from .replay_run import replay_run
 from .runner import bounds_of, run_scenario, sliding_report
 from .scenario import load_scenario
@@ -182,7 +183,10 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", metavar="DIR", default=None,
                        help="sweep folder; running the command again resumes it "
                             "(default: under runs/, named after the plan)")
-    sweep.add_argument("--seed", type=int, default=0, help="seed of the sampling")
+    sweep.add_argument("--force", action="store_true",
+                       help="write into an --out folder that holds other files (not a "
+                            "sweep); a folder of another sweep is always refused")
+    sweep.add_argument("--seed", type=int, default=0, help="seed of the sampling (>= 0)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_memory_option(sweep)
     _add_engine_option(sweep)
@@ -223,6 +227,7 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
         print(f"engine: {out.summary.get('engine')}" + (f" ({why})" if why else ""))
     if not args.quiet:
         print(summary_table(_display(out.summary)))
+        print(verdict_line(out.summary.get("objectives")))
         failing = [c["name"] for c in out.summary["sliding_conditions"]["checks"]
                    if not c["holds"]]
         if failing:

@@ -4,14 +4,14 @@ The compiled counterparts of what the task-space laws (``controllers/task.py``) 
 Pinocchio at every step:
 
 ====================================  ===================================================
-kernel                                reference (:mod:`scara_pin.frames`, Pinocchio)
+kernel                                reference (:mod:`scara_pin.model.frames`, Pinocchio)
 ====================================  ===================================================
-:func:`point_task_kinematics_into`    :func:`~scara_pin.frames.point_kinematics`,
+:func:`point_task_kinematics_into`    :func:`~scara_pin.model.frames.point_kinematics`,
                                       ``data.oMf[fid].rotation``,
-                                      :func:`~scara_pin.frames.point_acceleration_bias`
+                                      :func:`~scara_pin.model.frames.point_acceleration_bias`
 :func:`log3_into`                     ``pinocchio.log3``
 :func:`jlog3_into`                    ``pinocchio.Jlog3``
-:func:`rotation_error_into`           :func:`~scara_pin.frames.rotation_error`
+:func:`rotation_error_into`           :func:`~scara_pin.model.frames.rotation_error`
 ====================================  ===================================================
 
 The kernels are ``numba.njit(cache=True, nogil=True)`` functions of arrays only that
@@ -37,7 +37,7 @@ prismatic: ``J_w = 0``, ``J_p = a_j``). Their time derivatives at fixed ``v`` fo
 
 the classical acceleration of the point at zero joint acceleration (centripetal
 ``omega x (omega x r)`` and Coriolis terms included) and the frame's angular
-acceleration: exactly ``scara_pin.frames.point_acceleration_bias``. (The linear sum is the
+acceleration: exactly ``scara_pin.model.frames.point_acceleration_bias``. (The linear sum is the
 derivative of ``sum_j a_j x (p - o_j) v_j`` after the Jacobi identity has merged
 ``(omega x a) x d + a x (omega x d)`` into ``omega x (a x d)``.) One pass composes the
 placements (the support pass of :mod:`scara_pin.engines.frames`), a second one writes
@@ -390,7 +390,7 @@ def jlog3_into(R, out):  # pragma: no cover - compiled
 
 @jit
 def rotation_error_into(R, R_des, out):  # pragma: no cover - compiled
-    """``log3(R R_des^T)``, as :func:`scara_pin.frames.rotation_error`, into ``out``.
+    """``log3(R R_des^T)``, as :func:`scara_pin.model.frames.rotation_error`, into ``out``.
 
     Parameters
     ----------
@@ -462,7 +462,7 @@ def point_task_kinematics(
     Jw : ndarray, shape (3, nv)
         The frame's angular velocity in world axes is ``Jw v``.
     bias : ndarray, shape (6,)
-        ``(dJp/dt v, dJw/dt v)``, as :func:`scara_pin.frames.point_acceleration_bias`.
+        ``(dJp/dt v, dJw/dt v)``, as :func:`scara_pin.model.frames.point_acceleration_bias`.
     """
     p = np.empty(3)
     R = np.empty((3, 3))
@@ -507,7 +507,7 @@ def jlog3(R: Any) -> np.ndarray:
 
 
 def rotation_error(R: Any, R_des: Any) -> np.ndarray:
-    """:func:`scara_pin.frames.rotation_error` through :func:`rotation_error_into`.
+    """:func:`scara_pin.model.frames.rotation_error` through :func:`rotation_error_into`.
 
     Parameters
     ----------
