@@ -83,8 +83,9 @@ def test_write_figures_writes_the_force_and_path_figures(tmp_path, run):
     result, _ = run
     files = write_figures(result, tmp_path)
     names = [f.name for f in files]
-    assert names[-2:] == ["force.png", "path.png"]
-    assert len(names) == 6 + 2  # every joint (no q_des nor s log), force, path
+    # a task-space run (no q_des nor s log): one joints figure, not six joint figures
+    # with three empty panels out of five; then the force and the path
+    assert names == ["joints.png", "force.png", "path.png"]
     for f in files:
         raw = f.read_bytes()
         assert raw.startswith(PNG_SIGNATURE) and len(raw) > 10_000

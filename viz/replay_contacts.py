@@ -332,7 +332,7 @@ def joint_axis_local(model: pin.Model, jid: int) -> np.ndarray:
     data = model.createData()
     pin.computeJointJacobians(model, data, pin.neutral(model))
     J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL)
-    s = np.array(J[:, model.joints[jid].idx_v])
+    s = np.asarray(J).reshape(6, -1)[:, model.joints[jid].idx_v]  # (6,) when nv = 1
     lin, ang = s[:3], s[3:]
     axis = ang if np.linalg.norm(ang) > 1e-12 else lin
     return axis / np.linalg.norm(axis)
@@ -381,3 +381,37 @@ def frame_surface(
     spread = 2.0 * float(np.max(np.abs(rel))) + 0.24
     side = max(0.3, robot_radius, spread)
     return pose, (side, side), np.tile(n, (positions.shape[0], 1))
+
+
+def joint_surface(pm: pin.Model, data: pin.Data, joint: str, d0: float, q_first: np.ndarray,
+                  tool_fid: int, tool_pos: np.ndarray, rotations: np.ndarray
+                  ) -> tuple[np.ndarray, tuple[float, float], np.ndarray]:
+    """Plate pose and size, and the force directions, of a joint spring.
+
+    The surface is where the joint reaches ``d0`` (the other joints as in the first
+    sample): a plate normal to the joint's axis in the world (z into the surface, the way
+    the joint moves into it; a tilted slide gets a tilted plate) through the tool at
+    that configuration -- where the tool meets the surface -- or, when the tool does not
+    move with the joint, through the joint's frame.  Its rectangle covers the tool path
+    projected on it with 0.12 m to spare (at least 0.3 m a side).  The force on the robot
+    is along minus the joint's axis at every frame (``rotations``: the joint frame's
+    world rotation per frame).
+    """
+    jid = pm.getJointId(joint)
+    axis_local = joint_axis_local(pm, jid)
+    q_ref = np.array(q_first, dtype=float)
+    q_ref[pm.joints[jid].idx_q] = d0
+    pin.forwardKinematics(pm, data, q_ref)
+    oMi = data.oMi[jid]
+    normal = oMi.rotation @ axis_local
+    origin = np.array(oMi.translation)
+    if pm.frames[tool_fid].parentJoint in set(pm.subtrees[jid]):  # the tool moves with it
+        origin = np.array(pin.updateFramePlacement(pm, data, tool_fid).translation)
+    surface_pose = frame_with_z(origin, normal)
+    rel = (tool_pos - origin) @ surface_pose[:3, :2]  # the tool path, in the plane's axes
+    lo, hi = rel.min(axis=0) - 0.12, rel.max(axis=0) + 0.12
+    surface_pose[:3, 3] = origin + surface_pose[:3, :2] @ ((lo + hi) / 2.0)
+    size = np.maximum(hi - lo, 0.3)
+    # the force on the robot opposes the joint's motion into the surface
+    directions = -np.einsum("kij,j->ki", rotations, axis_local)
+    return surface_pose, (float(size[0]), float(size[1])), directions

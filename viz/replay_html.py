@@ -172,10 +172,21 @@ _OVERLAY_SCRIPT = """<script>/* scara-pin: overlay (time and forces follow the a
     });
     root.setAttribute("data-frame", String(k));
   }
+  // meshcat resets its actions' clocks to 0 when the animation ends, while the scene
+  // stays at the last frame (clamped): after the end, the overlay shows the last frame
+  // until the animation plays again, is reset, or is moved (a seek)
+  var ended = false, wasPlaying = false;
   function tick() {
     var t = 0;
     if (window.viewer && viewer.animator) {
-      viewer.animator.actions.forEach(function (a) { t = Math.max(t, a.time); });
+      var an = viewer.animator;
+      an.actions.forEach(function (a) { t = Math.max(t, a.time); });
+      var atEnd = an.duration > 0 && an.time >= an.duration - 1e-9;
+      if (an.playing) { ended = false; }
+      else if (wasPlaying && t === 0 && atEnd) { ended = true; }
+      if (t > 0 || !atEnd) { ended = false; }
+      wasPlaying = an.playing;
+      if (ended) { t = an.duration; }
     }
     var k = Math.min(data.t.length - 1, Math.max(0, Math.round(t * data.fps)));
     if (k !== last) { last = k; show(k); }
@@ -193,7 +204,8 @@ def with_overlay(html: str, overlay: Overlay) -> str:
 
     It shows ``overlay.caption``, the simulated time and each contact force (with its
     desired value) of the frame the animation is at -- a script reads the animation clock
-    (the time of meshcat's animation actions) at every browser frame -- and the legend.
+    (the time of meshcat's animation actions) at every browser frame; after the animation
+    ends, the last frame, which the scene keeps showing -- and the legend.
     The panel lets mouse events through to the viewer.
 
     Parameters

@@ -65,7 +65,7 @@ from .replay_contacts import (
     desired_forces,
     frame_surface,
     frame_with_z,
-    joint_axis_local,
+    joint_surface,
     result_field,
     sideways,
 )
@@ -74,6 +74,7 @@ from .replay_errors import ReplayError
 __all__ = [
     "CAMERA_DIRECTION",
     "CAMERA_FOV_DEG",
+    "MIN_ARROW_VIEW_DEG",
     "MissingMeshWarning",
     "PlannedContact",
     "PlannedVisual",
@@ -84,6 +85,7 @@ __all__ = [
     "geometry_model",
     "plan_replay",
     "resolved_urdf",
+    "view_direction",
 ]
 
 #: Vertical field of view of meshcat 0.3.2's default camera [deg].
@@ -294,6 +296,63 @@ def _framing(points: np.ndarray) -> tuple[np.ndarray, float]:
     return centre, max(radius, 0.15) / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
 
 
+#: Smallest angle between a force arrow and the line from it to the camera [deg].
+MIN_ARROW_VIEW_DEG = 60.0
+
+
+def view_direction(base: np.ndarray, target: np.ndarray, distance: float,
+                   arrows: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """The camera's direction from ``target``: ``base``, turned away from the arrows'
+    lines until every arrow (position, direction) makes at least
+    :data:`MIN_ARROW_VIEW_DEG` with the line from it to the camera, so that it is seen
+    from the side as an arrow, not end-on as a blob.
+
+    Parameters
+    ----------
+    base : numpy.ndarray, shape (3,)
+        The default direction (:data:`CAMERA_DIRECTION`).
+    target : numpy.ndarray, shape (3,)
+        The point the camera looks at.
+    distance : float
+        The camera's distance from ``target``.
+    arrows : sequence of (numpy.ndarray, numpy.ndarray)
+        Each arrow's typical position and direction while in contact.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        A unit vector.
+    """
+    d = base / np.linalg.norm(base)
+    limit = math.cos(math.radians(MIN_ARROW_VIEW_DEG))
+
+    def worst(d: np.ndarray) -> tuple[float, np.ndarray | None]:
+        out, which = -1.0, None
+        for p, a in arrows:
+            n = float(np.linalg.norm(a))
+            if n < 1e-12:
+                continue
+            view = target + distance * d - p
+            c = abs(float(view @ a)) / (n * max(float(np.linalg.norm(view)), 1e-12))
+            if c > out:
+                out, which = c, a / n
+        return out, which
+
+    for _ in range(36):  # 5 degrees at a time, at most a half-turn
+        c, a = worst(d)
+        if a is None or c <= limit:
+            break
+        axis = np.cross(a, d)  # turn d away from the arrow's line, in their plane
+        if np.linalg.norm(axis) < 1e-9:
+            axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        angle = math.radians(5.0) if d @ a >= 0.0 else -math.radians(5.0)
+        d = (d * math.cos(angle) + np.cross(axis, d) * math.sin(angle)
+             + axis * (axis @ d) * (1.0 - math.cos(angle)))
+        d /= np.linalg.norm(d)
+    return d
+
+
 def plan_replay(
     result: Any,
     model: RobotModel,
@@ -412,23 +471,8 @@ def plan_replay(
         if "frame" in s:
             surfaces.append(frame_surface(s, contact_points[s["column"]][2], robot_radius))
             continue
-        jid = pm.getJointId(s["joint"])
-        axis_local = joint_axis_local(pm, jid)
-        q_ref = q_frames[0].copy()
-        q_ref[pm.joints[jid].idx_q] = s["d0"]
-        pin.forwardKinematics(pm, data, q_ref)
-        oMi = data.oMi[jid]
-        normal = oMi.rotation @ axis_local
-        origin = np.array(oMi.translation)
-        surface_pose = frame_with_z(origin, normal)
-        # a rectangle around the tool path, in the plane's own axes
-        rel = (tool_pos - origin) @ surface_pose[:3, :2]
-        lo, hi = rel.min(axis=0) - 0.12, rel.max(axis=0) + 0.12
-        surface_pose[:3, 3] = origin + surface_pose[:3, :2] @ ((lo + hi) / 2.0)
-        size = np.maximum(hi - lo, 0.3)
-        # the force on the robot opposes the joint's motion into the surface
-        directions = -np.einsum("kij,j->ki", joint_rot[s["joint"]], axis_local)
-        surfaces.append((surface_pose, (float(size[0]), float(size[1])), directions))
+        surfaces.append(joint_surface(pm, data, s["joint"], s["d0"], q_frames[0], fid,
+                                      tool_pos, joint_rot[s["joint"]]))
 
     framed = list(robot_points)
     if desired_path is not None:
@@ -438,7 +482,15 @@ def plan_replay(
         corners = np.array([[sx * half[0], sy * half[1]] for sx in (-1, 1) for sy in (-1, 1)])
         framed.append(surface_pose[:3, 3] + corners @ surface_pose[:3, :2].T)
     target, distance = _framing(np.concatenate(framed))
-    direction = np.asarray(CAMERA_DIRECTION) / np.linalg.norm(CAMERA_DIRECTION)
+    # seen from the camera, no force arrow may point (nearly) at it or away from it
+    arrows_seen = []
+    for s, (_, _, directions) in zip(specs, surfaces, strict=True):
+        touching = f_frames[:, s["column"]] > 0.0
+        if touching.any():
+            at = tool_pos if "frame" not in s else contact_points[s["column"]][2]
+            arrows_seen.append((at[touching].mean(axis=0), directions[touching].mean(axis=0)))
+    direction = view_direction(np.asarray(CAMERA_DIRECTION, dtype=float), target, distance,
+                               arrows_seen)
     reach = float(np.max(np.linalg.norm(np.concatenate(framed), axis=1)))
 
     # the arrows: proportional to the force, never shorter than a visible minimum while
