@@ -24,6 +24,7 @@ import yourdfpy
 from lxml import etree
 
 from .errors import ModelError, OverrideError, URDFError
+from .inertial_scale import scale_inertial
 
 __all__ = [
     "JOINT_FIELDS",
@@ -45,7 +46,10 @@ _INERTIA_INDEX = {
     "izz": (2, 2),
 }
 #: Fields an override can set on a link.
-LINK_FIELDS = ("mass", "com", "com_rpy", *(f"inertia.{f}" for f in _INERTIA_FIELDS))
+#: ``inertial`` takes a scale only (``"*1.3"``): mass and inertia together (a denser link;
+#: ``mass`` alone leaves the inertia as the URDF gives it).
+LINK_FIELDS = ("mass", "com", "com_rpy", *(f"inertia.{f}" for f in _INERTIA_FIELDS),
+               "inertial")
 #: Fields an override can set on a joint.
 JOINT_FIELDS = (
     "origin.xyz",
@@ -235,7 +239,9 @@ def apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
             inertial.origin = np.eye(4)
         if inertial.inertia is None:
             inertial.inertia = np.zeros((3, 3))
-        if field == "mass":
+        if field == "inertial":
+            scale_inertial(inertial, value, key)
+        elif field == "mass":
             inertial.mass = _as_scalar(value, key, inertial.mass)
         elif field == "com":
             origin = np.array(inertial.origin, dtype=float)

@@ -27,6 +27,7 @@ from .runner import bounds_of, run_scenario, sliding_report
 from .scenario import load_scenario
 from .setlang import engine_sets
 from .sweep import sweep_main
+from .sweep.sample import is_sweep_folder, rerun_sample
 
 __all__ = ["Terminated", "main"]
 
@@ -140,7 +141,8 @@ def _parser() -> argparse.ArgumentParser:
     rep = command("replay", "meshcat replay of a run folder",
                   "scara-pin replay runs/paper-20261213-101500",
                   "scara-pin replay runs/paper-20261213-101500 --html /tmp/paper.html",
-                  "scara-pin replay runs/paper-20261213-101500 --serve")
+                  "scara-pin replay runs/paper-20261213-101500 --serve",
+                  "scara-pin replay runs/sweep-paper-<key> --sample 7")
     rep.add_argument("run_dir", help="a folder written by 'paper' or 'run'")
     group = rep.add_mutually_exclusive_group()
     group.add_argument("--html", metavar="FILE", default=None,
@@ -149,6 +151,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="serve the replay on 127.0.0.1 until Ctrl-C or SIGTERM")
     rep.add_argument("--force", action="store_true",
                      help="overwrite --html FILE even if it is not a scara-pin replay")
+    rep.add_argument("--sample", type=int, default=None, metavar="K",
+                     help="RUN_DIR is a sweep folder: run its sample K again as the run "
+                          "folder RUN_DIR/sample-K and replay that")
 
     gains = command("check-gains",
                     "check the sliding conditions of the gains; exit status 1 when one "
@@ -271,8 +276,15 @@ def _do_check_gains(args: argparse.Namespace) -> int:
 
 
 def _do_replay(args: argparse.Namespace) -> int:
-    written = replay_run(Path(args.run_dir), html=args.html, serve=args.serve,
-                         force=args.force)
+    folder = Path(args.run_dir)
+    if args.sample is not None:
+        folder = rerun_sample(folder, args.sample, replay=False)
+        print(f"sample {args.sample} of the sweep: run folder {folder}/")
+    elif is_sweep_folder(folder):
+        raise ScaraPinError(
+            f"'{folder}' is a sweep folder (plan.json, no result.npz); replay one of its "
+            f"samples with --sample K: it is run again as the run folder '{folder}/sample-K'")
+    written = replay_run(folder, html=args.html, serve=args.serve, force=args.force)
     if written is not None:
         print(f"wrote {written}")
     return 0
