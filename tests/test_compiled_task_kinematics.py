@@ -40,7 +40,7 @@ EPS = float(np.finfo(float).eps)
 _ROBOTS = {
     "scara": RobotModel.scara().pin_model,
     "ur5": RobotModel.from_example_robot_data("ur5").pin_model,
-    "panda": RobotModel.from_example_robot_data("panda").pin_model,
+    "panda": RobotModel.from_example_robot_data("panda", mimic="independent").pin_model,
 }
 _COMPILED = {k: cd.compile_model(m) for k, m in _ROBOTS.items()}
 

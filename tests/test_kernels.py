@@ -167,14 +167,14 @@ def _side_by_side(law: Law, model: RobotModel, seed: int) -> None:
 
 @pytest.mark.parametrize("index", range(len(_scara_laws(RobotModel.scara()))))
 def test_every_scara_kernel_agrees_on_both_engines(scara, index):
-    name, law = _scara_laws(scara)[index]
+    _, law = _scara_laws(scara)[index]
     _side_by_side(law, scara, seed=index)
 
 
 @pytest.mark.parametrize("index", range(20))
 def test_every_task_space_kernel_agrees_on_both_engines(ur5, index):
     laws = _ur5_laws(ur5)
-    name, law = laws[index]
+    _, law = laws[index]
     _side_by_side(law, ur5, seed=100 + index)
 
 
