@@ -285,3 +285,17 @@ def test_compiled_session_refuses_a_law_without_kernel(scara):
 
     with pytest.raises(EngineUnsupported, match="no kernel"):
         Zero().start(1e-3, engine="compiled")
+
+
+def test_the_mujoco_example_holds_the_paper_objectives():
+    """examples/mujoco_plant.py: the compiled session driving MuJoCo's SCARA."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("mujoco")
+    root = Path(__file__).resolve().parent.parent
+    out = subprocess.run([sys.executable, str(root / "examples" / "mujoco_plant.py")],
+                         capture_output=True, text=True, timeout=300, cwd=root)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "objectives held" in out.stdout

@@ -29,6 +29,8 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import types
+from numba.experimental import structref
 
 from scara_pin.control import LoweredController, LoweredReference
 from scara_pin.engines.dynamics import compile_model, unsupported_reason
@@ -44,6 +46,7 @@ __all__ = [
     "ENGINES",
     "CompiledSession",
     "ControllerArrays",
+    "ControllerRef",
     "EngineUnsupported",
     "PlantArrays",
     "RunArrays",
@@ -52,6 +55,8 @@ __all__ = [
     "decode_failure",
     "plant_arrays",
 ]
+
+_F64 = np.dtype(np.float64)
 
 #: The engines :func:`scara_pin.simulate` knows.
 ENGINES = ("auto", "compiled", "reference")
@@ -105,7 +110,7 @@ class ControllerArrays(NamedTuple):
     ``same``: its numbers equal the plant's (its mass matrix is then the plant's);
     per law ``i``: its kernel's kind number ``kinds[i]`` in the generated dispatch, its
     numbers ``p_pool[p_off[i]:p_off[i + 1]]`` and ``ip_pool[...]``, its flat state
-    ``st[s_off[i]:...]`` with the offsets of its entries ``so_pool[...]``, its log
+    ``state[s_off[i]:...]`` with the offsets of its entries ``so_pool[...]``, its log
     channels' offsets ``lo_pool[...]`` in the row ``log``, its reference kernel's kind
     (-1: none), numbers and size, its frame point (``fr_has``, joint path, real data);
     the joints that get a torque (``mask``); whether a law reads ``M`` / ``Minv``; the
@@ -123,7 +128,7 @@ class ControllerArrays(NamedTuple):
     p_off: np.ndarray
     ip_pool: np.ndarray
     ip_off: np.ndarray
-    st: np.ndarray
+    state: np.ndarray
     s_off: np.ndarray
     so_pool: np.ndarray
     so_off: np.ndarray
@@ -155,6 +160,29 @@ class ControllerArrays(NamedTuple):
     rnea: np.ndarray
     Mp: np.ndarray
     nle: np.ndarray
+
+
+@structref.register
+class _ControllerRefType(types.StructRef):
+    """numba's type of :class:`ControllerRef`."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class ControllerRef(structref.StructRefProxy):
+    """A :class:`ControllerArrays` behind one reference (its field ``arrays``).
+
+    A compiled function called from Python unboxes each argument: a tuple of 43 arrays
+    costs about 20 us a call, one reference about 0.5 us.  The compiled session
+    (:class:`CompiledSession`) hands the loop's sample this instead of the tuple.
+    """
+
+    def __new__(cls, arrays: ControllerArrays) -> ControllerRef:
+        return structref.StructRefProxy.__new__(cls, arrays)
+
+
+structref.define_proxy(ControllerRef, _ControllerRefType, ["arrays"])
 
 
 class RunArrays(NamedTuple):
@@ -412,12 +440,15 @@ class CompiledSession:
         self.law = law
         state = law.initial_state(period)
         children = getattr(state, "children", None) or (state,)
-        arrays, module = controller_arrays(lowered, period, [s.flat for s in children])
+        # its own model's M and nle (sample_once) serve the laws and the RNEA: "same"
+        arrays, module = controller_arrays(lowered, period, [s.flat for s in children],
+                                           compile_model(lowered.model.pin_model))
         self._arrays = arrays
+        self._ref = ControllerRef(arrays)
         self._sample = module.sample_once
         self._lowered = lowered
         for cs, lo, hi in zip(children, arrays.s_off[:-1], arrays.s_off[1:], strict=True):
-            flat = arrays.st[lo:hi]
+            flat = arrays.state[lo:hi]
             for name in list(cs):  # the state's entries become views of the compiled arrays
                 old = cs[name]
                 off = (old.__array_interface__["data"][0]
@@ -430,6 +461,7 @@ class CompiledSession:
                     .reshape(shape) for name, (off, shape) in layout.items()}
         self._tau = np.zeros(lowered.model.nv)
         self._nq, self._nv = lowered.model.nq, lowered.model.nv
+        self._q_shape, self._v_shape = (self._nq,), (self._nv,)
         self._t_last = math.nan
 
     def __call__(self, t: float, q: Any, v: Any) -> np.ndarray:
@@ -446,14 +478,26 @@ class CompiledSession:
         numpy.ndarray
             The torque (a new array).
         """
-        q = np.ascontiguousarray(q, dtype=float)
-        v = np.ascontiguousarray(v, dtype=float)
-        if q.shape != (self._nq,) or v.shape != (self._nv,):
-            raise ShapeError(f"{type(self.law).__name__}: q and v must have shapes "
-                             f"({self._nq},) and ({self._nv},), got {q.shape} and {v.shape}")
-        code = self._sample(float(t), q, v, self._arrays, self._tau)
+        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == self._q_shape
+                and q.flags.c_contiguous):
+            q = self._vector(q, "q", self._nq)
+        if not (type(v) is np.ndarray and v.dtype is _F64 and v.shape == self._v_shape
+                and v.flags.c_contiguous):
+            v = self._vector(v, "v", self._nv)
+        code = self._sample(float(t), q, v, self._ref, self._tau)
         if code < 0:
             raise decode_failure(self._lowered, code, float(t), q, self._arrays.T,
                                  self._t_last)
         self._t_last = float(t)
         return self._tau.copy()
+
+    def _vector(self, x: Any, name: str, size: int) -> np.ndarray:
+        try:
+            arr = np.ascontiguousarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise ShapeError(f"{type(self.law).__name__}: {name} must be a vector of "
+                             f"numbers, got {x!r}") from None
+        if arr.shape != (size,):
+            raise ShapeError(f"{type(self.law).__name__}: {name} must have shape ({size},), "
+                             f"got {arr.shape}")
+        return arr

@@ -103,7 +103,7 @@ def _controller_sample(t, q, v, c, Mp, nle, tau):  # pragma: no cover - compiled
         code = _law(c.kinds[li], t, c.T, q, v, M, c.Minv, ref, frame,
                     c.p_pool[c.p_off[li]:c.p_off[li + 1]],
                     c.ip_pool[c.ip_off[li]:c.ip_off[li + 1]],
-                    c.st[c.s_off[li]:c.s_off[li + 1]],
+                    c.state[c.s_off[li]:c.s_off[li + 1]],
                     c.so_pool[c.so_off[li]:c.so_off[li + 1]], c.log,
                     c.lo_pool[c.lo_off[li]:c.lo_off[li + 1]], c.work, a, extra)
         if code < 0:
@@ -124,12 +124,14 @@ def _controller_sample(t, q, v, c, Mp, nle, tau):  # pragma: no cover - compiled
 
 
 @jit
-def sample_once(t, q, v, c, tau):  # pragma: no cover - compiled
+def sample_once(t, q, v, ref, tau):  # pragma: no cover - compiled
     """One control sample on the controller's own compiled model (a user's loop).
 
-    Returns 0 or a failed kernel's code (:func:`_controller_sample`); the torque is
-    written into ``tau``.
+    ``ref`` holds the controller's arrays
+    (:class:`~scara_pin.engines.compiled.ControllerRef`).  Returns 0 or a failed kernel's
+    code (:func:`_controller_sample`); the torque is written into ``tau``.
     """
+    c = ref.arrays
     crba_nle_into(c.jint, c.jreal, c.grav, c.armature, q, v, c.Mp, c.nle, c.ws)
     return _controller_sample(t, q, v, c, c.Mp, c.nle, tau)
 
