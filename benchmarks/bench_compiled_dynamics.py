@@ -32,8 +32,10 @@ if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
 
 import pinocchio as pin
 
+from benchmarks import dynamics_variants as dv
 from benchmarks._common import fmt, machine_info, machine_lines, no_gc, table
 from scara_pin import RobotModel
+from scara_pin.engines import compiled_model as cmodel
 from scara_pin.engines import dynamics as cd
 from scara_pin.jit import jit
 
@@ -65,37 +67,37 @@ def _loop_crba(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover - 
 @jit
 def _loop_aba_crba(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover
     for k in range(Q.shape[0]):
-        cd.aba_crba_into(jint, jreal, grav, arm, Q[k], V[k], A[k], out, ws)
+        dv.aba_crba_into(jint, jreal, grav, arm, Q[k], V[k], A[k], out, ws)
 
 
 @jit
 def _loop_aba_art(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover
     for k in range(Q.shape[0]):
-        cd.aba_articulated_into(jint, jreal, grav, arm, Q[k], V[k], A[k], out, ws)
+        dv.aba_articulated_into(jint, jreal, grav, arm, Q[k], V[k], A[k], out, ws)
 
 
 @jit
 def _loop_aba(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover - compiled
     for k in range(Q.shape[0]):
-        cd.aba_into(jint, jreal, grav, arm, Q[k], V[k], A[k], out, ws)
+        dv.aba_into(jint, jreal, grav, arm, Q[k], V[k], A[k], out, ws)
 
 
 @jit
 def _loop_minv_art(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover
     for k in range(Q.shape[0]):
-        cd.minverse_articulated_into(jint, jreal, grav, arm, Q[k], out, ws)
+        dv.minverse_articulated_into(jint, jreal, grav, arm, Q[k], out, ws)
 
 
 @jit
 def _loop_minv_ltl(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover
     for k in range(Q.shape[0]):
-        cd.minverse_ltl_into(jint, jreal, grav, arm, Q[k], out, ws)
+        dv.minverse_ltl_into(jint, jreal, grav, arm, Q[k], out, ws)
 
 
 @jit
 def _loop_minv(jint, jreal, grav, arm, Q, V, A, out, ws):  # pragma: no cover - compiled
     for k in range(Q.shape[0]):
-        cd.minverse_into(jint, jreal, grav, arm, Q[k], out, ws)
+        dv.minverse_into(jint, jreal, grav, arm, Q[k], out, ws)
 
 
 def _best_per_call(fn, calls: int, repeats: int) -> float:
@@ -127,7 +129,7 @@ def bench_robot(name: str, model: pin.Model, calls: int, repeats: int) -> list[l
     list of list of str
     """
     data = model.createData()
-    cm = cd.compile_model(model)
+    cm = cmodel.compile_model(model)
     rng = np.random.default_rng(0)
     Q = np.array([pin.randomConfiguration(model) for _ in range(calls)])
     V = rng.standard_normal((calls, model.nv))
@@ -147,11 +149,11 @@ def bench_robot(name: str, model: pin.Model, calls: int, repeats: int) -> list[l
         ("crba", lambda k: pin.crba(model, data, Q[k]),
          lambda k: cd.crba(cm, Q[k]), _loop_crba, mat),
         ("aba (= aba_into)", lambda k: pin.aba(model, data, Q[k], V[k], A[k]),
-         lambda k: cd.aba(cm, Q[k], V[k], A[k]), _loop_aba, vec),
+         lambda k: dv.aba(cm, Q[k], V[k], A[k]), _loop_aba, vec),
         ("  aba_crba_into", None, None, _loop_aba_crba, vec),
         ("  aba_articulated_into", None, None, _loop_aba_art, vec),
         ("minverse (= minverse_into)", lambda k: pin.computeMinverse(model, data, Q[k]),
-         lambda k: cd.minverse(cm, Q[k]), _loop_minv, mat),
+         lambda k: dv.minverse(cm, Q[k]), _loop_minv, mat),
         ("  minverse_ltl_into", None, None, _loop_minv_ltl, mat),
         ("  minverse_articulated_into", None, None, _loop_minv_art, mat),
     ]
@@ -196,8 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="timed loops per figure")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    cm = cd.compile_model(RobotModel.scara().pin_model)
-    cd.aba(cm, np.zeros(4), np.zeros(4), np.zeros(4))
+    cm = cmodel.compile_model(RobotModel.scara().pin_model)
+    dv.aba(cm, np.zeros(4), np.zeros(4), np.zeros(4))
     warm = time.perf_counter() - t0
     robots = [
         ("scara", RobotModel.scara().pin_model),

@@ -137,8 +137,9 @@ def approach(n: int = 2000) -> dict[str, Any]:
     """Per-call cost of forward dynamics on the SCARA, three ways."""
     import pinocchio as pin
 
+    from benchmarks.dynamics_variants import aba_into
     from scara_pin import RobotModel
-    from scara_pin.engines.dynamics import aba_into, compile_model
+    from scara_pin.engines.compiled_model import compile_model
     from scara_pin.jit import jit
 
     model = RobotModel.scara()

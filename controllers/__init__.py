@@ -16,10 +16,12 @@ if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/
 from .base import JointLaw, gains, selector
 from .conditions import Check, SlidingReport, check_sliding_conditions
 from .force import IntegralSlidingModeForce
+from .hybrid import HybridForceMotion
 from .pd import ComputedTorquePD
 from .sliding import DISCRETIZATIONS, SWITCHINGS, SlidingLaw
 from .stack import Stack
-from .task import ORIENTATIONS, HybridForceMotion, TaskSingularityError, TaskSpaceForce
+from .task import ORIENTATIONS, TaskSingularityError
+from .task_force import TaskSpaceForce
 from .task_path import TaskPath
 from .tracker import SlidingModeTracker
 from .trajectory import Trajectory

@@ -88,6 +88,7 @@ from scara_pin.errors import ScaraPinError, ShapeError, StepSizeError
 
 __all__ = [
     "KERNEL_ERRORS",
+    "SESSIONS",
     "Controller",
     "Law",
     "LawSession",
@@ -239,14 +240,10 @@ class Law:
             ``engine="compiled"`` for a law without a kernel (the message says why).
         """
         resolved = resolve_period(self, period, None)
-        if engine == "reference":
-            return LawSession(self, resolved)
-        if engine != "compiled":
-            raise ScaraPinError(f"engine={engine!r}; expected 'reference' or 'compiled'")
-        # the engines sit above the protocol (they import it): imported when asked for
-        from scara_pin.engines.compiled import CompiledSession
-
-        return CompiledSession(self, resolved)
+        factory = SESSIONS.get(engine)
+        if factory is None:
+            raise ScaraPinError(f"engine={engine!r}; expected one of {sorted(SESSIONS)}")
+        return factory(self, resolved)
 
     def __call__(self, t: float, q: Any, v: Any) -> np.ndarray:
         """The law's output at one sample from a fresh state (no memory between calls).
@@ -494,3 +491,9 @@ class LoweredController:
     laws: tuple[LoweredLaw, ...]
     log_shapes: dict[str, tuple[int, ...]] = field(default_factory=dict)
     log_views: tuple[dict[str, tuple[int, int]], ...] = ()
+
+
+#: How :meth:`Law.start` makes a session, by engine: the reference session here; the
+#: compiled engine (:mod:`scara_pin.engines.compiled`, which sits above this protocol)
+#: adds ``"compiled"`` when it is imported (``import scara_pin`` does).
+SESSIONS: dict[str, Callable[[Law, float], Any]] = {"reference": LawSession}

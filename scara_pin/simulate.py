@@ -20,7 +20,7 @@ from scara_pin.engines.compiled import (
     decode_failure,
     plant_arrays,
 )
-from scara_pin.engines.dynamics import compile_model
+from scara_pin.engines.compiled_model import compile_model
 from scara_pin.engines.reference import log_offsets
 from scara_pin.errors import (
     ResourceError,

@@ -25,7 +25,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from benchmarks import dynamics_variants as dv
 from scara_pin import RobotModel
+from scara_pin.engines import compiled_model as cmodel
 from scara_pin.engines import dynamics as cd
 from scara_pin.errors import ModelError, ShapeError
 
@@ -46,7 +48,7 @@ def sym(upper: np.ndarray) -> np.ndarray:
     return np.triu(upper) + np.triu(upper, 1).T
 
 
-def compare_all(model: pin.Model, cm: cd.CompiledModel, q, v, a, tau) -> None:
+def compare_all(model: pin.Model, cm: cmodel.CompiledModel, q, v, a, tau) -> None:
     """Every compiled quantity against Pinocchio at one state."""
     data = model.createData()
     assert_close(cd.rnea(cm, q, v, a), pin.rnea(model, data, q, v, a), "rnea")
@@ -57,17 +59,17 @@ def compare_all(model: pin.Model, cm: cd.CompiledModel, q, v, a, tau) -> None:
     assert_close(M, sym(pin.crba(model, data, q)), "crba")
     np.testing.assert_array_equal(M, M.T)
     ref_a = pin.aba(model, data, q, v, tau)
-    assert_close(cd.aba(cm, q, v, tau), ref_a, "aba")
+    assert_close(dv.aba(cm, q, v, tau), ref_a, "aba")
     ws = np.full(cm.workspace().shape, np.nan)  # a dirty workspace must not matter
-    for kernel in (cd.aba_articulated_into, cd.aba_crba_into):
+    for kernel in (dv.aba_articulated_into, dv.aba_crba_into):
         out = np.full(cm.nv, np.nan)
         kernel(*cm.arrays, q, v, tau, out, ws)
         assert_close(out, ref_a, kernel.__name__)
-    Minv = cd.minverse(cm, q)
+    Minv = dv.minverse(cm, q)
     ref_minv = sym(pin.computeMinverse(model, data, q))
     assert_close(Minv, ref_minv, "minverse")
     np.testing.assert_array_equal(Minv, Minv.T)
-    for kernel in (cd.minverse_ltl_into, cd.minverse_articulated_into):
+    for kernel in (dv.minverse_ltl_into, dv.minverse_articulated_into):
         out = np.full((cm.nv, cm.nv), np.nan)
         kernel(*cm.arrays, q, out, ws)
         assert_close(out, ref_minv, kernel.__name__)
@@ -100,8 +102,8 @@ def test_robots_match_pinocchio(robot, armature):
     rng = np.random.default_rng(14)
     if armature:
         model.armature[:] = rng.uniform(0.0, 0.5, model.nv)
-    cm = cd.compile_model(model)
-    assert cd.unsupported_reason(model) is None
+    cm = cmodel.compile_model(model)
+    assert cmodel.unsupported_reason(model) is None
     pin.seed(14)
     for _ in range(25):
         compare_all(model, cm, *_random_state(rng, model))
@@ -126,7 +128,7 @@ _ROBOTS = {
     "ur5": RobotModel.from_example_robot_data("ur5").pin_model,
     "panda": RobotModel.from_example_robot_data("panda", mimic="independent").pin_model,
 }
-_COMPILED = {k: cd.compile_model(m) for k, m in _ROBOTS.items()}
+_COMPILED = {k: cmodel.compile_model(m) for k, m in _ROBOTS.items()}
 
 
 def test_compiled_model_reads_the_pinocchio_model():
@@ -148,7 +150,7 @@ def test_compiled_model_reads_the_pinocchio_model():
         np.testing.assert_array_equal(cm.inertias[i], model.inertias[i].inertia)
     # d1 is a PrismaticUnaligned joint: its own axis is read
     d1 = model.getJointId("d1")
-    assert cm.kinds[d1] == cd.PRISMATIC
+    assert cm.kinds[d1] == cmodel.PRISMATIC
     np.testing.assert_array_equal(cm.axes[d1], model.joints[d1].extract().axis)
     with pytest.raises(ValueError):
         cm.jreal[1, 0] = 1.0  # read-only snapshot
@@ -215,8 +217,8 @@ def random_tree(rng, n: int, branched: bool) -> pin.Model:
 def test_random_trees_match_pinocchio(seed, n, branched):
     rng = np.random.default_rng(seed)
     model = random_tree(rng, n, branched)
-    assert cd.unsupported_reason(model) is None
-    cm = cd.compile_model(model)
+    assert cmodel.unsupported_reason(model) is None
+    cm = cmodel.compile_model(model)
     for _ in range(3):
         q = rng.uniform(-4.0, 4.0, n)
         compare_all(model, cm, q, rng.normal(0, 3, n), rng.normal(0, 10, n),
@@ -227,7 +229,7 @@ def test_random_trees_match_pinocchio(seed, n, branched):
 def test_random_branched_trees_seeded(seed):
     rng = np.random.default_rng(1000 + seed)
     model = random_tree(rng, 9, branched=True)
-    cm = cd.compile_model(model)
+    cm = cmodel.compile_model(model)
     for _ in range(5):
         compare_all(model, cm, rng.uniform(-4, 4, 9), rng.normal(0, 3, 9),
                     rng.normal(0, 10, 9), rng.normal(0, 20, 9))
@@ -238,14 +240,14 @@ def test_armature_is_in_crba_rnea_and_aba():
     model = _ROBOTS["ur5"].copy()
     rng = np.random.default_rng(3)
     q, v, a, tau = _random_state(rng, model)
-    before = cd.compile_model(model)
+    before = cmodel.compile_model(model)
     model.armature[:] = 0.25
-    after = cd.compile_model(model)
+    after = cmodel.compile_model(model)
     np.testing.assert_allclose(np.diag(cd.crba(after, q) - cd.crba(before, q)), 0.25,
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose(cd.rnea(after, q, v, a) - cd.rnea(before, q, v, a), 0.25 * a,
                                rtol=0, atol=1e-11)
-    assert np.abs(cd.aba(after, q, v, tau) - cd.aba(before, q, v, tau)).max() > 1e-3
+    assert np.abs(dv.aba(after, q, v, tau) - dv.aba(before, q, v, tau)).max() > 1e-3
 
 
 # ------------------------------------------------------------------- kernels
@@ -255,7 +257,7 @@ def test_into_kernels_match_the_wrappers_and_reuse_a_dirty_workspace():
     rng = np.random.default_rng(5)
     q, v, a, tau = _random_state(rng, model)
     ws = np.full(cm.workspace().shape, 1e300)
-    assert ws.shape == cd.workspace_shape(cm.njoints, cm.nv)
+    assert ws.shape == cmodel.workspace_shape(cm.njoints, cm.nv)
     vec = np.full(cm.nv, np.nan)
     mat = np.full((cm.nv, cm.nv), np.nan)
     cd.rnea_into(*cm.arrays, q, v, a, vec, ws)
@@ -267,11 +269,11 @@ def test_into_kernels_match_the_wrappers_and_reuse_a_dirty_workspace():
     cd.crba_into(*cm.arrays, q, mat, ws)
     np.testing.assert_array_equal(mat, cd.crba(cm, q))
     mat[:] = np.nan
-    cd.minverse_into(*cm.arrays, q, mat, ws)
-    np.testing.assert_array_equal(mat, cd.minverse(cm, q))
-    assert cd.minverse_into is cd.minverse_ltl_into and cd.aba_into is cd.aba_articulated_into
-    cd.aba_into(*cm.arrays, q, v, tau, vec, ws)
-    np.testing.assert_array_equal(vec, cd.aba(cm, q, v, tau))
+    dv.minverse_into(*cm.arrays, q, mat, ws)
+    np.testing.assert_array_equal(mat, dv.minverse(cm, q))
+    assert dv.minverse_into is dv.minverse_ltl_into and dv.aba_into is dv.aba_articulated_into
+    dv.aba_into(*cm.arrays, q, v, tau, vec, ws)
+    np.testing.assert_array_equal(vec, dv.aba(cm, q, v, tau))
     # Cholesky kernels on the mass matrix
     M = cd.crba(cm, q)
     L = np.zeros_like(M)
@@ -283,12 +285,12 @@ def test_into_kernels_match_the_wrappers_and_reuse_a_dirty_workspace():
     assert not cd.cholesky_into(-M, L)
     # the tree-aware factorisation M = L^T L
     L = M.copy()
-    assert cd.ltl_into(cm.jint, L)
+    assert dv.ltl_into(cm.jint, L)
     L = np.tril(L)
     np.testing.assert_allclose(L.T @ L, M, rtol=0, atol=1e-13)
-    cd.ltl_solve_into(cm.jint, L, tau, x)
+    dv.ltl_solve_into(cm.jint, L, tau, x)
     np.testing.assert_allclose(M @ x, tau, rtol=0, atol=1e-11)
-    assert not cd.ltl_into(cm.jint, -M)
+    assert not dv.ltl_into(cm.jint, -M)
 
 
 def test_wrappers_check_shapes():
@@ -296,7 +298,7 @@ def test_wrappers_check_shapes():
     with pytest.raises(ShapeError, match=r"q must have shape \(4,\)"):
         cd.gravity(cm, np.zeros(3))
     with pytest.raises(ShapeError, match="tau"):
-        cd.aba(cm, np.zeros(4), np.zeros(4), np.zeros((4, 1)))
+        dv.aba(cm, np.zeros(4), np.zeros(4), np.zeros((4, 1)))
 
 
 # ------------------------------------------------------------------- refused models
@@ -317,21 +319,21 @@ def _urdf(joint_type: str, name: str) -> str:
 
 def test_continuous_joint_is_refused_by_name():
     model = pin.buildModelFromXML(_urdf("continuous", "wheel"))
-    reason = cd.unsupported_reason(model)
+    reason = cmodel.unsupported_reason(model)
     assert reason is not None and "'wheel'" in reason and "RUBY" in reason
     assert "continuous" in reason
     with pytest.raises(ModelError, match=r"'wheel'.*RUBY"):
-        cd.compile_model(model)
+        cmodel.compile_model(model)
     # the same URDF with a revolute joint is accepted
-    assert cd.unsupported_reason(pin.buildModelFromXML(_urdf("revolute", "wheel"))) is None
+    assert cmodel.unsupported_reason(pin.buildModelFromXML(_urdf("revolute", "wheel"))) is None
 
 
 def test_free_flyer_is_refused_by_name():
     model = pin.buildModelFromXML(_urdf("revolute", "elbow"), pin.JointModelFreeFlyer())
-    reason = cd.unsupported_reason(model)
+    reason = cmodel.unsupported_reason(model)
     assert reason is not None and "'root_joint'" in reason and "FreeFlyer" in reason
     with pytest.raises(ModelError, match=r"'root_joint'.*FreeFlyer"):
-        cd.compile_model(model)
+        cmodel.compile_model(model)
 
 
 @pytest.mark.parametrize("joint", [pin.JointModelSpherical(), pin.JointModelPlanar(),
@@ -343,7 +345,7 @@ def test_other_joint_kinds_are_refused(joint):
     model.appendBodyToJoint(j1, pin.Inertia.Random(), pin.SE3.Identity())
     j2 = model.addJoint(j1, joint, pin.SE3.Identity(), "odd")
     model.appendBodyToJoint(j2, pin.Inertia.Random(), pin.SE3.Identity())
-    reason = cd.unsupported_reason(model)
+    reason = cmodel.unsupported_reason(model)
     assert reason is not None and "'odd'" in reason and joint.shortname() in reason
     with pytest.raises(ModelError, match="'odd'"):
-        cd.compile_model(model)
+        cmodel.compile_model(model)

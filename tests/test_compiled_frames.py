@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from scara_pin import RobotModel
-from scara_pin.engines import dynamics as cd
+from scara_pin.engines import compiled_model as cmodel
 from scara_pin.engines import frames as cf
 from scara_pin.errors import ModelError, ShapeError
 from scara_pin.jit import jit
@@ -30,7 +30,7 @@ _ROBOTS = {
     "ur5": RobotModel.from_example_robot_data("ur5").pin_model,
     "panda": RobotModel.from_example_robot_data("panda", mimic="independent").pin_model,
 }
-_COMPILED = {k: cd.compile_model(m) for k, m in _ROBOTS.items()}
+_COMPILED = {k: cmodel.compile_model(m) for k, m in _ROBOTS.items()}
 
 CASES = [("scara", "link3"), ("ur5", "tool0"), ("ur5", "wrist_2_link"),
          ("panda", "panda_hand_tcp"), ("panda", "panda_link4")]
@@ -50,7 +50,7 @@ def support_columns(model: pin.Model, fid: int) -> set[int]:
     return {model.joints[j].idx_v for j in model.supports[joint] if j > 0}
 
 
-def compare(model: pin.Model, cm: cd.CompiledModel, frame: str, offset, q) -> None:
+def compare(model: pin.Model, cm: cmodel.CompiledModel, frame: str, offset, q) -> None:
     """The compiled point kinematics against scara_pin.model.frames at one configuration."""
     fp = cf.compile_frame_point(model, cm, frame, offset)
     fid = frames.frame_id(model, frame)
@@ -137,7 +137,7 @@ def random_tree(rng, n: int) -> tuple[pin.Model, list[str]]:
 def test_random_trees_match_reference(seed):
     rng = np.random.default_rng(seed)
     model, names = random_tree(rng, int(rng.integers(1, 10)))
-    cm = cd.compile_model(model)
+    cm = cmodel.compile_model(model)
     for _ in range(5):
         q = rng.uniform(-4.0, 4.0, model.nq)
         for name in names:
@@ -147,7 +147,7 @@ def test_random_trees_match_reference(seed):
 def test_base_frame_has_zero_jacobians():
     rng = np.random.default_rng(1)
     model, _ = random_tree(rng, 3)
-    cm = cd.compile_model(model)
+    cm = cmodel.compile_model(model)
     fp = cf.compile_frame_point(model, cm, "base_tool", [0.1, 0.2, 0.3])
     assert fp.parent_joint == 0 and fp.path.shape == (0,)
     p, jp, jw = cf.point_kinematics(cm, fp, rng.uniform(-1, 1, model.nq))

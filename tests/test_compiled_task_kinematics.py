@@ -27,7 +27,7 @@ from hypothesis.extra import numpy as hnp
 from test_compiled_frames import random_tree, support_columns
 
 from scara_pin import RobotModel
-from scara_pin.engines import dynamics as cd
+from scara_pin.engines import compiled_model as cmodel
 from scara_pin.engines import frames as cf
 from scara_pin.engines import task_kinematics as ct
 from scara_pin.errors import ShapeError
@@ -42,7 +42,7 @@ _ROBOTS = {
     "ur5": RobotModel.from_example_robot_data("ur5").pin_model,
     "panda": RobotModel.from_example_robot_data("panda", mimic="independent").pin_model,
 }
-_COMPILED = {k: cd.compile_model(m) for k, m in _ROBOTS.items()}
+_COMPILED = {k: cmodel.compile_model(m) for k, m in _ROBOTS.items()}
 
 CASES = [("scara", "link3"), ("scara", "link2"), ("ur5", "tool0"), ("ur5", "wrist_2_link"),
          ("panda", "panda_hand_tcp"), ("panda", "panda_link4")]
@@ -68,7 +68,7 @@ def pinocchio_reference(model: pin.Model, fid: int, offset: np.ndarray, q: np.nd
     return p, R, Jp, Jw, np.concatenate([lin, ang])
 
 
-def compare(model: pin.Model, cm: cd.CompiledModel, frame: str, offset, q, v) -> None:
+def compare(model: pin.Model, cm: cmodel.CompiledModel, frame: str, offset, q, v) -> None:
     """The compiled task kinematics against Pinocchio at one state."""
     fp = cf.compile_frame_point(model, cm, frame, offset)
     fid = frames.frame_id(model, frame)
@@ -134,7 +134,7 @@ def test_bias_is_the_derivative_of_the_jacobians():
 def test_random_trees_match_pinocchio(seed):
     rng = np.random.default_rng(100 + seed)
     model, names = random_tree(rng, int(rng.integers(1, 10)))
-    cm = cd.compile_model(model)
+    cm = cmodel.compile_model(model)
     for _ in range(5):
         q = rng.uniform(-4.0, 4.0, model.nq)
         v = rng.normal(0.0, 2.0, model.nv)
@@ -145,7 +145,7 @@ def test_random_trees_match_pinocchio(seed):
 def test_base_frame_is_fixed():
     rng = np.random.default_rng(1)
     model, _ = random_tree(rng, 3)
-    cm = cd.compile_model(model)
+    cm = cmodel.compile_model(model)
     fp = cf.compile_frame_point(model, cm, "base_tool", [0.1, 0.2, 0.3])
     p, R, jp, jw, bias = ct.point_task_kinematics(cm, fp, rng.uniform(-1, 1, model.nq),
                                                   rng.normal(size=model.nv))

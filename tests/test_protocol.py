@@ -218,7 +218,7 @@ def test_the_write_your_own_controller_guide_runs(scara):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parent.parent / "docs" / "own_robot.md").read_text()
-    section = text[text.index("## 7. Write your own controller"):]
+    section = text[text.index("## 7. Write your own controller"):text.index("## 8.")]
     blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
     assert len(blocks) == 2
     env = {"model": scara, "plant": Plant(scara), "q0": Q0.copy(), "v0": V0.copy(),
@@ -229,3 +229,28 @@ def test_the_write_your_own_controller_guide_runs(scara):
     res = env["result"]
     assert res["e"].shape == (len(res), 4)
     assert np.max(np.abs(res["e"][-1])) < np.max(np.abs(res["e"][0])) + 1e-12
+
+
+def test_the_guide_s_compiled_law_runs_on_both_engines(scara, tmp_path):
+    """docs/own_robot.md section 8, written to a file of its own and imported: a law of
+    one's own (a kernel and its registration) runs compiled without editing the package."""
+    import importlib.util
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "own_robot.md").read_text()
+    section = text[text.index("## 8."):]
+    (block,) = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    path = tmp_path / "my_guide_law.py"
+    path.write_text(block)
+    spec = importlib.util.spec_from_file_location("my_guide_law", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    law = mod.IntegralPD(scara, mod.Trajectory.constant([0.3, -0.2, 0.1, 0.05]), kp=400.0,
+                         kd=40.0, ki=200.0)
+    plant = Plant(scara)
+    runs = {e: simulate(plant, law, Q0, V0, 0.5, dt=1e-3, engine=e)
+            for e in ("reference", "compiled")}
+    assert runs["compiled"].metadata.engine == "compiled"
+    np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, rtol=0, atol=1e-10)
+    assert np.all(np.abs(runs["compiled"]["integral"][-1]) > 0.0)

@@ -32,8 +32,8 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
-from scara_pin.control import LoweredController, LoweredReference
-from scara_pin.engines.dynamics import compile_model, unsupported_reason
+from scara_pin.control import SESSIONS, LoweredController, LoweredReference
+from scara_pin.engines.compiled_model import compile_model, unsupported_reason
 from scara_pin.engines.frames import compile_frame_point
 from scara_pin.engines.layout import frame_width
 from scara_pin.engines.reference import kernel_error, log_offsets, state_offsets
@@ -76,7 +76,7 @@ class PlantArrays(NamedTuple):
     ``fc_int`` rows ``(column, path offset, path length)``, ``fc_real`` rows ``(point in
     the parent joint (3), plane point (3), normal (3), k, damping)``, their joint paths
     and kinematics workspaces; disturbance signals as rows ``(kind, joint, offset)``
-    into ``sig_pool`` (:func:`scara_pin.plant.plant.signal_value`); the friction solver's
+    into ``sig_pool`` (:func:`scara_pin.plant.signals.signal_value`); the friction solver's
     pivot limit.
     """
 
@@ -501,3 +501,6 @@ class CompiledSession:
             raise ShapeError(f"{type(self.law).__name__}: {name} must have shape ({size},), "
                              f"got {arr.shape}")
         return arr
+
+
+SESSIONS["compiled"] = CompiledSession  # law.start(period, engine="compiled")

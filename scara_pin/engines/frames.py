@@ -44,17 +44,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from scara_pin.engines.dynamics import (
-    _J_IQ,
-    _J_IV,
-    _J_KIND,
-    _R_AXIS,
-    _R_ROT,
-    _R_TRANS,
-    REVOLUTE,
-    CompiledModel,
-    _inline,
-)
+from scara_pin.engines.compiled_model import REVOLUTE, CompiledModel
+from scara_pin.engines.dynamics import _J_IQ, _J_IV, _J_KIND, _R_AXIS, _R_ROT, _R_TRANS, _inline
 from scara_pin.errors import ModelError, ShapeError
 from scara_pin.jit import jit
 from scara_pin.model.frames import frame_id, offset_vector

@@ -32,7 +32,8 @@ from scara_pin.engines.dynamics import (
 from scara_pin.engines.frames import point_kinematics_into
 from scara_pin.engines.task_kinematics import frame_inputs_into
 from scara_pin.jit import jit
-from scara_pin.plant.plant import frame_contact_force, signal_value, spring_force
+from scara_pin.plant.contacts import frame_contact_force, spring_force
+from scara_pin.plant.signals import signal_value
 from scara_pin.solvers.setvalued import coulomb_step_ws
 
 __all__ = ["run_loop", "sample_once", "spd_inverse"]

@@ -71,7 +71,8 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.engines.dynamics import _J_IV, _J_KIND, REVOLUTE, CompiledModel, _inline
+from scara_pin.engines.compiled_model import REVOLUTE, CompiledModel
+from scara_pin.engines.dynamics import _J_IV, _J_KIND, _inline
 from scara_pin.engines.frames import (
     _F_ROT,
     _WS_A,
