@@ -2,8 +2,9 @@
 
 The UR5 presses 10 N on a 5000 N/m table while its tool follows a 5 cm circle (13 s at
 1 kHz, the hybrid force/motion law, implicit).  Prints each engine's simulation time
-(best of ``--repeats``, in one process, the kernels' compilation excluded by a warm-up
-run) and the largest relative difference between the two engines' summary metrics.
+(``scara_pin.simulate`` alone, the scenario built once; best of ``--repeats``, in one
+process, the kernels' compilation excluded by a warm-up run) and the largest relative
+difference between the two engines' summary metrics (whole runs of the scenario).
 
     python benchmarks/bench_task_engine.py [--quick]
 """
@@ -15,6 +16,8 @@ import math
 import time
 from pathlib import Path
 
+from scara_pin import simulate
+from scara_pin.app.build import build
 from scara_pin.app.runner import simulate_scenario
 from scara_pin.app.scenario import load_scenario
 
@@ -44,14 +47,16 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     scenario, path = load_scenario(str(ROOT / "examples" / "ur5_press.toml"), sets)
     times, summaries = {}, {}
     for engine in ("compiled", "reference"):
-        simulate_scenario(scenario, path.parent, engine=engine, progress=False)  # warm-up
+        _, summaries[engine], _ = simulate_scenario(scenario, path.parent, engine=engine,
+                                                    progress=False)  # and the warm-up
         best = math.inf
         for _ in range(args.repeats):
+            b = build(scenario, path.parent)
             t0 = time.perf_counter()
-            _, summary, _ = simulate_scenario(scenario, path.parent, engine=engine,
-                                              progress=False)
+            simulate(b.plant, b.controller, b.q0, b.v0, scenario.duration, dt=scenario.dt,
+                     control_period=b.control_period, engine=engine)
             best = min(best, time.perf_counter() - t0)
-        times[engine], summaries[engine] = best, summary
+        times[engine] = best
     a, b = dict(_numbers(summaries["reference"])), dict(_numbers(summaries["compiled"]))
     worst, where = 0.0, ""
     for key, x in a.items():

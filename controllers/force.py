@@ -9,7 +9,7 @@ import numpy as np
 from scara_pin.control import LawState, LoweredLaw
 from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 
 from .base import gains
@@ -26,7 +26,7 @@ __all__ = ["IntegralSlidingModeForce", "force_kernel"]
 
 
 @law_kernel
-@jit
+@inline_jit
 def force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
                  extra):  # pragma: no cover - compiled
     """The integral sliding-mode force law, eqs. (16)-(18): the kernel of

@@ -10,7 +10,7 @@ import numpy as np
 from scara_pin.control import LoweredLaw
 from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 
 from .base import JointLaw, gains
@@ -21,7 +21,7 @@ __all__ = ["ComputedTorquePD", "pd_kernel"]
 
 
 @law_kernel
-@jit
+@inline_jit
 def pd_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
               extra):  # pragma: no cover - compiled
     """Computed-torque PD, the kernel of :class:`ComputedTorquePD`:

@@ -39,7 +39,7 @@ import numpy as np
 
 from scara_pin.control import LawState
 from scara_pin.errors import ModelError, ScaraPinError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 from scara_pin.solvers.setvalued import solve_sgn_1d
 
@@ -90,7 +90,7 @@ def start_clock(state: LawState, law: Any) -> None:
 
 
 # ------------------------------------------------------------------- shared kernels
-@jit
+@inline_jit
 def sample_clock_kernel(st, i, t, T):  # pragma: no cover - compiled
     """Record the sample time ``t`` in ``st[i]``: 1 a previous sample exists, 0 none.
 
@@ -105,7 +105,7 @@ def sample_clock_kernel(st, i, t, T):  # pragma: no cover - compiled
     return 1 if has_prev else 0
 
 
-@jit
+@inline_jit
 def implicit_scalar_kernel(m, s, st, so, first, beta, om, T,
                            estimate):  # pragma: no cover - compiled
     """One sample of the implicit switching law for a one-dimensional sliding variable.
@@ -127,7 +127,7 @@ def implicit_scalar_kernel(m, s, st, so, first, beta, om, T,
     return xi
 
 
-@jit
+@inline_jit
 def switch_explicit_kernel(s, xi, kind, width):  # pragma: no cover - compiled
     """``xi = switch(s)`` as written: unit vector ``s/||s||``, sign, or saturation."""
     n = s.shape[0]
@@ -146,7 +146,7 @@ def switch_explicit_kernel(s, xi, kind, width):  # pragma: no cover - compiled
             xi[i] = min(1.0, max(-1.0, s[i] / width))
 
 
-@jit
+@inline_jit
 def integral_sliding_kernel(st, so, first, t, d, dd, ftilde, mu, gamma,
                             s0):  # pragma: no cover - compiled
     r"""The integral sliding variable (17), ``s = mu d + d_dot + gamma int (f_c - f_d) dt``.
@@ -166,7 +166,7 @@ def integral_sliding_kernel(st, so, first, t, d, dd, ftilde, mu, gamma,
     return mu * d + dd + gamma * st[i_i]
 
 
-@jit
+@inline_jit
 def joint_error_kernel(q, iq, continuous, desired):  # pragma: no cover - compiled
     """A joint's position minus its desired one; a continuous joint's angle error wrapped
     to (-pi, pi] (its angle stored as ``cos, sin`` at ``q[iq], q[iq + 1]``)."""

@@ -75,7 +75,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.errors import ModelError, ScaraPinError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 from scara_pin.model.frames import ContactPlane, frame_id, offset_vector
 
@@ -114,7 +114,7 @@ RANK_TOLERANCE = 1e-4
 FRAME_JACOBIANS = 18  # the Jacobians' offset in a frame array (scara_pin.engines.layout)
 
 
-@jit
+@inline_jit
 def normal_rows(frame, p, v, Jd):  # pragma: no cover - compiled
     """``J_delta = -n^T J_p`` into ``Jd``; the penetration, its rate, ``n . Jdot_p v``."""
     nv = v.shape[0]

@@ -17,7 +17,7 @@ import numpy as np
 from scara_pin.control import LoweredReference
 from scara_pin.engines.registry import reference_kernel
 from scara_pin.errors import ModelError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model.frames import ContactPlane
 
 __all__ = ["TaskPath", "circle_kernel", "fixed_kernel", "line_kernel"]
@@ -27,7 +27,7 @@ __all__ = ["TaskPath", "circle_kernel", "fixed_kernel", "line_kernel"]
 # Each path's one definition: TaskPath.__call__ evaluates it from Python, the compiled
 # loop from numba (a reference kernel: rows x_d, xdot_d, xddot_d of out).
 @reference_kernel
-@jit
+@inline_jit
 def circle_kernel(t, data, n, out):  # pragma: no cover - compiled
     """``x_d = c + r (cos th t1 + sin th t2)``, ``th = omega t + phase``;
     ``data = c (3), t1 (3), t2 (3), r, omega, phase``."""
@@ -43,7 +43,7 @@ def circle_kernel(t, data, n, out):  # pragma: no cover - compiled
 
 
 @reference_kernel
-@jit
+@inline_jit
 def line_kernel(t, data, n, out):  # pragma: no cover - compiled
     """From ``start`` to ``end`` in ``duration`` by the quintic time law, then held;
     ``data = start (3), end (3), duration``."""
@@ -61,7 +61,7 @@ def line_kernel(t, data, n, out):  # pragma: no cover - compiled
 
 
 @reference_kernel
-@jit
+@inline_jit
 def fixed_kernel(t, data, n, out):  # pragma: no cover - compiled
     """A point held still: ``data = point (3)``."""
     for i in range(3):

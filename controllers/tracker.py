@@ -10,7 +10,7 @@ import numpy as np
 from scara_pin.control import LoweredLaw
 from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 from scara_pin.solvers.setvalued import implicit_switch_kernel, solve_sgn_1d
 
@@ -28,7 +28,7 @@ __all__ = ["SlidingModeTracker", "tracker_kernel"]
 
 
 @law_kernel
-@jit
+@inline_jit
 def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
                    extra):  # pragma: no cover - compiled
     """The sliding-mode tracker, eq. (9): the kernel of :class:`SlidingModeTracker`.

@@ -10,7 +10,7 @@ import numpy as np
 
 from scara_pin.control import LoweredReference
 from scara_pin.engines.registry import reference_kernel
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 
 __all__ = ["Trajectory", "constant_kernel", "cubic_spline_kernel", "sinusoids_kernel"]
 
@@ -21,7 +21,7 @@ Vec = Callable[[float], np.ndarray]
 # Each kind's one definition: Trajectory.__call__ evaluates it from Python (the
 # reference engine), the compiled loop from numba.
 @reference_kernel
-@jit
+@inline_jit
 def sinusoids_kernel(t, data, n, out):  # pragma: no cover - compiled
     """``q_d = a sin(w t + phase) + offset``; ``data = a, w, phase, offset`` (``n`` each)."""
     for i in range(n):
@@ -34,7 +34,7 @@ def sinusoids_kernel(t, data, n, out):  # pragma: no cover - compiled
 
 
 @reference_kernel
-@jit
+@inline_jit
 def constant_kernel(t, data, n, out):  # pragma: no cover - compiled
     """A set point: ``q_d = data``, zero velocity and acceleration."""
     for i in range(n):
@@ -44,7 +44,7 @@ def constant_kernel(t, data, n, out):  # pragma: no cover - compiled
 
 
 @reference_kernel
-@jit
+@inline_jit
 def cubic_spline_kernel(t, data, n, out):  # pragma: no cover - compiled
     """A cubic spline held outside its breakpoints.
 

@@ -380,7 +380,8 @@ def controller_arrays(lowered: LoweredController, period: float,
         np.zeros((len(laws), 3, width)), np.zeros((len(laws), frame_width(nv))),
         np.zeros((8 + nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv),
         np.zeros((nv, nv)), np.zeros(nv))
-    return arrays, loop_module(kernels, ref_kernels)
+    return arrays, loop_module(kernels, ref_kernels, {"C": ControllerArrays._fields,
+                                                      "P": PlantArrays._fields})
 
 
 def decode_failure(lowered: LoweredController, ret: int, t: float, q: np.ndarray,

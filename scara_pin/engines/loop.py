@@ -31,7 +31,7 @@ from scara_pin.engines.dynamics import (
 )
 from scara_pin.engines.frames import point_kinematics_into
 from scara_pin.engines.task_kinematics import frame_inputs_into
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit, jit  # noqa: F401 - inline_jit: the generated dispatch
 from scara_pin.plant.contacts import frame_contact_force, spring_force
 from scara_pin.plant.signals import signal_value
 from scara_pin.solvers.setvalued import coulomb_step_ws
@@ -70,58 +70,73 @@ def spd_inverse(L, Minv, Linv):  # pragma: no cover - compiled
             Minv[j, i] = acc
 
 
-@jit
-def _controller_sample(t, q, v, c, Mp, nle, tau):  # pragma: no cover - compiled
-    """One control sample of the lowered controller ``c``; the torque into ``tau``.
+# The loop reads its named structures' fields as plain local arrays, unpacked once: a
+# numba tuple handed to a function, even an inlined one, has each of its arrays'
+# reference counts raised and lowered at every call (measured: 0.45 us for the
+# controller's 43 arrays, more than a sample's own work), while a local array costs
+# nothing.  The markers __C__ / __P__ (the fields of ControllerArrays / PlantArrays) and
+# __c__ / __p__ (the same names with the prefix c_ / p_) are written out by
+# scara_pin.engines.registry.loop_module from the structures' field lists, the one place
+# that names them; the line "# __SAMPLE__" is replaced by the body of
+# _controller_sample below (between its two marker lines), so that the one definition of
+# a control sample serves the closed loop and the session without a call.
 
-    With ``c.same`` (the controller's model is the plant's) ``Mp`` and ``nle`` are the
-    mass matrix and nonlinear effects at ``(q, v)`` and the RNEA is ``Mp a + nle``.
-    Returns 0, or ``1000 code - i`` when law ``i``'s kernel returned the negative
-    ``code`` (:func:`scara_pin.engines.compiled.decode_failure`).
+
+def _controller_sample(t, q, v, tau, M_plant, nle_plant):  # pragma: no cover - template
+    """One control sample of the lowered controller (the block each sample runs).
+
+    Sets ``code``: 0, or ``1000 code - i`` when law ``i``'s kernel returned the negative
+    ``code`` (:func:`scara_pin.engines.compiled.decode_failure`), -1000 when ``M`` is not
+    positive definite.  With ``c_same`` (the controller's model is the plant's)
+    ``M_plant`` and ``nle_plant`` are the mass matrix and nonlinear effects at ``(q, v)``
+    and the RNEA is ``M_plant a + nle_plant``; the torque goes into ``tau``.
     """
-    M = c.M
-    if c.same:
-        M = Mp
-    elif c.need_M:
-        crba_into(c.jint, c.jreal, c.grav, c.armature, q, M, c.ws)
-    if c.need_Minv:
-        if not cholesky_into(M, c.chol):
-            return -1
-        spd_inverse(c.chol, c.Minv, c.work_m)
-    a = c.a
-    extra = c.extra
-    a[:] = 0.0
-    extra[:] = 0.0
-    for li in range(c.kinds.shape[0]):
-        ref = c.ref[li]
-        if c.ref_kind[li] >= 0:
-            _reference(c.ref_kind[li], t, c.ref_pool[c.ref_off[li]:c.ref_off[li + 1]],
-                       c.ref_n[li], ref)
-        frame = c.frame[li]
-        if c.fr_has[li]:
-            frame_inputs_into(c.jint, c.jreal, c.fr_path[c.fr_off[li]:c.fr_off[li + 1]],
-                              c.fr_real[li], q, v, frame, c.fr_ws)
-        code = _law(c.kinds[li], t, c.T, q, v, M, c.Minv, ref, frame,
-                    c.p_pool[c.p_off[li]:c.p_off[li + 1]],
-                    c.ip_pool[c.ip_off[li]:c.ip_off[li + 1]],
-                    c.state[c.s_off[li]:c.s_off[li + 1]],
-                    c.so_pool[c.so_off[li]:c.so_off[li + 1]], c.log,
-                    c.lo_pool[c.lo_off[li]:c.lo_off[li + 1]], c.work, a, extra)
-        if code < 0:
-            return code * 1000 - li  # the law's index travels with its code
-    rnea = c.rnea
-    if c.same:
-        nv = q.shape[0]
-        for i in range(nv):
-            acc = nle[i]
-            for j in range(nv):
-                acc += Mp[i, j] * a[j]
-            rnea[i] = acc
-    else:
-        rnea_into(c.jint, c.jreal, c.grav, c.armature, q, v, a, rnea, c.ws)
-    for j in range(tau.shape[0]):
-        tau[j] = rnea[j] + extra[j] if c.mask[j] else 0.0
-    return 0
+    # ---- begin sample
+    code = 0
+    M_law = c_M
+    if c_same:
+        M_law = M_plant
+    elif c_need_M:
+        crba_into(c_jint, c_jreal, c_grav, c_armature, q, M_law, c_ws)
+    if c_need_Minv:
+        if cholesky_into(M_law, c_chol):
+            spd_inverse(c_chol, c_Minv, c_work_m)
+        else:
+            code = -1000
+    if code == 0:
+        c_a[:] = 0.0
+        c_extra[:] = 0.0
+        for li in range(c_kinds.shape[0]):
+            ref_li = c_ref[li]
+            if c_ref_kind[li] >= 0:
+                _reference(c_ref_kind[li], t, c_ref_pool[c_ref_off[li]:c_ref_off[li + 1]],
+                           c_ref_n[li], ref_li)
+            frame_li = c_frame[li]
+            if c_fr_has[li]:
+                frame_inputs_into(c_jint, c_jreal, c_fr_path[c_fr_off[li]:c_fr_off[li + 1]],
+                                  c_fr_real[li], q, v, frame_li, c_fr_ws)
+            code = _law(c_kinds[li], t, c_T, q, v, M_law, c_Minv, ref_li, frame_li,
+                        c_p_pool[c_p_off[li]:c_p_off[li + 1]],
+                        c_ip_pool[c_ip_off[li]:c_ip_off[li + 1]],
+                        c_state[c_s_off[li]:c_s_off[li + 1]],
+                        c_so_pool[c_so_off[li]:c_so_off[li + 1]], c_log,
+                        c_lo_pool[c_lo_off[li]:c_lo_off[li + 1]], c_work, c_a, c_extra)
+            if code < 0:
+                code = code * 1000 - li  # the law's index travels with its code
+                break
+    if code == 0:
+        if c_same:
+            for i in range(q.shape[0]):
+                acc_i = nle_plant[i]
+                for j in range(q.shape[0]):
+                    acc_i += M_plant[i, j] * c_a[j]
+                c_rnea[i] = acc_i
+        else:
+            rnea_into(c_jint, c_jreal, c_grav, c_armature, q, v, c_a, c_rnea, c_ws)
+        for j in range(tau.shape[0]):
+            tau[j] = c_rnea[j] + c_extra[j] if c_mask[j] else 0.0
+    # ---- end sample
+    return code
 
 
 @jit
@@ -132,37 +147,11 @@ def sample_once(t, q, v, ref, tau):  # pragma: no cover - compiled
     (:class:`~scara_pin.engines.compiled.ControllerRef`).  Returns 0 or a failed kernel's
     code (:func:`_controller_sample`); the torque is written into ``tau``.
     """
-    c = ref.arrays
-    crba_nle_into(c.jint, c.jreal, c.grav, c.armature, q, v, c.Mp, c.nle, c.ws)
-    return _controller_sample(t, q, v, c, c.Mp, c.nle, tau)
-
-
-@jit
-def _plant_forces(t, q, v, p, w, contact, Jn):  # pragma: no cover - compiled
-    """Disturbance, joint springs and frame contacts at ``(t, q, v)``."""
-    w[:] = 0.0
-    for r in range(p.sig_rows.shape[0]):
-        w[p.sig_rows[r, 1]] += signal_value(p.sig_rows[r, 0], p.sig_pool, p.sig_rows[r, 2], t)
-    for c in range(p.springs.shape[0]):
-        contact[int(p.springs[c, 0])] = spring_force(p.springs[c, 3], p.springs[c, 4],
-                                                     q[int(p.springs[c, 1])])
-    nv = v.shape[0]
-    for c in range(p.fc_int.shape[0]):  # a frame point against a plane, J_p^T n f
-        fcol, off, length = p.fc_int[c, 0], p.fc_int[c, 1], p.fc_int[c, 2]
-        point_kinematics_into(p.jint, p.jreal, p.fc_path[off:off + length], p.fc_real[c, 0:3],
-                              q, p.fp_p, p.fp_Jp, p.fp_Jw, p.fws)
-        depth = 0.0
-        for i in range(3):
-            depth += p.fc_real[c, 6 + i] * (p.fc_real[c, 3 + i] - p.fp_p[i])
-        rate = 0.0
-        if depth > 0.0:
-            for j in range(nv):
-                jn = 0.0
-                for i in range(3):
-                    jn += p.fc_real[c, 6 + i] * p.fp_Jp[i, j]
-                Jn[c, j] = jn
-                rate += jn * v[j]
-        contact[fcol] = frame_contact_force(p.fc_real[c, 9], p.fc_real[c, 10], depth, rate)
+    (__c__,) = ref.arrays
+    M_plant, nle_plant = c_Mp, c_nle
+    crba_nle_into(c_jint, c_jreal, c_grav, c_armature, q, v, M_plant, nle_plant, c_ws)
+    # __SAMPLE__
+    return code
 
 
 @jit
@@ -172,7 +161,7 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     ``p``: the plant's arrays, ``c``: the controller's, ``r``: the run's (clock, limits and
     the result's rows), named structures of :mod:`scara_pin.engines.compiled`.  Same
     scheme, step for step, as the reference engine: the controller sampled every
-    ``r.ratio`` steps and held, rows kept every ``r.every`` steps and at the end, the
+    ``ratio`` steps and held, rows kept every ``every`` steps and at the end, the
     plant's exact friction step, the divergence checks.  ``q``, ``v`` and ``tau`` (the
     held torque) are updated in place.
 
@@ -187,10 +176,13 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     rows : int
         Rows written.
     """
+    (__p__,) = p
+    (__c__,) = c
+    t0, dt, n_steps, ratio, every, lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W, LOG = r
     nv = v.shape[0]
-    nc = r.FC.shape[1]
+    nc = FC.shape[1]
     tau[:] = 0.0
-    Jn = np.zeros((p.fc_int.shape[0], nv))
+    Jn = np.zeros((p_fc_int.shape[0], nv))
     fric = np.zeros(nv)
     w = np.zeros(nv)
     ext = np.empty(nv)
@@ -200,75 +192,99 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     coul = np.empty(nv)
     status = np.zeros(nv)
     contact = np.zeros(nc)
-    Mp = np.empty((nv, nv))
+    M_plant = np.empty((nv, nv))
     L = np.empty((nv, nv))
-    nle = np.empty(nv)
+    nle_plant = np.empty(nv)
     unit = np.empty((nv, nv))
     cw_W, cw_A, cw_vec = np.empty((nv, nv)), np.empty((nv, nv)), np.empty((4, nv))
     cw_stuck, cw_act = np.empty(nv, np.int64), np.empty(nv, np.bool_)
-    has_log = r.LOG.shape[1] > 0
+    has_log = LOG.shape[1] > 0
     row = 0
-    for k in range(r.n_steps + 1):
-        t = r.t0 + r.dt * k
+    for k in range(n_steps + 1):
+        t = t0 + dt * k
         # the plant's mass matrix and nonlinear effects at (q, v), shared with the
         # controller when it has the plant's model
-        crba_nle_into(p.jint, p.jreal, p.grav, p.armature, q, v, Mp, nle, p.ws)
-        if k % r.ratio == 0:
-            code = _controller_sample(t, q, v, c, Mp, nle, tau)
+        crba_nle_into(p_jint, p_jreal, p_grav, p_armature, q, v, M_plant, nle_plant, p_ws)
+        if k % ratio == 0:
+            # __SAMPLE__
             if code < 0:
                 return code, k, row
-        keep = k % r.every == 0 or k == r.n_steps
+        keep = k % every == 0 or k == n_steps
         if keep:
-            r.T[row] = t
-            r.Q[row] = q
-            r.V[row] = v
-            r.TAU[row] = tau
+            T_REC[row] = t
+            Q[row] = q
+            V[row] = v
+            TAU[row] = tau
             if has_log:
-                r.LOG[row] = c.log
-        _plant_forces(t, q, v, p, w, contact, Jn)
-        if k == r.n_steps:
-            r.FR[row] = fric
-            r.W[row] = w
+                LOG[row] = c_log
+        # the plant's forces at (t, q, v): disturbance signals, joint springs, frame
+        # contacts (a frame point against a plane, J_p^T n f)
+        w[:] = 0.0
+        for i in range(p_sig_rows.shape[0]):
+            w[p_sig_rows[i, 1]] += signal_value(p_sig_rows[i, 0], p_sig_pool,
+                                                p_sig_rows[i, 2], t)
+        for i in range(p_springs.shape[0]):
+            contact[int(p_springs[i, 0])] = spring_force(p_springs[i, 3], p_springs[i, 4],
+                                                         q[int(p_springs[i, 1])])
+        for i in range(p_fc_int.shape[0]):
+            fcol, off, length = p_fc_int[i, 0], p_fc_int[i, 1], p_fc_int[i, 2]
+            point_kinematics_into(p_jint, p_jreal, p_fc_path[off:off + length],
+                                  p_fc_real[i, 0:3], q, p_fp_p, p_fp_Jp, p_fp_Jw, p_fws)
+            depth = 0.0
+            for d in range(3):
+                depth += p_fc_real[i, 6 + d] * (p_fc_real[i, 3 + d] - p_fp_p[d])
+            rate = 0.0
+            if depth > 0.0:
+                for j in range(nv):
+                    jn = 0.0
+                    for d in range(3):
+                        jn += p_fc_real[i, 6 + d] * p_fp_Jp[d, j]
+                    Jn[i, j] = jn
+                    rate += jn * v[j]
+            contact[fcol] = frame_contact_force(p_fc_real[i, 9], p_fc_real[i, 10], depth, rate)
+        if k == n_steps:
+            FR[row] = fric
+            W[row] = w
             for i in range(nc):
-                r.FC[row, i] = contact[i]
+                FC[row, i] = contact[i]
             row += 1
             break
         for i in range(nv):
             ext[i] = tau[i] + w[i]
-        for i in range(p.springs.shape[0]):
-            ext[int(p.springs[i, 2])] -= contact[int(p.springs[i, 0])]
-        for i in range(p.fc_int.shape[0]):
-            f = contact[p.fc_int[i, 0]]
+        for i in range(p_springs.shape[0]):
+            ext[int(p_springs[i, 2])] -= contact[int(p_springs[i, 0])]
+        for i in range(p_fc_int.shape[0]):
+            f = contact[p_fc_int[i, 0]]
             if f != 0.0:
                 for j in range(nv):
                     ext[j] += Jn[i, j] * f
-        if p.has_viscous:
+        if p_has_viscous:
             for i in range(nv):
-                ext[i] -= p.viscous[i] * v[i]
+                ext[i] -= p_viscous[i] * v[i]
         # forward dynamics by a Cholesky solve of M a = ext - nle (and M^-1 from it)
-        if not cholesky_into(Mp, L):
+        if not cholesky_into(M_plant, L):
             return 1, k, row
         for i in range(nv):
-            ext[i] -= nle[i]
+            ext[i] -= nle_plant[i]
         cholesky_solve_into(L, ext, acc)
-        if not p.has_coulomb:
+        if not p_has_coulomb:
             for i in range(nv):
-                v_next[i] = v[i] + r.dt * acc[i]
+                v_next[i] = v[i] + dt * acc[i]
                 coul[i] = 0.0
         else:
             spd_inverse(L, Minv, unit)
-            if coulomb_step_ws(v, acc, Minv, p.alpha, r.dt, p.active, status, v_next, coul,
-                               p.max_pivots, cw_W, cw_vec, cw_stuck, cw_act, cw_A) < 0:
+            if coulomb_step_ws(v, acc, Minv, p_alpha, dt, p_active, status, v_next, coul,
+                               p_max_pivots, cw_W, cw_vec, cw_stuck, cw_act, cw_A) < 0:
                 return 1, k, row
         for i in range(nv):
-            fric[i] = coul[i] + p.viscous[i] * v[i] if p.has_viscous else coul[i]
+            fric[i] = coul[i] + p_viscous[i] * v[i] if p_has_viscous else coul[i]
             v[i] = v_next[i]
-            q[i] = q[i] + v_next[i] * r.dt
+            q[i] = q[i] + v_next[i] * dt
         if keep:
-            r.FR[row] = fric
-            r.W[row] = w
+            FR[row] = fric
+            W[row] = w
             for i in range(nc):
-                r.FC[row, i] = contact[i]
+                FC[row, i] = contact[i]
             row += 1
         total = 0.0
         for i in range(nv):
@@ -277,6 +293,6 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
             return 2, k, row
         if k % 16 == 15:
             for i in range(q.shape[0]):
-                if q[i] < r.lo_far[i] or q[i] > r.hi_far[i]:
+                if q[i] < lo_far[i] or q[i] > hi_far[i]:
                     return 2, k, row
-    return 0, r.n_steps, row
+    return 0, n_steps, row

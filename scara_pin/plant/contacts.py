@@ -9,19 +9,19 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from scara_pin.errors import ModelError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 from scara_pin.model.frames import ContactPlane, offset_vector
 
 __all__ = ["Contact", "FrameContact", "UnilateralSpring", "frame_contact_force",
            "spring_force"]
 
-@jit
+@inline_jit
 def spring_force(k, d0, d):  # pragma: no cover - compiled
     """A joint spring's force (eq. 4): ``k (d - d0)`` for ``d >= d0``, else 0."""
     return k * (d - d0) if d >= d0 else 0.0
 
 
-@jit
+@inline_jit
 def frame_contact_force(k, c, depth, rate):  # pragma: no cover - compiled
     """A frame contact's normal force: ``max(0, k delta - c n.J_p v)`` inside, else 0.
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.errors import ModelError
-from scara_pin.jit import jit
+from scara_pin.jit import inline_jit
 
 __all__ = [
     "SIGNAL_CONSTANT",
@@ -30,7 +30,7 @@ SIGNAL_SINUSOID, SIGNAL_CONSTANT, SIGNAL_NOISE = 0, 1, 2
 
 
 
-@jit
+@inline_jit
 def signal_value(kind, pool, off, t):  # pragma: no cover - compiled
     """A disturbance signal's value at ``t``; its numbers at ``pool[off:]``.
 
