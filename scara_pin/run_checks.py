@@ -21,7 +21,10 @@ __all__ = ["check_declarations", "check_law_model", "initial_vectors"]
 
 def _vector(name: str, x: Any, size: int) -> np.ndarray:
     try:
-        arr = np.array(x, dtype=float)
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "biuf":  # strings, None, objects: not numbers
+            raise TypeError
+        arr = np.array(raw, dtype=float)
     except (TypeError, ValueError):
         raise ShapeError(f"{name} must be {size} numbers, got {x!r}") from None
     if arr.shape != (size,):
