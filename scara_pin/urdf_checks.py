@@ -33,7 +33,10 @@ from lxml import etree
 
 from .errors import ModelError, URDFError
 
-__all__ = ["MOVABLE", "check_moved_inertia", "check_urdf_tree"]
+__all__ = ["JOINT_TYPES", "MOVABLE", "check_moved_inertia", "check_urdf_tree"]
+
+#: The joint types of the URDF specification.
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
 #: The URDF joint types that move (one degree of freedom or more).
 MOVABLE = ("revolute", "prismatic", "continuous", "floating", "planar")
@@ -65,8 +68,10 @@ def check_urdf_tree(xml: str | bytes, source: str = "text", *,
     ------
     URDFError
         A joint's parent or child link is missing, a link has two parent joints, the
-        tree has several roots or a cycle, a joint mimics another, a limit has
-        ``lower > upper`` or is not a number.
+        tree has several roots or a cycle, a joint mimics another, a joint has an
+        unknown type, an origin that is not three numbers, a revolute or prismatic joint
+        has no ``<limit>``, a limit lacks its effort or velocity, has ``lower > upper`` or
+        is not a number.
     ModelError
         A movable joint's axis is zero or not three finite numbers.
     """
@@ -95,6 +100,17 @@ def check_urdf_tree(xml: str | bytes, source: str = "text", *,
             raise URDFError(f"URDF {source}: joint '{name}' is defined twice")
         joints.add(name)
         kind = el.get("type")
+        if kind not in JOINT_TYPES:
+            raise URDFError(f"URDF {source}: joint '{name}' has type {kind!r}; expected one "
+                            f"of {', '.join(JOINT_TYPES)}")
+        origin = el.find("origin")
+        for attr in ("xyz", "rpy"):
+            text = None if origin is None else origin.get(attr)
+            if text is not None:
+                xyz = _numbers(text, f"origin {attr}", name, source)
+                if len(xyz) != 3 or not all(map(math.isfinite, xyz)):
+                    raise URDFError(f"URDF {source}: joint '{name}' has <origin {attr}="
+                                    f"{text!r}>; expected three finite numbers")
         ends = {}
         for end in ("parent", "child"):
             tag = el.find(end)
@@ -121,6 +137,20 @@ def check_urdf_tree(xml: str | bytes, source: str = "text", *,
         if kind not in MOVABLE[:3]:
             continue
         limit = el.find("limit")
+        if limit is None and kind != "continuous":
+            raise URDFError(f"URDF {source}: joint '{name}' is {kind} but has no <limit "
+                            "lower upper effort velocity>; expected one (a revolute joint "
+                            "without limits is type=\"continuous\")")
+        for attr in ("effort", "velocity"):
+            text = None if limit is None else limit.get(attr)
+            if limit is not None and text is None:
+                raise URDFError(f"URDF {source}: joint '{name}' has a <limit> without "
+                                f"{attr}; expected {attr}=\"...\" (a number >= 0)")
+            if text is not None:
+                value = _numbers(text, f"limit {attr}", name, source)
+                if len(value) != 1 or not value[0] >= 0.0:
+                    raise URDFError(f"URDF {source}: joint '{name}' has <limit {attr}="
+                                    f"{text!r}>; expected a number >= 0")
         if limit is not None and kind != "continuous":
             lo = _numbers(limit.get("lower", "0"), "limit lower", name, source)
             hi = _numbers(limit.get("upper", "0"), "limit upper", name, source)
@@ -154,8 +184,10 @@ def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
     """Refuse a model in which a movable joint moves no inertia (M(q) singular).
 
     Joint ``i`` moves inertia when ``M(q)[i, i] > 0`` (the inertia of everything it
-    carries, about or along its axis, armature included).  Checked at the neutral
-    configuration and half-way between the position limits; a joint refused at both.
+    carries, about or along its axis, armature included), and the joints move it in
+    independent ways when ``M(q)`` is not singular (two joints about one axis are not).
+    Checked at the neutral configuration and half-way between the position limits; a
+    model is refused when the fault shows at both.
 
     Parameters
     ----------
@@ -166,7 +198,8 @@ def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
     Raises
     ------
     ModelError
-        Naming the joint and the links it moves.
+        Naming the joint and the links it moves; or the joints that move the robot the
+        same way (M(q) singular although each joint moves some inertia).
     """
     if model.nv == 0:
         return
@@ -176,12 +209,28 @@ def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
     if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi - lo < 1e6):
         configs.append(pin.normalize(model, 0.5 * (lo + hi)))
     low = np.ones(model.nv, dtype=bool)
+    singular, mode = True, None
     for q in configs:
         M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle
         diag = np.diag(M).copy()
         scale = max(float(np.max(np.abs(diag))), 1e-300)
         low &= diag <= 1e-12 * scale
+        values, vectors = np.linalg.eigh(M)
+        if values[0] > 1e-12 * max(float(values[-1]), 1e-300):
+            singular = False
+        elif mode is None:
+            mode = vectors[:, 0]
     if not low.any():
+        if singular and mode is not None:
+            which = [model.names[i] for i in range(1, model.njoints)
+                     if model.joints[i].nv and np.max(np.abs(
+                         mode[model.joints[i].idx_v:model.joints[i].idx_v
+                              + model.joints[i].nv])) > 0.1]
+            names = " and ".join(f"'{n}'" for n in which)
+            raise ModelError(
+                f"{source}: joints {names} move the robot the same way (about or along one "
+                "axis), so the mass matrix is singular; expected independent joints")
         return
     v = int(np.flatnonzero(low)[0])
     j = next(i for i in range(1, model.njoints) if model.joints[i].idx_v <= v

@@ -197,3 +197,139 @@ def test_scaled_numbers_and_masses_run_or_are_one_line(tmp_path_factory, capsys,
     event(f"exit status {code}")
     assert code in (0, 2), err
     assert code == 0 or (err.startswith("scara-pin: error: ") and err.count("\n") == 1), err
+
+
+# ---------------------------------------------------------------- sweep distributions
+# (issue 20) every --vary text is a Distribution that draws without an exception, or one
+# ScenarioError; sizes are refused before anything is drawn
+dist_numbers = st.one_of(
+    st.sampled_from(["inf", "-inf", "nan", "0", "-1", "1e308", "-1e308", "1e-320", "1e9",
+                     "1000000000", "2.5", "true", "x", '"a"', ""]),
+    st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr),
+    st.integers(-10**12, 10**12).map(str),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(kind=st.sampled_from(["uniform", "normal", "choice", "linspace", "beta"]),
+       args=st.lists(dist_numbers, max_size=4))
+def test_a_vary_spec_is_a_distribution_or_one_error(kind, args):
+    import warnings
+
+    import numpy as np
+
+    from scara_pin.app.sweep import MAX_GRID_POINTS, parse_vary
+    from scara_pin.errors import ScenarioError
+
+    spec = f"key={kind}({', '.join(args)})"
+    try:
+        dist = parse_vary(spec)
+    except ScenarioError as exc:
+        assert str(exc).startswith("--vary "), exc
+        event("refused")
+        return
+    event(f"accepted {dist.kind}")
+    if dist.is_grid:
+        assert 1 <= int(dist.args[2]) <= MAX_GRID_POINTS
+        grid = dist.grid()
+        assert len(grid) == int(dist.args[2]) and all(math.isfinite(x) for x in grid)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # normal(1e308, 1e308) may be inf
+            dist.draw(np.random.default_rng(0))  # never raises
+    for a in dist.args:
+        assert not (isinstance(a, float) and not math.isfinite(a))
+
+
+@settings(max_examples=300, deadline=None)
+@given(samples=st.one_of(st.none(), st.booleans(), st.integers(-10, 10**9)),
+       seed=st.one_of(st.integers(-10, 2**70), st.booleans()),
+       grid_sizes=st.lists(st.integers(1, 100_000), max_size=3),
+       random=st.booleans())
+def test_a_sweep_size_is_counted_or_refused_before_drawing(samples, seed, grid_sizes, random):
+    from scara_pin.app.sweep import MAX_SAMPLES, check_plan_size, parse_vary
+    from scara_pin.errors import ScenarioError
+
+    vary = [parse_vary(f"g{i}=linspace(0, 1, {n})") for i, n in enumerate(grid_sizes)]
+    if random:
+        vary.append(parse_vary("r=uniform(0, 1)"))
+    try:
+        total = check_plan_size(vary, samples=samples, seed=seed)
+    except ScenarioError:
+        event("refused")
+        return
+    expected = 1 if samples is None else samples
+    for n in grid_sizes:
+        expected *= n
+    assert total == expected <= MAX_SAMPLES
+    assert not isinstance(seed, bool) and seed >= 0
+    assert samples is None or (not isinstance(samples, bool) and samples >= 1)
+    assert not (random and samples is None)
+
+
+# ---------------------------------------------------------------- URDF joint fields
+SCARA_URDF = Path(__file__).resolve().parents[1] / "urdf" / "scara.urdf"
+urdf_values = st.one_of(
+    st.sampled_from(["0 0 0", "0 0 1", "1 0", "nan 0 1", "inf", "1 1 1", "-1", "1",
+                     "3.2", "-3.2", "", "x", "1e308", "0 0 1e-300"]),
+    st.floats(allow_nan=True, allow_infinity=True, width=32).map(repr),
+)
+JOINT_EDITS = ["axis.xyz", "limit.lower", "limit.upper", "parent.link", "child.link", "type",
+               "mimic", "origin.xyz", "drop.limit", "drop.axis"]
+
+
+def _edit_urdf(xml: bytes, edits) -> bytes:
+    from lxml import etree
+
+    root = etree.fromstring(xml)
+    joints = root.findall("joint")
+    for (j, field, value) in edits:
+        el = joints[j % len(joints)]
+        if field == "mimic":
+            m = etree.SubElement(el, "mimic")
+            m.set("joint", joints[(j + 1) % len(joints)].get("name"))
+        elif field == "type":
+            el.set("type", value if value in ("revolute", "prismatic", "continuous", "fixed",
+                                              "floating", "planar") else "revolute")
+        elif field.startswith("drop."):
+            tag = el.find(field[5:])
+            if tag is not None:
+                el.remove(tag)
+        else:
+            tag, attr = field.split(".")
+            node = el.find(tag)
+            if node is None:
+                node = etree.SubElement(el, tag)
+            node.set(attr, value)
+    return etree.tostring(root)
+
+
+@settings(max_examples=120, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(edits=st.lists(st.tuples(st.integers(0, 7), st.sampled_from(JOINT_EDITS),
+                                urdf_values | st.sampled_from(["link1", "nope", "base_link",
+                                                               "prismatic", "fixed"])),
+                      min_size=1, max_size=3))
+def test_a_mutated_urdf_joint_loads_or_is_one_named_error(capfd, edits):
+    """Whatever a joint's axis, limits, links, type or mimic become: a model whose mass
+    matrix is positive definite and limits ordered, or the project's error -- and never
+    the URDF parser's own lines on stderr (file descriptor 2)."""
+    import numpy as np
+
+    from scara_pin import RobotModel
+    from scara_pin.errors import ScaraPinError
+
+    xml = _edit_urdf(SCARA_URDF.read_bytes(), edits)
+    capfd.readouterr()
+    try:
+        model = RobotModel.from_urdf(xml)
+    except ScaraPinError as exc:
+        assert str(exc) and "\n" not in str(exc).strip(), exc
+        assert "Error:" not in capfd.readouterr().err
+        event(type(exc).__name__)
+        return
+    assert "Error:" not in capfd.readouterr().err
+    event("loaded")
+    np.linalg.cholesky(model.mass_matrix(model.neutral()))
+    lo, hi = model.position_limits
+    assert np.all(lo <= hi)

@@ -79,6 +79,23 @@ def test_a_good_two_joint_urdf_loads():
      ModelError, ["joint 'j2'", "three finite numbers"]),
     (two_joints(joint("j2", "l1", "l2", kind="prismatic", axis="0 0 0")),
      ModelError, ["joint 'j2'", "zero axis"]),
+    (two_joints(joint("j2", "l1", "l2", kind="hinge")),
+     URDFError, ["joint 'j2' has type 'hinge'", "continuous"]),
+    (two_joints(joint("j2", "l1", "l2").replace(' type="revolute"', "")),
+     URDFError, ["joint 'j2' has type None"]),
+    (two_joints(joint("j2", "l1", "l2").replace(
+        '<limit lower="-1" upper="1" effort="10" velocity="1"/>', "")),
+     URDFError, ["joint 'j2' is revolute but has no <limit", 'type="continuous"']),
+    (two_joints(joint("j2", "l1", "l2", kind="prismatic").replace(
+        '<limit lower="-1" upper="1" effort="10" velocity="1"/>', "")),
+     URDFError, ["joint 'j2' is prismatic but has no <limit"]),
+    (two_joints(joint("j2", "l1", "l2").replace(' effort="10"', "")),
+     URDFError, ["joint 'j2' has a <limit> without effort"]),
+    (two_joints(joint("j2", "l1", "l2").replace(' velocity="1"', ' velocity="-1"')),
+     URDFError, ["joint 'j2' has <limit velocity='-1'>", "a number >= 0"]),
+    (two_joints(joint("j2", "l1", "l2").replace('<origin xyz="0.2 0 0"/>',
+                                                '<origin xyz="0.2 0"/>')),
+     URDFError, ["joint 'j2' has <origin xyz='0.2 0'>", "three finite numbers"]),
 ])
 def test_each_fault_is_named(xml, error, words):
     with pytest.raises(error) as err:
@@ -196,3 +213,18 @@ def test_errors_are_the_projects():
                 two_joints(joint("j2", "l1", "l2", axis="0 0 0"))):
         with pytest.raises(ScaraPinError):
             RobotModel.from_urdf(xml)
+
+
+def test_a_continuous_joint_needs_no_limit():
+    xml = two_joints(joint("j2", "l1", "l2", kind="continuous").replace(
+        '<limit lower="-1" upper="1" effort="10" velocity="1"/>', ""))
+    assert RobotModel.from_urdf(xml).joint_kinds["j2"] == "continuous"
+
+
+def test_two_joints_about_one_axis_are_named():
+    """Each joint moves inertia, but both turn the same body about the same axis."""
+    xml = robot(link("base", None), link("l1", None), link("l2"),
+                joint("j1", "base", "l1"), joint("j2", "l1", "l2").replace(
+                    '<origin xyz="0.2 0 0"/>', '<origin xyz="0 0 0"/>'))
+    with pytest.raises(ModelError, match=r"joints 'j1' and 'j2' move the robot the same way"):
+        RobotModel.from_urdf(xml)
