@@ -323,3 +323,14 @@ def test_the_paper_run_has_no_warning(tmp_path, capsys):
     assert main(["paper", "--duration", "0.02", "--quiet", "--no-replay", "--no-figures",
                  "--out", str(tmp_path / "o")]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sets", [["seed=-1"],
+                                  ["plant.disturbance.elbow_joint.seed_offset=-5"]])
+def test_a_negative_seed_is_one_line_not_a_traceback(tmp_path, capsys, sets):
+    ur5 = Path(__file__).resolve().parents[1] / "examples" / "ur5.toml"  # a noise signal
+    args = [x for s in sets for x in ("--set", s)]
+    assert main(["run", str(ur5), *args, "--set", "duration=0.02", "--quiet",
+                 "--no-replay", "--no-figures", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "whole number >= 0" in err

@@ -76,6 +76,12 @@ def _nonnegative(x: float) -> float:
     return x
 
 
+def _whole_nonnegative(n: int) -> int:
+    if n < 0:
+        raise ValueError(f"must be a whole number >= 0 (a seed), got {n}")
+    return n
+
+
 def _at_least_one(n: int) -> int:
     if n < 1:
         raise ValueError(f"must be a whole number >= 1, got {n}")
@@ -162,7 +168,7 @@ class NoiseSpec(_Strict):
     type: Literal["noise"]
     bound: NonNegNum
     period: PosNum = 0.05
-    seed_offset: int = 0
+    seed_offset: Annotated[int, AfterValidator(_whole_nonnegative)] = 0
 
 
 SignalSpec = Annotated[SinusoidSpec | ConstantSpec | NoiseSpec, Field(discriminator="type")]
@@ -495,7 +501,7 @@ class Scenario(_Strict):
 
     name: Annotated[str, AfterValidator(_folder_name)]
     description: str = ""
-    seed: int = 0
+    seed: Annotated[int, AfterValidator(_whole_nonnegative)] = 0
     duration: PosNum
     dt: PosNum
     control_period: PosNum | None = None
