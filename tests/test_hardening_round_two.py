@@ -334,3 +334,20 @@ def test_a_negative_seed_is_one_line_not_a_traceback(tmp_path, capsys, sets):
                  "--no-replay", "--no-figures", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "whole number >= 0" in err
+
+
+def test_start_warnings_are_said_before_the_run_and_once(tmp_path, capsys, monkeypatch):
+    import scara_pin.app.runner as runner
+
+    seen_before = []
+    real = runner.simulate
+
+    def spy(*args, **kwargs):
+        seen_before.append(capsys.readouterr().err)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "simulate", spy)
+    assert main(["paper", "--set", "initial.q=[4.0, 0.7, 0.7, 0.0]", "--duration", "0.02",
+                 "--quiet", "--no-replay", "--no-figures", "--out", str(tmp_path / "o")]) == 0
+    assert "joint 'q1' starts at 4" in seen_before[0]  # before the simulation started
+    assert "starts at 4" not in capsys.readouterr().err  # and not said again after it

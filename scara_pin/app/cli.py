@@ -219,14 +219,21 @@ def _paper_sets(args: argparse.Namespace) -> list[str]:
 
 def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
     scenario, path = load_scenario(name, sets)
+    said: list[str] = []
+
+    def warn(text: str) -> None:  # before the run starts, which may be long
+        said.append(text)
+        print(f"warning: {text}", file=sys.stderr, flush=True)
+
     out = run_scenario(
         scenario, path.parent, out=args.out, compare=args.compare,
         figures=not args.no_figures, replay=not args.no_replay,
-        progress=False if args.quiet else None, memory_limit=args.max_memory,
+        progress=False if args.quiet else None, memory_limit=args.max_memory, warn=warn,
     )
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
     for warning in out.summary.get("warnings", []):
-        print(f"warning: {warning}", file=sys.stderr)
+        if warning not in said:  # found during the run (the metrics' resolution)
+            print(f"warning: {warning}", file=sys.stderr)
     if not args.quiet:
         why = out.summary.get("engine_reason")
         print(f"engine: {out.summary.get('engine')}" + (f" ({why})" if why else ""))

@@ -9,6 +9,7 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
@@ -125,6 +126,7 @@ def simulate_scenario(
     progress: bool | None = None,
     memory_limit: float | None = None,
     engine: str | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -143,6 +145,10 @@ def simulate_scenario(
     engine : {"auto", "compiled", "reference"}, optional
         Overrides the scenario's ``engine``.  With ``"auto"``, the reason the compiled
         engine cannot run the scenario is in ``summary["engine_reason"]``.
+    warn : callable, optional
+        Called with each warning about the scenario (a contact pressed at t = 0, an
+        initial position outside the limits) before the simulation starts; all of them
+        are in ``summary["warnings"]`` too.
 
     Returns
     -------
@@ -152,6 +158,8 @@ def simulate_scenario(
     """
     built = build(scenario, base_dir, discretization=discretization)
     check_memory(built, memory_limit)
+    for text in built.warnings if warn is not None else ():
+        warn(text)  # before the run, which may be long
     disc = discretization or scenario.controller.discretization
     A, B = bounds_of(scenario, built.plant)
     report = sliding_report(built, A, B)
@@ -385,6 +393,7 @@ def run_scenario(
     replay: bool = True,
     progress: bool | None = None,
     memory_limit: float | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> RunOutput:
     """Run a scenario and write its folder: result.npz, summary.json, figures, replay.html.
 
@@ -408,6 +417,9 @@ def run_scenario(
         Progress bars.
     memory_limit : float, optional
         Largest size of the results [bytes] (default: half the available memory).
+    warn : callable, optional
+        Called with each warning about the scenario before its run starts
+        (:func:`simulate_scenario`).
 
     Returns
     -------
@@ -436,7 +448,8 @@ def run_scenario(
         os.chmod(tmp, default_mode(directory=True))
         result, summary, built = simulate_scenario(
             scenario, base_dir, discretization=discretization, progress=progress,
-            memory_limit=None if memory_limit is None else memory_limit / (1 + compare))
+            memory_limit=None if memory_limit is None else memory_limit / (1 + compare),
+            warn=warn)
         other = None
         if compare:
             disc = summary["discretization"]
