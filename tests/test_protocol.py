@@ -239,7 +239,7 @@ def test_the_guide_s_compiled_law_runs_on_both_engines(scara, tmp_path):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parent.parent / "docs" / "own_robot.md").read_text()
-    section = text[text.index("## 8."):]
+    section = text[text.index("## 8."):text.index("## 9.")]
     (block,) = re.findall(r"```python\n(.*?)```", section, flags=re.S)
     path = tmp_path / "my_guide_law.py"
     path.write_text(block)
