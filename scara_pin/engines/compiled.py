@@ -479,11 +479,11 @@ class CompiledSession:
         numpy.ndarray
             The torque (a new array).
         """
-        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == self._q_shape
-                and q.flags.c_contiguous):
+        # float vectors of the right sizes go straight in (a strided one too: numba then
+        # runs a variant for it); anything else is converted, or refused by name
+        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == self._q_shape):
             q = self._vector(q, "q", self._nq)
-        if not (type(v) is np.ndarray and v.dtype is _F64 and v.shape == self._v_shape
-                and v.flags.c_contiguous):
+        if not (type(v) is np.ndarray and v.dtype is _F64 and v.shape == self._v_shape):
             v = self._vector(v, "v", self._nv)
         code = self._sample(float(t), q, v, self._ref, self._tau)
         if code < 0:
