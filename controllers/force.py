@@ -20,6 +20,7 @@ from .sliding import (
     implicit_scalar_kernel,
     integral_sliding_kernel,
     sample_clock_kernel,
+    seen_inertia_kernel,
 )
 
 __all__ = ["IntegralSlidingModeForce", "force_kernel"]
@@ -50,7 +51,9 @@ def force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, 
         has_prev = sample_clock_kernel(st, so[3], t, T)
         if has_prev < 0:
             return has_prev
-        xi = implicit_scalar_kernel(M[iv, iv], s, st, so, 4, beta, 1.0 - T * lam, T,
+        W = work[8 + v.shape[0]:9 + v.shape[0], :1]  # the inertia d sees (sliding.py)
+        m = W[0, 0] if seen_inertia_kernel(M, ip[3:4], W, work[7]) else M[iv, iv]
+        xi = implicit_scalar_kernel(m, s, st, so, 4, beta, 1.0 - T * lam, T,
                                     ip[2] == 1 and has_prev == 1)
     elif ip[0] == SWITCH_BOUNDARY:
         xi = min(1.0, max(-1.0, s / p[9]))

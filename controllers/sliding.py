@@ -38,8 +38,9 @@ from typing import Any
 import numpy as np
 
 from scara_pin.control import LawState
+from scara_pin.engines.dynamics import cholesky_into, cholesky_solve_into
 from scara_pin.errors import ModelError, ScaraPinError
-from scara_pin.jit import inline_jit
+from scara_pin.jit import inline_jit, jit
 from scara_pin.model import RobotModel
 from scara_pin.solvers.setvalued import solve_sgn_1d
 
@@ -55,6 +56,7 @@ __all__ = [
     "implicit_scalar_kernel",
     "integral_sliding_kernel",
     "sample_clock_kernel",
+    "seen_inertia_kernel",
     "start_clock",
     "switch_explicit_kernel",
 ]
@@ -164,6 +166,62 @@ def integral_sliding_kernel(st, so, first, t, d, dd, ftilde, mu, gamma,
     st[i_t] = t
     st[i_f] = ftilde
     return mu * d + dd + gamma * st[i_i]
+
+
+@jit
+def seen_inertia_kernel(M, J, W, mark):  # pragma: no cover - compiled
+    r"""The inertia that joints ``J`` see inside the whole controller, into ``W`` (n, n).
+
+    Every law of a controller is computed torque through one RNEA, so a law's added
+    torque ``u_J`` on its joints reaches their accelerations through ``M^-1``:
+    ``qdd_J = a_J + (M^-1)_JJ u_J``.  The inertia its sliding variable sees is therefore
+
+    .. math::  W_J = ((M^{-1})_{JJ})^{-1} = M_{JJ} - M_{JK} M_{KK}^{-1} M_{KJ}
+
+    (the Schur complement, ``K`` the other joints), which is ``M_JJ`` exactly when the
+    joints are decoupled from the others (``M_JK = 0``) or are all of them.  An implicit
+    law that predicted with ``M_JJ`` on a coupled arm would overshoot by ``M_JJ / W_J``
+    (2.3 on a pitch joint carrying a slide), and above 2 its iteration flips every
+    sample.  Returns False, without writing ``W``, when ``M_JK`` is zero (then the law
+    uses ``M_JJ`` itself, to the bit); ``mark`` is a scratch row of ``nv`` numbers.
+    """
+    n = J.shape[0]
+    nv = M.shape[0]
+    mark[:] = 0.0
+    for a in range(n):
+        mark[J[a]] = 1.0
+    coupled = False
+    for a in range(n):
+        for k in range(nv):
+            if mark[k] == 0.0 and M[J[a], k] != 0.0:
+                coupled = True
+    if not coupled:
+        return False
+    m = nv - n
+    K = np.empty(m, dtype=np.int64)
+    i = 0
+    for k in range(nv):
+        if mark[k] == 0.0:
+            K[i] = k
+            i += 1
+    MKK = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            MKK[a, b] = M[K[a], K[b]]
+    L = np.empty((m, m))
+    cholesky_into(MKK, L)
+    col = np.empty(m)
+    x = np.empty(m)
+    for b in range(n):  # W = M_JJ - M_JK M_KK^-1 M_KJ, one column of M_KJ at a time
+        for a in range(m):
+            col[a] = M[K[a], J[b]]
+        cholesky_solve_into(L, col, x)
+        for a in range(n):
+            acc = 0.0
+            for c in range(m):
+                acc += M[J[a], K[c]] * x[c]
+            W[a, b] = M[J[a], J[b]] - acc
+    return True
 
 
 @inline_jit

@@ -116,7 +116,8 @@ FRAME_JACOBIANS = 18  # the Jacobians' offset in a frame array (scara_pin.engine
 
 @inline_jit
 def normal_rows(frame, p, v, Jd):  # pragma: no cover - compiled
-    """``J_delta = -n^T J_p`` into ``Jd``; the penetration, its rate, ``n . Jdot_p v``."""
+    """Writes ``J_delta = -n^T J_p`` into ``Jd``; returns the penetration, its rate and
+    ``n^T Jdot_p v``."""
     nv = v.shape[0]
     rate = 0.0
     for j in range(nv):

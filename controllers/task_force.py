@@ -24,6 +24,7 @@ from .sliding import (
     implicit_scalar_kernel,
     integral_sliding_kernel,
     sample_clock_kernel,
+    seen_inertia_kernel,
     start_clock,
 )
 from .task import (
@@ -66,13 +67,17 @@ def task_force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, w
     for i in range(n):
         JF[i] = Jd[J[i]]
         jfjf += JF[i] * JF[i]
+    # the inertia the law's joints see inside the whole controller: M_FF, or on joints
+    # coupled to the others' the Schur complement W_F = ((M^-1)_FF)^-1 (sliding.py)
+    W = work[8 + v.shape[0]:8 + v.shape[0] + n, :n]
+    coupled = seen_inertia_kernel(M, J, W, work[7])
     if n == 1:
-        w[0] = JF[0] / M[J[0], J[0]]
-    else:  # M_FF^-1 J_F^T
+        w[0] = JF[0] / (W[0, 0] if coupled else M[J[0], J[0]])
+    else:  # W_F^-1 J_F^T
         MF = np.empty((n, n))
         for i in range(n):
             for k in range(n):
-                MF[i, k] = M[J[i], J[k]]
+                MF[i, k] = W[i, k] if coupled else M[J[i], J[k]]
         L = np.empty((n, n))
         if not cholesky_into(MF, L):
             return -3

@@ -20,6 +20,7 @@ from .sliding import (
     SlidingLaw,
     joint_error_kernel,
     sample_clock_kernel,
+    seen_inertia_kernel,
     switch_explicit_kernel,
 )
 from .trajectory import Trajectory
@@ -63,9 +64,13 @@ def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work
         om = work[2, :n]
         for i in range(n):
             om[i] = 1.0 - T * p[n + i]
+        # the inertia s sees inside the whole controller (seen_inertia_kernel): M_JJ on
+        # joints decoupled from the others, the Schur complement W_J on a coupled arm
+        W = work[8 + v.shape[0]:8 + v.shape[0] + n, :n]
+        coupled = seen_inertia_kernel(M, J, W, work[7])
         if n == 1:  # in one dimension, in floats: sign and unit vector coincide
             j = J[0]
-            m = M[j, j]
+            m = W[0, 0] if coupled else M[j, j]
             if use:
                 p_hat[0] = M_prev[0, 0] * (s[0] - om[0] * s_prev[0]) / T + beta[0] * xi_prev[0]
             xi[0] = solve_sgn_1d(m, m * om[0] * s[0] + T * p_hat[0], T * beta[0])[1]
@@ -74,8 +79,14 @@ def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work
             xi_prev[0] = xi[0]
         else:
             Mb = work[8:8 + n, :n]
-            if implicit_switch_kernel(M, J, s, s_prev, M_prev, xi_prev, om, beta, T, use,
-                                      sw == SWITCH_UNIT, status, p_hat, Mb, xi) < 0:
+            if coupled:
+                code = implicit_switch_kernel(np.ascontiguousarray(W), np.arange(n), s,
+                                              s_prev, M_prev, xi_prev, om, beta, T, use,
+                                              sw == SWITCH_UNIT, status, p_hat, Mb, xi)
+            else:
+                code = implicit_switch_kernel(M, J, s, s_prev, M_prev, xi_prev, om, beta, T,
+                                              use, sw == SWITCH_UNIT, status, p_hat, Mb, xi)
+            if code < 0:
                 return -1
             for i in range(n):
                 s_prev[i] = s[i]

@@ -50,7 +50,8 @@ the law asks for it); ``ref``: rows ``q_d, q̇_d, q̈_d`` of its reference at ``
 ``frame``: its frame point's kinematics (:mod:`scara_pin.engines.layout`);
 ``p, ip``: its numbers; ``st`` its state, flat, with ``so`` the offset of each entry of
 :attr:`Law.state_shapes` in declared order; ``log`` the sample's flat log row with ``lo``
-the offset of each of its :attr:`Law.log_shapes` channels; ``work`` scratch; it *adds*
+the offset of each of its :attr:`Law.log_shapes` channels; ``work`` scratch
+(``8 + 2 nv`` rows of ``nv``); it *adds*
 its joint accelerations to ``a`` and its torques to ``extra``: the engine's torque is
 ``[RNEA(q, v, a)]_J + extra_J`` on the law's joints ``J``.  It returns 0, or a negative
 code (:data:`KERNEL_ERRORS`) that the engine turns into the law's error.  A law without a

@@ -1,4 +1,4 @@
-"""The five-panel figure of one joint (the paper's Figures 3–6): tracking, error, |e| on
+"""The five-panel figure of one joint (the paper's Figures 3–6): tracking, error, ``|e|`` on
 a logarithmic axis, sliding variable and control input (:func:`joint_figure`)."""
 
 from __future__ import annotations

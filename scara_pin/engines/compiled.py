@@ -378,7 +378,7 @@ def controller_arrays(lowered: LoweredController, period: float,
         any(lw.needs_inverse for lw in laws), float(period), np.zeros((nv, nv)),
         np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv)),
         np.zeros((len(laws), 3, width)), np.zeros((len(laws), frame_width(nv))),
-        np.zeros((8 + nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv),
+        np.zeros((8 + 2 * nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv),
         np.zeros((nv, nv)), np.zeros(nv))
     return arrays, loop_module(kernels, ref_kernels, {"C": ControllerArrays._fields,
                                                       "P": PlantArrays._fields})

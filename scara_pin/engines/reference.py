@@ -153,7 +153,7 @@ class ReferenceController:
             mask[lw.joints] = True
         self.mask = mask
         self.zero = np.zeros((nv, nv))
-        self.work = np.zeros((8 + nv, nv))
+        self.work = np.zeros((8 + 2 * nv, nv))
         self.a = np.zeros(nv)
         self.extra = np.zeros(nv)
         self.t_last = math.nan
