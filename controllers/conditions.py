@@ -175,19 +175,41 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
     pos = model.joint_positions(model.neutral() if q0 is None else q0)
     worst = math.inf
     lam_min_all, lam_max_all = math.inf, 0.0
+    coupling = 1.0
     for t in np.linspace(t0, t0 + horizon, samples):
         qd, _, _ = trajectory(float(t))
         pos[idx] = qd
         q = model.configuration(pos)
-        Minv = np.linalg.inv(model.mass_matrix(q)[np.ix_(idx, idx)])
+        M = model.mass_matrix(q)
+        # what the tracked joints see inside the whole controller: (M^-1)_JJ = W_J^-1
+        # (controllers.sliding.seen_inertia_kernel); inv(M_JJ) when they are decoupled
+        Minv = np.linalg.inv(M)[np.ix_(idx, idx)] if len(idx) < model.nv and np.any(
+            np.delete(M[idx], idx, axis=1)) else np.linalg.inv(M[np.ix_(idx, idx)])
         eig = np.linalg.eigvalsh(0.5 * (Minv + Minv.T))
         lam_min_all, lam_max_all = min(lam_min_all, eig[0]), max(lam_max_all, eig[-1])
         worst = min(worst, eig[0] * beta.min() - eig[-1] * need.sum())
+        W = np.linalg.inv(Minv)  # the seen inertia W_J
+        coupling = max(coupling, float(np.max(np.diag(M)[idx] / np.diag(W))))
     report.checks.append(Check(
         f"paper eigenvalue condition ({names})", bool(worst > 0), float(worst),
-        f"lambda(M^-1) in [{lam_min_all:.3g}, {lam_max_all:.3g}], min beta={beta.min():.3g}, "
-        f"sum(A+B)={need.sum():.3g}",
+        f"lambda((M^-1)_JJ) in [{lam_min_all:.3g}, {lam_max_all:.3g}], min beta="
+        f"{beta.min():.3g}, sum(A+B)={need.sum():.3g}",
     ))
+    if coupling > 1.05:
+        # M_JJ / W_J on the diagonal: how much lighter the joints are inside the whole
+        # controller than alone.  The implicit law predicts with W_J; the explicit one's
+        # sampled switching moves s by T beta / W_J a sample, that many times what the
+        # joint alone would see
+        explicit = law.discretization == "explicit"
+        holds = not (explicit and coupling > 2.0)
+        report.checks.append(Check(
+            f"coupling ({names})", holds, 2.0 - coupling if explicit else 1.0,
+            f"M_JJ / W_J up to {coupling:.3g} (the other joints' inertia): "
+            + ("the explicit law's chattering is that many times a decoupled joint's, "
+               "bound to chatter" if not holds else
+               "the implicit law predicts with W_J" if not explicit else
+               "the explicit law's chattering grows by that factor"),
+        ))
     ratio = need / beta
     if law.switching == "unit_vector":
         val = float(np.sqrt(np.sum(ratio**2)))

@@ -93,3 +93,24 @@ def test_tracker_and_hold_on_a_coupled_arm_track_without_chattering(runs, engine
 
 def test_both_engines_agree_on_the_coupled_arm(runs):
     np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, rtol=0, atol=1e-8)
+
+
+def test_check_gains_reports_the_coupling_and_the_explicit_law_bound_to_chatter(arm):
+    from scara_pin.controllers import check_sliding_conditions
+
+    bounds = {"disturbance": [0.0, 0.0, 0.0], "friction": [0.2, 0.3, 0.1]}
+    traj = Trajectory.sinusoids([0.2, 0.15], omega=1.0, offset=[0.2, 0.3])
+    hold = ComputedTorquePD(arm, Trajectory.constant([0.1]), joints=["slide"], kp=400.0,
+                            kd=40.0)
+    checks = {}
+    for disc in ("explicit", "implicit"):
+        tracker = SlidingModeTracker(arm, traj, joints=["yaw", "pitch"], mu=10.0, lam=20.0,
+                                     beta=1.0, switching="sign", discretization=disc)
+        report = check_sliding_conditions(arm, Stack([tracker, hold]), bounds, q0=Q0)
+        checks[disc] = {c.name: c for c in report.checks}
+    explicit = checks["explicit"]["coupling (yaw,pitch)"]
+    assert not explicit.holds and "bound to chatter" in explicit.detail
+    ratio = float(explicit.detail.split("up to ")[1].split(" ")[0])
+    M = arm.mass_matrix(Q0)  # at the test's posture the pitch is 6.3 times lighter
+    assert ratio >= M[1, 1] / np.linalg.inv(np.linalg.inv(M)[:2, :2])[1, 1] * 0.99
+    assert checks["implicit"]["coupling (yaw,pitch)"].holds
