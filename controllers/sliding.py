@@ -40,7 +40,7 @@ import numpy as np
 from scara_pin.control import LawState
 from scara_pin.engines.dynamics import cholesky_into, cholesky_solve_into
 from scara_pin.errors import ModelError, ScaraPinError
-from scara_pin.jit import inline_jit, jit
+from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 from scara_pin.solvers.setvalued import solve_sgn_1d
 
@@ -168,7 +168,7 @@ def integral_sliding_kernel(st, so, first, t, d, dd, ftilde, mu, gamma,
     return mu * d + dd + gamma * st[i_i]
 
 
-@jit
+@inline_jit
 def seen_inertia_kernel(M, J, W, mark):  # pragma: no cover - compiled
     r"""The inertia that joints ``J`` see inside the whole controller, into ``W`` (n, n).
 

@@ -167,6 +167,20 @@ def _fields(template: str, fields: Mapping[str, Sequence[str]]) -> str:
     return template
 
 
+def _importable(fn: Any) -> bool:
+    """Whether an import by name finds the module that defines ``fn`` (the same file)."""
+    name = getattr(fn.py_func, "__module__", None)
+    module = sys.modules.get(name or "")
+    if not name or name == "__main__" or module is None:
+        return False
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return False
+    origin = getattr(spec, "origin", None)
+    return origin is not None and origin == getattr(module, "__file__", None)
+
+
 def _call_law(i: int) -> str:
     return (f"    if kind == {i}:\n        return _law_{i}(t, T, q, v, M, Minv, ref, frame, p, "
             "ip, st, so, log, lo, work, a, extra)\n")
@@ -217,7 +231,11 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
     digest = hashlib.sha256(template.encode())
     for fn in (*laws, *references):
         digest.update(_source(fn).encode())
-    digest.update(str(len(laws)).encode())
+    # numba's on-disk cache of the loop names the modules of the kernels it calls and
+    # imports them when it loads: a kernel defined where no import finds it (a script's
+    # __main__, a file loaded by path) makes a loop that is compiled for this process only
+    cacheable = all(_importable(fn) for fn in (*laws, *references))
+    digest.update(f"{len(laws)} {cacheable}".encode())
     digest.update(repr(sorted((k, tuple(v)) for k, v in fields.items())).encode())
     key = digest.hexdigest()[:20]
     with _LOCK:
@@ -234,6 +252,9 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
         lines += [_call_reference(i) for i in range(len(references))]
         lines.append("    return\n")
         source = _fields(template, fields) + "".join(lines)
+        if not cacheable:  # compiled in this process only (see _importable)
+            source = source.replace("\n@jit\n", "\n@_jit_here\n").replace(
+                "\n@inline_jit\n", "\n@_inline_jit_here\n")
         folder = cache_dir() / "loops"
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"loop_{key}.py"
@@ -245,6 +266,11 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
         spec = importlib.util.spec_from_file_location(name, path)
         assert spec is not None and spec.loader is not None
         mod = importlib.util.module_from_spec(spec)
+        if not cacheable:
+            import numba
+
+            mod._jit_here = numba.njit(nogil=True)
+            mod._inline_jit_here = numba.njit(nogil=True, inline="always")
         for i, fn in enumerate(laws):  # the kernels, as the generated dispatch's globals
             setattr(mod, f"_law_{i}", fn)
         for i, fn in enumerate(references):
