@@ -299,3 +299,11 @@ def test_the_mujoco_example_holds_the_paper_objectives():
                          capture_output=True, text=True, timeout=300, cwd=root)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "objectives held" in out.stdout
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "3", True])
+def test_a_noise_seed_that_is_not_a_whole_number_is_named(seed):
+    from scara_pin import ModelError
+
+    with pytest.raises(ModelError, match=r"BoundedNoise seed=.*expected a whole number >= 0"):
+        BoundedNoise(0.1, seed=seed)

@@ -187,6 +187,8 @@ class BoundedNoise(Signal):
             raise ModelError(f"BoundedNoise bound={bound}; expected a finite value >= 0")
         if not (period > 0.0 and math.isfinite(period)):
             raise ModelError(f"BoundedNoise period={period}; expected > 0")
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ModelError(f"BoundedNoise seed={seed!r}; expected a whole number >= 0")
         self.bound, self.seed, self.period = float(bound), int(seed), float(period)
         self._rng = np.random.default_rng(self.seed)
         self._knots = np.empty(0)
