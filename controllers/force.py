@@ -33,7 +33,8 @@ def force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, 
     """The integral sliding-mode force law, eqs. (16)-(18): the kernel of
     :class:`IntegralSlidingModeForce`.
 
-    ``ip = [switching, implicit, estimate, velocity index, configuration index]``,
+    ``ip = [switching, implicit (2: solved with other laws, as the tracker's), estimate,
+    velocity index, configuration index]``,
     ``p = [mu, lam, beta, gamma, k, d0, f_desired, s0 (NaN: none), d_desired,
     boundary_layer]``; state ``integral, t_prev, ftilde_prev`` (then, when implicit,
     ``t_last, s_prev, M_prev, xi_prev, p_hat, status``); logs ``q_des, s, xi, f_des``.
@@ -47,6 +48,13 @@ def force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, 
     ftilde = fc - fd
     s = integral_sliding_kernel(st, so, 0, t, d, dd, ftilde, mu, gamma, p[7])
     a_ref = -(lam * s + gamma * ftilde + mu * dd)
+    if ip[1] == 2:  # implicit, its switching solved with the others' (Stack, coupled)
+        a[iv] += a_ref
+        extra[iv] += fc
+        log[lo[0] + iv] = p[8]
+        log[lo[1] + iv] = s
+        log[lo[3]] = fd
+        return 0
     if ip[1] == 1:
         has_prev = sample_clock_kernel(st, so[3], t, T)
         if has_prev < 0:
@@ -182,14 +190,21 @@ class IntegralSlidingModeForce(SlidingLaw):
         """
         return 0.5 * self.k * (d - self.d0 + abs(d - self.d0))
 
-    def lower_law(self) -> LoweredLaw:
+    def lower_law(self, deferred: bool = False) -> LoweredLaw:
         """The force law's kernel (:func:`force_kernel`) and numbers.
+
+        Parameters
+        ----------
+        deferred : bool, optional
+            The implicit switching is solved with other laws' (a coupled
+            :class:`~scara_pin.controllers.Stack`).
 
         Returns
         -------
         LoweredLaw
         """
-        ip = np.array([self.switching_code, int(self.discretization == "implicit"),
+        implicit = self.discretization == "implicit"
+        ip = np.array([self.switching_code, (2 if deferred else 1) if implicit else 0,
                        int(self.disturbance_estimation), self._iv, self._iq], dtype=np.int64)
         p = np.array([self.mu[0], self.lam[0], self.beta[0], self.gamma, self.k, self.d0,
                       self.f_desired, np.nan if self.s0 is None else self.s0,

@@ -34,9 +34,11 @@ def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work
                    extra):  # pragma: no cover - compiled
     """The sliding-mode tracker, eq. (9): the kernel of :class:`SlidingModeTracker`.
 
-    ``ip = [n, switching, implicit, estimate, joints (n), configuration indices (n),
-    continuous (n)]``, ``p = [mu (n), lam (n), beta (n), boundary_layer]``; state (when
-    implicit) ``t_last, s_prev, M_prev, xi_prev, p_hat, status``; logs ``q_des, s, xi``.
+    ``ip = [n, switching, implicit (0 no, 1 yes, 2 solved with other laws: the kernel
+    then gives s, its acceleration and its log only), estimate, joints (n),
+    configuration indices (n), continuous (n)]``, ``p = [mu (n), lam (n), beta (n),
+    boundary_layer]``; state (when implicit) ``t_last, s_prev, M_prev, xi_prev, p_hat,
+    status``; logs ``q_des, s, xi``.
     """
     n = ip[0]
     sw = ip[1]
@@ -51,6 +53,10 @@ def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work
         a[j] += ref[2, i] - mu * de - lam * s[i]
         log[lo[0] + j] = ref[0, i]
     beta = p[2 * n:3 * n]
+    if ip[2] == 2:  # implicit, its switching solved with the others' (Stack, coupled)
+        for i in range(n):
+            log[lo[1] + J[i]] = s[i]
+        return 0
     if ip[2] == 1:  # implicit: the switching solved for the predicted s (module sliding)
         has_prev = sample_clock_kernel(st, so[0], t, T)
         if has_prev < 0:
@@ -186,15 +192,23 @@ class SlidingModeTracker(SlidingLaw):
         qd, vd, _ = self.trajectory(t)
         return self.mu * self.position_error(q, qd) + (v[self.sel] - vd)
 
-    def lower_law(self) -> LoweredLaw:
+    def lower_law(self, deferred: bool = False) -> LoweredLaw:
         """The tracker's kernel (:func:`tracker_kernel`) and numbers.
+
+        Parameters
+        ----------
+        deferred : bool, optional
+            The implicit switching is solved with other laws' (a coupled
+            :class:`~scara_pin.controllers.Stack`): the kernel gives its sliding
+            variable, acceleration and log, not its switching.
 
         Returns
         -------
         LoweredLaw
         """
+        implicit = self.discretization == "implicit"
         ip = np.concatenate([[self.n, self.switching_code,
-                              int(self.discretization == "implicit"),
+                              (2 if deferred else 1) if implicit else 0,
                               int(self.disturbance_estimation)], self.joint_arrays()])
         p = np.concatenate([self.mu, self.lam, self.beta, [self.boundary_layer or 0.0]])
         return LoweredLaw(self, tracker_kernel, self.joint_idx.astype(np.int64), p,

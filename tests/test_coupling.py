@@ -10,7 +10,9 @@ acceleration through ``M^-1``; the inertia the pitch sees is the Schur complemen
 ``W = ((M^-1)_JJ)^-1`` (0.0085 here, 6.3 times smaller than ``M_JJ``).  Predicting with
 ``M_JJ`` made the implicit iteration flip every sample (measured before the change:
 steady pitch error 8.7e-3 rad, control total variation 1,560 N m/s); with ``W`` it is
-smooth.
+smooth.  Two implicit laws on coupled joints (the tracker and a force law pressing the
+slide) are solved together by the Stack (``CoupledSwitching``): one set-valued problem
+over the union of their joints.
 """
 
 from __future__ import annotations
@@ -114,3 +116,88 @@ def test_check_gains_reports_the_coupling_and_the_explicit_law_bound_to_chatter(
     M = arm.mass_matrix(Q0)  # at the test's posture the pitch is 6.3 times lighter
     assert ratio >= M[1, 1] / np.linalg.inv(np.linalg.inv(M)[:2, :2])[1, 1] * 0.99
     assert checks["implicit"]["coupling (yaw,pitch)"].holds
+
+
+# ----------------------------------------------------------- two implicit laws, coupled
+def _press(arm, coupled: bool):
+    from scara_pin import UnilateralSpring
+    from scara_pin.controllers import IntegralSlidingModeForce
+
+    tracker = SlidingModeTracker(
+        arm, Trajectory.sinusoids([0.2, 0.15], omega=1.0, offset=[0.2, 0.3]),
+        joints=["yaw", "pitch"], mu=10.0, lam=20.0, beta=1.0, switching="sign",
+        discretization="implicit")
+    force = IntegralSlidingModeForce(arm, joint="slide", k=2000.0, d0=0.15, f_desired=5.0,
+                                     mu=60.0, lam=30.0, beta=2.0, gamma=5.0,
+                                     discretization="implicit")
+    law = Stack([tracker, force])
+    assert law.coupled is not None  # the pitch and the slide are coupled: solved together
+    if not coupled:
+        law.coupled = None  # the laws one after the other, each with its own W (the before)
+    plant = Plant(arm, CoulombFriction(alpha=[0.2, 0.3, 0.1]),
+                  contacts=[UnilateralSpring("slide", 2000.0, 0.15)])
+    return {e: simulate(plant, law, Q0, np.zeros(3), 8.0, dt=1e-3, engine=e, check_dt=False)
+            for e in ("reference", "compiled")}
+
+
+def _steady(r):
+    steady = r.t >= 4.0
+    err = np.abs(r.q[steady, :2] - r["q_des"][steady, :2]).max()
+    force = np.abs(r.contact_force[steady, 0] - 5.0).max()
+    tv = np.abs(np.diff(r.tau[steady], axis=0)).sum(axis=0) / 4.0
+    return err, force, tv
+
+
+@pytest.fixture(scope="module")
+def press(arm):
+    return _press(arm, coupled=True), _press(arm, coupled=False)
+
+
+@pytest.mark.parametrize("engine", ["reference", "compiled"])
+def test_a_tracker_and_a_force_law_on_coupled_joints_are_solved_together(press, engine):
+    together, apart = press
+    err, force, tv = _steady(together[engine])
+    assert err <= 1e-4, err
+    assert force <= 0.01, force  # N
+    assert np.all(tv <= 10.0), tv
+    # the same gains solved one after the other chatter (measured: 1,200 and 5,000)
+    assert np.max(_steady(apart[engine])[2]) > 100.0 * np.max(tv)
+
+
+def test_both_engines_agree_on_the_coupled_press(press):
+    together, _ = press
+    np.testing.assert_allclose(together["compiled"].q, together["reference"].q, rtol=0,
+                               atol=1e-8)
+    np.testing.assert_allclose(together["compiled"].contact_force,
+                               together["reference"].contact_force, rtol=0, atol=1e-5)
+
+
+def test_the_paper_stack_is_not_grouped():
+    """The SCARA's d1 is decoupled at every configuration: the paper's laws keep their own
+    solves (and its results, bit for bit)."""
+    from scara_pin.app.build import build
+    from scara_pin.app.scenario import load_scenario
+
+    scenario, base = load_scenario("paper", ["controller.laws.0.switching=sign"])
+    assert build(scenario, base).controller.coupled is None
+
+
+def test_the_coupled_kernel_agrees_sample_by_sample(arm):
+    from scara_pin.controllers import IntegralSlidingModeForce
+
+    tracker = SlidingModeTracker(
+        arm, Trajectory.sinusoids([0.2, 0.15], omega=1.0, offset=[0.2, 0.3]),
+        joints=["yaw", "pitch"], mu=10.0, lam=20.0, beta=1.0, switching="sign",
+        discretization="implicit")
+    force = IntegralSlidingModeForce(arm, joint="slide", k=2000.0, d0=0.15, f_desired=5.0,
+                                     mu=60.0, lam=30.0, beta=2.0, gamma=5.0,
+                                     discretization="implicit")
+    law = Stack([tracker, force])
+    ref, comp = law.start(1e-3), law.start(1e-3, engine="compiled")
+    rng = np.random.default_rng(5)
+    for k in range(6):
+        q = Q0 + rng.uniform(-0.1, 0.1, 3)
+        v = rng.normal(0.0, 0.2, 3)
+        a, b = ref(k * 1e-3, q, v), comp(k * 1e-3, q, v)
+        assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, np.max(np.abs(a)))
+        np.testing.assert_allclose(ref.log["xi"], comp.log["xi"], rtol=0, atol=1e-12)

@@ -257,9 +257,13 @@ def test_sliding_conditions_on_a_continuous_arm(arm):
     law = _tracker(arm, ["j1", "j2"], [3.5, 0.2], beta=50.0)
     bounds = {"disturbance": 0.1, "friction": 0.1}
     report = check_sliding_conditions(arm, law, bounds)
-    # M(q) of the tracked joints at the desired positions: the hand-made configuration
+    # what the tracked joints see at the desired positions (the hand-made configuration):
+    # (M^-1)_JJ, their block of the inverse, since j3 is coupled to them (issue 19: the
+    # law's switching reaches j1, j2 through M^-1; inv(M_JJ) would hold if j3 were not)
     q = arm.configuration([3.5, 0.2, 0.0])
-    eig = np.linalg.eigvalsh(np.linalg.inv(arm.mass_matrix(q)[:2, :2]))
+    M = arm.mass_matrix(q)
+    assert np.any(M[:2, 2] != 0.0)
+    eig = np.linalg.eigvalsh(np.linalg.inv(M)[:2, :2])
     margin = eig[0] * 50.0 - eig[-1] * 0.4
     assert margin > 0
     assert report.checks[0].margin == pytest.approx(margin, rel=1e-12)
