@@ -13,14 +13,152 @@ from scara_pin.engines.reference import ReferenceController
 from scara_pin.engines.registry import law_kernel
 from scara_pin.errors import ModelError
 from scara_pin.jit import jit
-from scara_pin.solvers.setvalued import implicit_switch_kernel
+from scara_pin.solvers.setvalued import implicit_switch_kernel, norm_kernel, sgn_kernel
 
 from .base import JointLaw
 from .force import IntegralSlidingModeForce
-from .sliding import SWITCH_SIGN, sample_clock_kernel, seen_inertia_kernel
+from .sliding import SWITCH_UNIT, sample_clock_kernel, seen_inertia_kernel
 from .tracker import SlidingModeTracker
 
 __all__ = ["CoupledSwitching", "Stack", "coupled_switch_kernel"]
+
+
+@jit
+def _one_unit_block(W, r, c, lo, hi, x, xi):  # pragma: no cover - compiled
+    """``W x + c o xi = r`` with one unit-vector block ``[lo, hi)`` and every other entry
+    a one-dimensional sign, solved exactly: each other entry is either at rest
+    (``x_k = 0``, ``|xi_k| <= 1``) or moving (``xi_k = +-1``); for each of the ``3^m``
+    cases the block is solved on the Schur complement (:func:`norm_kernel`) and the case
+    that is consistent is the solution (it is unique: the problem is strongly monotone).
+    Returns 0, or -1 when no case is (a solve that did not converge)."""
+    n = x.shape[0]
+    others = np.empty(n - (hi - lo), dtype=np.int64)
+    j = 0
+    for i in range(n):
+        if i < lo or i >= hi:
+            others[j] = i
+            j += 1
+    m = others.shape[0]
+    nb = hi - lo
+    state = np.zeros(m, dtype=np.int64)  # 0 at rest, 1 moving up, 2 moving down
+    for _case in range(3**m):
+        moving = 0
+        for k in range(m):
+            if state[k] != 0:
+                moving += 1
+        mv = np.empty(moving, dtype=np.int64)
+        sig = np.empty(moving)
+        j = 0
+        for k in range(m):
+            if state[k] != 0:
+                mv[j] = others[k]
+                sig[j] = 1.0 if state[k] == 1 else -1.0
+                j += 1
+        # the moving entries eliminated: x_mv = W_mm^-1 (r_m - c_m sig - W_mb x_b)
+        A = np.empty((nb, nb))
+        rhs = np.empty(nb)
+        for i in range(nb):
+            rhs[i] = r[lo + i]
+            for k in range(nb):
+                A[i, k] = W[lo + i, lo + k]
+        if moving > 0:
+            Wmm = np.empty((moving, moving))
+            Wmb = np.empty((moving, nb))
+            rm = np.empty(moving)
+            for a_ in range(moving):
+                rm[a_] = r[mv[a_]] - c[mv[a_]] * sig[a_]
+                for b_ in range(moving):
+                    Wmm[a_, b_] = W[mv[a_], mv[b_]]
+                for k in range(nb):
+                    Wmb[a_, k] = W[mv[a_], lo + k]
+            X = np.linalg.solve(Wmm, Wmb)  # W_mm^-1 W_mb
+            y = np.linalg.solve(Wmm, rm)
+            for i in range(nb):
+                for a_ in range(moving):
+                    rhs[i] -= W[lo + i, mv[a_]] * y[a_]
+                    for k in range(nb):
+                        A[i, k] -= W[lo + i, mv[a_]] * X[a_, k]
+        xb = np.empty(nb)
+        xib = np.empty(nb)
+        ok = norm_kernel(np.ascontiguousarray(0.5 * (A + A.T)), rhs, c[lo:hi].copy(), xb,
+                         xib, 1e-14, 100) >= 0
+        if ok:
+            for i in range(n):
+                x[i] = 0.0
+            for i in range(nb):
+                x[lo + i] = xb[i]
+                xi[lo + i] = xib[i]
+            if moving > 0:
+                xm = y - X @ xb
+                for a_ in range(moving):
+                    x[mv[a_]] = xm[a_]
+                    xi[mv[a_]] = sig[a_]
+                    if sig[a_] * xm[a_] < 0.0:
+                        ok = False
+            for k in range(m):  # the entries at rest: their multiplier within [-1, 1]
+                if state[k] == 0:
+                    i = others[k]
+                    acc = r[i]
+                    for jj in range(n):
+                        acc -= W[i, jj] * x[jj]
+                    xi[i] = acc / c[i]
+                    if abs(xi[i]) > 1.0 + 1e-12:
+                        ok = False
+                    xi[i] = min(1.0, max(-1.0, xi[i]))
+        if ok:
+            return 0
+        k = 0  # the next case
+        while k < m:
+            state[k] += 1
+            if state[k] < 3:
+                break
+            state[k] = 0
+            k += 1
+    return -1
+
+
+@jit
+def _blocks_gauss_seidel(W, r, c, starts, unit, status, x, xi):  # pragma: no cover
+    """``W x + c o xi = r`` with ``xi`` in each block's set (the unit vector of the block,
+    or componentwise sign), by exact block solves in turn until ``x`` stops changing
+    (block coordinate descent on a strongly convex problem).  Returns the sweeps used, or
+    -1 without convergence."""
+    n = x.shape[0]
+    nb = starts.shape[0] - 1
+    for sweep in range(2000):
+        change = 0.0
+        size = 0.0
+        for bi in range(nb):
+            lo, hi = starts[bi], starts[bi + 1]
+            m = hi - lo
+            Wbb = np.empty((m, m))
+            rhs = np.empty(m)
+            cb = np.empty(m)
+            for i in range(m):
+                acc = r[lo + i]
+                for j in range(n):
+                    if j < lo or j >= hi:
+                        acc -= W[lo + i, j] * x[j]
+                rhs[i] = acc
+                cb[i] = c[lo + i]
+                for k in range(m):
+                    Wbb[i, k] = W[lo + i, lo + k]
+            xb = np.empty(m)
+            xib = np.empty(m)
+            if unit[bi]:
+                code = norm_kernel(Wbb, rhs, cb, xb, xib, 1e-14, 100)
+            else:
+                code = sgn_kernel(Wbb, rhs, cb, status[lo:hi], xb, xib, 10 * m + 20)
+            if code < 0:
+                return -1
+            for i in range(m):
+                change = max(change, abs(xb[i] - x[lo + i]))
+                size = max(size, abs(xb[i]))
+                x[lo + i] = xb[i]
+                xi[lo + i] = xib[i]
+        if sweep > 0 and change <= 1e-13 * (1.0 + size):
+            return sweep + 1
+    return -1
 
 
 @law_kernel
@@ -36,16 +174,24 @@ def coupled_switch_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, l
     whole controller, ``W_U = ((M^-1)_UU)^-1``,
 
     .. math::  W_U s^+ + T B \xi = W_U (I - T \Lambda) s + T \hat p, \qquad
-               \xi \in \mathrm{Sgn}(s^+),
+               \xi \in \Xi_1(s^+_1) \times \dots \times \Xi_m(s^+_m),
 
-    exactly (:func:`scara_pin.solvers.setvalued.implicit_switch_kernel`), with the
-    one-sample estimate ``p_hat`` on ``U``: neither law's prediction ignores the other's
-    switching torque of the same sample.  ``ip = [n, estimate, U (n)]``,
-    ``p = [beta (n), lam (n)]``; state ``t_last, s_prev, M_prev, xi_prev, p_hat, status``
-    on ``U``; logs ``s`` (read), ``xi`` (written).
+    each law's block keeping its own set (the sign componentwise, or the unit vector of
+    the block), with the one-sample estimate ``p_hat`` on ``U``: neither law's prediction
+    ignores the other's switching torque of the same sample.  All signs: one exact solve
+    (:func:`scara_pin.solvers.setvalued.implicit_switch_kernel`); one unit-vector block
+    with one-dimensional signs (a tracker and force laws): exact, by cases
+    (:func:`_one_unit_block`); otherwise exact block solves in turn until the solution
+    stops changing.
+    ``ip = [n, estimate, blocks, U (n), block starts (blocks + 1), unit (blocks)]``,
+    ``p = [beta (n), lam (n)]``; state ``t_last, s_prev, M_prev, xi_prev, p_hat,
+    status`` on ``U``; logs ``s`` (read), ``xi`` (written).
     """
     n = ip[0]
-    U = ip[2:2 + n]
+    nb = ip[2]
+    U = ip[3:3 + n]
+    starts = ip[3 + n:4 + n + nb]
+    unit = ip[4 + n + nb:4 + n + 2 * nb]
     nv = v.shape[0]
     s = work[0, :n]
     xi = work[1, :n]
@@ -61,15 +207,50 @@ def coupled_switch_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, l
         for i in range(n):
             for k in range(n):
                 W[i, k] = M[U[i], U[k]]
+    Wc = np.ascontiguousarray(W)
     s_prev = st[so[1]:so[1] + n]
     M_prev = st[so[2]:so[2] + n * n].reshape((n, n))
     xi_prev = st[so[3]:so[3] + n]
+    p_hat = st[so[4]:so[4] + n]
+    status = st[so[5]:so[5] + n]
     Mb = work[8:8 + n, :n]
     beta = p[:n]
-    if implicit_switch_kernel(np.ascontiguousarray(W), np.arange(n), s, s_prev, M_prev,
-                              xi_prev, om, beta, T, ip[1] == 1 and has_prev == 1, False,
-                              st[so[5]:so[5] + n], st[so[4]:so[4] + n], Mb, xi) < 0:
-        return -1
+    use = ip[1] == 1 and has_prev == 1
+    any_unit = False
+    for bi in range(nb):
+        any_unit = any_unit or unit[bi] == 1
+    if not any_unit:
+        if implicit_switch_kernel(Wc, np.arange(n), s, s_prev, M_prev, xi_prev, om, beta, T,
+                                  use, False, status, p_hat, Mb, xi) < 0:
+            return -1
+    else:
+        if use:  # the last sample's residual, as implicit_switch_kernel's
+            for i in range(n):
+                acc = 0.0
+                for j in range(n):
+                    acc += M_prev[i, j] * (s[j] - om[j] * s_prev[j])
+                p_hat[i] = acc / T + beta[i] * xi_prev[i]
+        r = np.empty(n)
+        c = np.empty(n)
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += Wc[i, j] * om[j] * s[j]
+            r[i] = acc + T * p_hat[i]
+            c[i] = T * beta[i]
+        x = np.zeros(n)
+        lone = -1  # the unit-vector block, when it is the only block of size > 1
+        for bi in range(nb):
+            if starts[bi + 1] - starts[bi] > 1:
+                lone = bi if (lone == -1 and unit[bi] == 1) else -2
+        if lone >= 0 and n - (starts[lone + 1] - starts[lone]) <= 4:
+            if _one_unit_block(Wc, r, c, starts[lone], starts[lone + 1], x, xi) < 0:
+                return -1
+        elif _blocks_gauss_seidel(Wc, r, c, starts, unit == 1, status, x, xi) < 0:
+            return -1
+        for i in range(n):
+            for k in range(n):
+                Mb[i, k] = Wc[i, k]
     for i in range(n):
         s_prev[i] = s[i]
         xi_prev[i] = xi[i]
@@ -101,8 +282,7 @@ class CoupledSwitching(Law):
     """The implicit switching of a Stack's coupled sliding-mode laws, solved together.
 
     Made by :class:`Stack` when two or more of its laws are implicit sliding-mode laws
-    with componentwise sign switching (the tracker with ``switching="sign"``, the integral
-    force law) on inertially coupled joints; its kernel is
+    (trackers, integral force laws) on inertially coupled joints; its kernel is
     :func:`coupled_switch_kernel`.
 
     Parameters
@@ -152,7 +332,11 @@ class CoupledSwitching(Law):
         LoweredLaw
         """
         n = len(self.joint_idx)
-        ip = np.concatenate([[n, int(self.estimate)], self.joint_idx]).astype(np.int64)
+        sizes = [law.n for law in self.laws]
+        starts = np.concatenate([[0], np.cumsum(sizes)])
+        unit = [int(law.switching_code == SWITCH_UNIT and law.n > 1) for law in self.laws]
+        ip = np.concatenate([[n, int(self.estimate), len(self.laws)], self.joint_idx, starts,
+                             unit]).astype(np.int64)
         return LoweredLaw(self, coupled_switch_kernel, self.joint_idx,
                           np.concatenate([self.beta, self.lam]), ip, needs_mass=True)
 
@@ -239,10 +423,8 @@ class Stack(Law):
         self.log_shapes = shapes
         # implicit sign-switching laws on coupled joints: their switching solved together
         grouped = [c for c in controllers
-                   if getattr(c, "discretization", None) == "implicit" and (
-                       isinstance(c, IntegralSlidingModeForce) or (
-                           isinstance(c, SlidingModeTracker)
-                           and c.switching_code == SWITCH_SIGN))]
+                   if getattr(c, "discretization", None) == "implicit"
+                   and isinstance(c, IntegralSlidingModeForce | SlidingModeTracker)]
         self.coupled = (CoupledSwitching(grouped) if len(grouped) >= 2 and _coupled(
             model, [c.joint_idx for c in grouped]) else None)
 

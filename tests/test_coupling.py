@@ -119,13 +119,13 @@ def test_check_gains_reports_the_coupling_and_the_explicit_law_bound_to_chatter(
 
 
 # ----------------------------------------------------------- two implicit laws, coupled
-def _press(arm, coupled: bool):
+def _press(arm, coupled: bool, switching: str = "sign"):
     from scara_pin import UnilateralSpring
     from scara_pin.controllers import IntegralSlidingModeForce
 
     tracker = SlidingModeTracker(
         arm, Trajectory.sinusoids([0.2, 0.15], omega=1.0, offset=[0.2, 0.3]),
-        joints=["yaw", "pitch"], mu=10.0, lam=20.0, beta=1.0, switching="sign",
+        joints=["yaw", "pitch"], mu=10.0, lam=20.0, beta=1.0, switching=switching,
         discretization="implicit")
     force = IntegralSlidingModeForce(arm, joint="slide", k=2000.0, d0=0.15, f_desired=5.0,
                                      mu=60.0, lam=30.0, beta=2.0, gamma=5.0,
@@ -157,6 +157,8 @@ def press(arm):
 def test_a_tracker_and_a_force_law_on_coupled_joints_are_solved_together(press, engine):
     together, apart = press
     err, force, tv = _steady(together[engine])
+    r = together[engine]
+    assert np.all(r.contact_force[r.t >= 4.0, 0] > 0.0)  # the contact is kept
     assert err <= 1e-4, err
     assert force <= 0.01, force  # N
     assert np.all(tv <= 10.0), tv
@@ -201,3 +203,14 @@ def test_the_coupled_kernel_agrees_sample_by_sample(arm):
         a, b = ref(k * 1e-3, q, v), comp(k * 1e-3, q, v)
         assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, np.max(np.abs(a)))
         np.testing.assert_allclose(ref.log["xi"], comp.log["xi"], rtol=0, atol=1e-12)
+
+
+def test_a_unit_vector_tracker_and_a_force_law_are_solved_together(arm):
+    """The tracker's unit-vector block with the force law's sign: solved exactly by cases
+    (the force law at rest or moving either way)."""
+    runs = _press(arm, coupled=True, switching="unit_vector")
+    for engine, r in runs.items():
+        err, force, tv = _steady(r)
+        assert err <= 1e-4 and force <= 0.01 and np.all(tv <= 10.0), (engine, err, force, tv)
+        assert np.all(r.contact_force[r.t >= 4.0, 0] > 0.0)  # the contact is kept
+    np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, rtol=0, atol=1e-8)

@@ -31,6 +31,7 @@ __all__ = [
     "implicit_switch",
     "implicit_switch_kernel",
     "norm_kernel",
+    "sgn_kernel",
     "sgn_pivot",
     "sgn_pivot_ws",
     "solve_norm",
@@ -117,7 +118,12 @@ def solve_sgn(
 
 
 @jit
-def _sgn_kernel(M, b, c, status, x, xi, max_iter):  # pragma: no cover - compiled
+def sgn_kernel(M, b, c, status, x, xi, max_iter):  # pragma: no cover - compiled
+    """``M x + c o xi = b``, ``xi in Sgn(x)`` componentwise, solved exactly (a kernel).
+
+    ``status`` is the warm start of the pivoting (updated); returns the pivots used, or
+    a negative number without convergence.
+    """
     Minv = np.linalg.inv(M)
     n = b.shape[0]
     u = Minv @ b
@@ -609,7 +615,7 @@ def implicit_switch_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, 
         c[i] = T * beta[i]
     if unit:
         return norm_kernel(M, b, c, x, xi, 1e-14, 100)
-    return _sgn_kernel(M, b, c, status, x, xi, 10 * n + 20)
+    return sgn_kernel(M, b, c, status, x, xi, 10 * n + 20)
 
 
 @jit
