@@ -26,7 +26,6 @@ from .sliding import (
     integral_sliding_kernel,
     joint_error_kernel,
     sample_clock_kernel,
-    start_clock,
 )
 from .task import (
     FRAME_JACOBIANS,
@@ -38,6 +37,7 @@ from .task import (
     law_period,
     normal_rows,
     singular_error,
+    start_task_state,
 )
 from .task_path import TaskPath
 
@@ -375,11 +375,7 @@ class HybridForceMotion(JointLaw):
         -------
         LawState
         """
-        state = super().initial_state(period)
-        state["integral"][()] = np.nan
-        if self.discretization == "implicit":
-            start_clock(state, self)
-        return state
+        return start_task_state(super().initial_state(period), self)
 
     def lower_law(self) -> LoweredLaw:
         """The law's kernel (:func:`hybrid_kernel`), numbers and frame point.

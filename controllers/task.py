@@ -74,15 +74,14 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.control import LawState
 from scara_pin.errors import ModelError, ScaraPinError
 from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 from scara_pin.model.frames import ContactPlane, frame_id, offset_vector
 
 from .base import gains
-from .sliding import (
-    DISCRETIZATIONS,
-)
+from .sliding import DISCRETIZATIONS, start_clock
 
 __all__ = [
     "FRAME_JACOBIANS",
@@ -95,6 +94,7 @@ __all__ = [
     "law_period",
     "normal_rows",
     "singular_error",
+    "start_task_state",
 ]
 
 #: Which rotations a hybrid law holds: all three, only the one about the plane's normal
@@ -254,6 +254,27 @@ class PlaneContact:
         return {"frame": self.frame, "offset": self.offset.tolist(),
                 "plane_point": self.plane.point.tolist(),
                 "normal": self.plane.normal.tolist(), "k": self.k}
+
+
+def start_task_state(state: LawState, law: Any) -> LawState:
+    """A task-space law's run starts: the force integral not started (NaN) and, when
+    implicit, no previous sample.
+
+    Parameters
+    ----------
+    state : LawState
+        The law's fresh state.
+    law : TaskSpaceForce or HybridForceMotion
+
+    Returns
+    -------
+    LawState
+        ``state``.
+    """
+    state["integral"][()] = np.nan
+    if law.discretization == "implicit":
+        start_clock(state, law)
+    return state
 
 
 def singular_error(t: float, frame: str, q: np.ndarray, what: str) -> TaskSingularityError:

@@ -25,7 +25,6 @@ from .sliding import (
     integral_sliding_kernel,
     sample_clock_kernel,
     seen_inertia_kernel,
-    start_clock,
 )
 from .task import (
     RANK_TOLERANCE,
@@ -35,6 +34,7 @@ from .task import (
     law_period,
     normal_rows,
     singular_error,
+    start_task_state,
 )
 
 __all__ = ["TaskSpaceForce", "task_force_kernel"]
@@ -220,11 +220,7 @@ class TaskSpaceForce(JointLaw):
         -------
         LawState
         """
-        state = super().initial_state(period)
-        state["integral"][()] = np.nan
-        if self.discretization == "implicit":
-            start_clock(state, self)
-        return state
+        return start_task_state(super().initial_state(period), self)
 
     def lower_law(self) -> LoweredLaw:
         """The law's kernel (:func:`task_force_kernel`), numbers and frame point.
