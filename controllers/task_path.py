@@ -17,7 +17,7 @@ import numpy as np
 from scara_pin.control import LoweredReference
 from scara_pin.engines.registry import reference_kernel
 from scara_pin.errors import ModelError
-from scara_pin.jit import inline_jit
+from scara_pin.jit import current, inline_jit
 from scara_pin.model.frames import ContactPlane
 
 __all__ = ["TaskPath", "circle_kernel", "fixed_kernel", "line_kernel"]
@@ -220,7 +220,7 @@ class TaskPath:
         tuple of numpy.ndarray
         """
         out = np.empty((3, 3))
-        self._lowered.kernel(float(t), self._lowered.data, 3, out)
+        current(self._lowered.kernel)(float(t), self._lowered.data, 3, out)
         return out[0], out[1], out[2]
 
     def lower(self) -> LoweredReference:

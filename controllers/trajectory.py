@@ -10,7 +10,7 @@ import numpy as np
 
 from scara_pin.control import LoweredReference
 from scara_pin.engines.registry import reference_kernel
-from scara_pin.jit import inline_jit
+from scara_pin.jit import current, inline_jit
 
 __all__ = ["Trajectory", "constant_kernel", "cubic_spline_kernel", "sinusoids_kernel"]
 
@@ -82,7 +82,7 @@ def _kernel_trajectory(cls: type, kernel: Any, data: np.ndarray, n: int,
 
     def evaluate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         out = np.empty((3, n))
-        kernel(float(t), data, n, out)
+        current(kernel)(float(t), data, n, out)
         return out[0], out[1], out[2]
 
     traj = cls(lambda t: evaluate(t)[0], lambda t: evaluate(t)[1],

@@ -17,8 +17,8 @@ import importlib.abc as _abc
 import importlib.util as _util
 import sys as _sys
 from pathlib import Path as _Path
+from typing import TYPE_CHECKING as _TYPE_CHECKING
 
-from scara_pin.control import Controller, Law, LawSession, LawState
 from scara_pin.errors import (
     MetadataError,
     ModelError,
@@ -32,21 +32,28 @@ from scara_pin.errors import (
     StepSizeError,
     URDFError,
 )
-from scara_pin.model import STANDARD_GRAVITY, RobotModel
-from scara_pin.model.robots import example_robot_data_dir, example_robot_names, scara_urdf_path
-from scara_pin.plant import (
-    BoundedNoise,
-    Constant,
-    CoulombFriction,
-    FrameContact,
-    Plant,
-    Signal,
-    Sinusoid,
-    UnilateralSpring,
-)
-from scara_pin.results import RobotInfo, RunMetadata, SimResult
-from scara_pin.simulate import ZeroController, control_ratio, simulate
-from scara_pin.solvers.setvalued import solve_norm, solve_sgn, solve_sgn_1d
+
+if _TYPE_CHECKING:  # the names below are imported on first use (see __getattr__)
+    from scara_pin.control import Controller, Law, LawSession, LawState
+    from scara_pin.model import STANDARD_GRAVITY, RobotModel
+    from scara_pin.model.robots import (
+        example_robot_data_dir,
+        example_robot_names,
+        scara_urdf_path,
+    )
+    from scara_pin.plant import (
+        BoundedNoise,
+        Constant,
+        CoulombFriction,
+        FrameContact,
+        Plant,
+        Signal,
+        Sinusoid,
+        UnilateralSpring,
+    )
+    from scara_pin.results import RobotInfo, RunMetadata, SimResult
+    from scara_pin.simulate import ZeroController, control_ratio, simulate
+    from scara_pin.solvers.setvalued import solve_norm, solve_sgn, solve_sgn_1d
 
 __version__ = "0.1.0"
 
@@ -90,6 +97,57 @@ __all__ = [
     "solve_sgn",
     "solve_sgn_1d",
 ]
+
+
+# Where each public name lives: importing ``scara_pin`` (or ``scara_pin.errors``, or the
+# command line for ``--version``) loads none of numpy, Pinocchio or numba; a name is
+# imported from its module the first time it is used.
+_LAZY = {
+    **dict.fromkeys(("Controller", "Law", "LawSession", "LawState"), "scara_pin.control"),
+    **dict.fromkeys(("STANDARD_GRAVITY", "RobotModel"), "scara_pin.model"),
+    **dict.fromkeys(("example_robot_data_dir", "example_robot_names", "scara_urdf_path"),
+                    "scara_pin.model.robots"),
+    **dict.fromkeys(("BoundedNoise", "Constant", "CoulombFriction", "FrameContact", "Plant",
+                     "Signal", "Sinusoid", "UnilateralSpring"), "scara_pin.plant"),
+    **dict.fromkeys(("RobotInfo", "RunMetadata", "SimResult"), "scara_pin.results"),
+    **dict.fromkeys(("ZeroController", "control_ratio", "simulate"), "scara_pin.simulate"),
+    **dict.fromkeys(("solve_norm", "solve_sgn", "solve_sgn_1d"),
+                    "scara_pin.solvers.setvalued"),
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # once: later look-ups do not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(_sys.modules[__name__].__class__):
+    """This package's module type: ``scara_pin.simulate`` stays the function.
+
+    The function :func:`simulate` and the module that defines it share a name.  When the
+    module is first imported (by whoever imports it first), the import system sets the
+    package's attribute to the module; the function is kept there instead, as when the
+    package imported everything up front.  ``sys.modules["scara_pin.simulate"]`` and
+    ``from scara_pin.simulate import ...`` are the module, as always.
+    """
+
+    def __setattr__(self, name: str, value) -> None:
+        if name == "simulate" and isinstance(value, type(_sys)):
+            value = value.simulate
+        super().__setattr__(name, value)
+
+
+_sys.modules[__name__].__class__ = _Package
 
 
 class _SourceTreeFinder(_abc.MetaPathFinder):

@@ -1,16 +1,28 @@
 """Compiled kernels: numba's ``njit`` when numba is there, plain Python otherwise.
 
-The kernels of the set-valued solver, the friction step and the trajectories are
+The kernels of the laws, the set-valued solver, the friction step and the signals are
 compiled on first use and cached on disk (numba's ``cache=True``), so only the first run
-after an install pays the compilation (a few seconds).
+after an install pays the compilation (tens of seconds for a whole closed loop).
+
+A kernel can also run *interpreted*: :func:`interpreted` gives the Python function a
+kernel was compiled from, calling the Python functions of the kernels it calls in turn,
+so that nothing is compiled.  Inside :func:`interpreting` (the ``"interpreted"``
+engine, which a first run uses while its compiled loop is built), the call sites that run
+kernels from Python (the reference engine, the plant, the signals) call them through
+:func:`current`, which returns the interpreted function there and the compiled one
+elsewhere.  Both are the same source, executed in IEEE double precision with no
+reassociation (numba's default, no ``fastmath``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TypeVar
+import contextlib
+import threading
+import types
+from collections.abc import Callable, Iterator
+from typing import Any, TypeVar
 
-__all__ = ["inline_jit", "jit"]
+__all__ = ["current", "inline_jit", "interpreted", "interpreting", "jit"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -53,3 +65,88 @@ def inline_jit(fn: F) -> F:
     callable
     """
     return fn if _inline_njit is None else _inline_njit(fn)
+
+
+_INTERPRETED: dict[int, Callable] = {}
+_INTERPRETED_LOCK = threading.Lock()
+_MODE = threading.local()
+
+
+def interpreted(fn: F) -> F:
+    """The Python function that the compiled kernel ``fn`` is compiled from, interpreted.
+
+    The compiled functions it calls by their global names are replaced by their own
+    interpreted functions (recursively), so calling the result compiles nothing.  The
+    same Python function is returned for the same kernel.  A function that is not
+    compiled is returned as it is.
+
+    Parameters
+    ----------
+    fn : callable
+        A function decorated with :func:`jit` or :func:`inline_jit`.
+
+    Returns
+    -------
+    callable
+        Takes the same arguments and returns the same values as ``fn``.
+    """
+    py = getattr(fn, "py_func", None)
+    if py is None:
+        return fn
+    with _INTERPRETED_LOCK:
+        return _interpreted_locked(fn, py)
+
+
+def _interpreted_locked(fn: Any, py: Any) -> Any:
+    got = _INTERPRETED.get(id(fn))
+    if got is not None:
+        return got
+    glob: dict[str, Any] = {}
+    clone = types.FunctionType(py.__code__, glob, py.__name__, py.__defaults__,
+                               py.__closure__)
+    clone.__kwdefaults__ = py.__kwdefaults__
+    clone.__doc__, clone.__module__, clone.__qualname__ = py.__doc__, py.__module__, \
+        py.__qualname__
+    _INTERPRETED[id(fn)] = clone  # before the globals: kernels that call each other
+    _KEEP.append(fn)  # the id stays this kernel's
+    for name, value in py.__globals__.items():
+        inner = getattr(value, "py_func", None)
+        if inner is not None and hasattr(value, "overloads"):
+            glob[name] = _interpreted_locked(value, inner)
+        else:
+            glob[name] = value
+    return clone
+
+
+_KEEP: list[Any] = []
+
+
+@contextlib.contextmanager
+def interpreting() -> Iterator[None]:
+    """Within this context, in this thread, :func:`current` gives interpreted kernels.
+
+    Yields
+    ------
+    None
+    """
+    before = getattr(_MODE, "on", False)
+    _MODE.on = True
+    try:
+        yield
+    finally:
+        _MODE.on = before
+
+
+def current(fn: F) -> F:
+    """``fn`` as it runs here: :func:`interpreted` inside :func:`interpreting`, else ``fn``.
+
+    Parameters
+    ----------
+    fn : callable
+        A compiled kernel.
+
+    Returns
+    -------
+    callable
+    """
+    return interpreted(fn) if getattr(_MODE, "on", False) else fn

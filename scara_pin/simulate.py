@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -22,6 +23,8 @@ from scara_pin.engines.compiled import (
 )
 from scara_pin.engines.compiled_model import compile_model
 from scara_pin.engines.reference import log_offsets
+from scara_pin.engines.registry import cache_dir
+from scara_pin.engines.warm import compile_in_background, loop_ready
 from scara_pin.errors import (
     ResourceError,
     ScaraPinError,
@@ -30,6 +33,7 @@ from scara_pin.errors import (
     SolverError,
     StepSizeError,
 )
+from scara_pin.jit import interpreting
 from scara_pin.plant import Plant
 from scara_pin.results import RobotInfo, RunMetadata, SimResult
 from scara_pin.run_checks import check_declarations, check_law_model, initial_vectors
@@ -126,6 +130,8 @@ def simulate(
     record_every: int = 1,
     memory_limit: float | None = None,
     engine: str = "reference",
+    compile: str = "now",
+    notify: Callable[[str], None] | None = None,
 ) -> SimResult:
     """Simulate ``plant`` under ``controller`` from ``(q0, v0)`` until ``t_final``.
 
@@ -174,7 +180,19 @@ def simulate(
         progress bar are not available there), or compiled where the plant and the
         controller are supported and the reference otherwise.  The result's
         ``metadata.engine`` says which ran, and ``metadata.engine_reason`` why ``"auto"``
-        fell back to the reference.
+        fell back to the reference.  ``"interpreted"`` is the reference engine with the
+        laws', the plant's and the signals' kernels run as Python
+        (:func:`scara_pin.jit.interpreted`): nothing is compiled, at about four times
+        the reference's time per step.
+    compile : {"now", "background"}, optional
+        What ``engine="auto"`` does when this run's compiled loop is not built yet (not
+        in the on-disk cache, :func:`scara_pin.engines.warm.loop_ready`): compile it now
+        (default; a few tens of seconds, once), or run ``"interpreted"`` now and compile
+        the loop in a background process for the runs that follow
+        (:func:`scara_pin.engines.warm.compile_in_background`; what ``scara-pin run``
+        does).  ``engine="compiled"`` always compiles now.
+    notify : callable, optional
+        Called with one line when a compilation starts, now or in the background.
 
     Returns
     -------
@@ -240,124 +258,143 @@ def simulate(
         )
     if engine not in ENGINES:
         raise ScaraPinError(f"engine={engine!r}; expected one of {list(ENGINES)}")
-    if engine != "reference":
+    if compile not in ("now", "background"):
+        raise ScaraPinError(f"compile={compile!r}; expected 'now' or 'background'")
+    reason = not_built = None
+    if engine in ("auto", "compiled"):
         reason = ("a callback is called every step" if callback is not None
                   else compiled_support(plant, controller))
         if reason is None:
-            return _simulate_compiled(plant, controller, q, v, t0, t_final, dt, period,
-                                      ratio, n_steps, every, N, lo_far, hi_far)
-        if engine == "compiled":
+            done = _simulate_compiled(plant, controller, q, v, t0, t_final, dt, period,
+                                      ratio, n_steps, every, N, lo_far, hi_far,
+                                      background=engine == "auto" and compile == "background",
+                                      notify=notify)
+            if isinstance(done, SimResult):
+                return done
+            reason = not_built = done
+        elif engine == "compiled":
             raise EngineUnsupported(f"engine='compiled' cannot run this: {reason}")
-    fallback = reason if engine == "auto" else None  # recorded as metadata.engine_reason
-    T_REC = np.empty(N)
-    Q = np.empty((N, nq))
-    V = np.empty((N, nv))
-    TAU = np.empty((N, nv))
-    FC = np.zeros((N, nc))
-    FR = np.empty((N, nv))
-    W = np.empty((N, nv))
-    logs = {name: np.full((N, *np.shape(buf)), np.nan) for name, buf in row.items()}
-    log_items = [(arr, row[name]) for name, arr in logs.items()]
-    if law is not None:
-        # this run's memory and log rows, declared by the law (scara_pin.control)
-        state = law.initial_state(period)
-        output = law.output
+    interpret = engine == "interpreted" or not_built is not None
+    label = "interpreted" if interpret else "reference"
+    with interpreting() if interpret else contextlib.nullcontext():
+        fallback = reason if engine == "auto" else None  # recorded as metadata.engine_reason
+        T_REC = np.empty(N)
+        Q = np.empty((N, nq))
+        V = np.empty((N, nv))
+        TAU = np.empty((N, nv))
+        FC = np.zeros((N, nc))
+        FR = np.empty((N, nv))
+        W = np.empty((N, nv))
+        logs = {name: np.full((N, *np.shape(buf)), np.nan) for name, buf in row.items()}
+        log_items = [(arr, row[name]) for name, arr in logs.items()]
+        if law is not None:
+            # this run's memory and log rows, declared by the law (scara_pin.control)
+            state = law.initial_state(period)
+            output = law.output
 
-        def sample(t: float, q: np.ndarray, v: np.ndarray) -> Any:
-            return output(t, q, v, state, row)
-    else:
-        sample = controller
+            def sample(t: float, q: np.ndarray, v: np.ndarray) -> Any:
+                return output(t, q, v, state, row)
+        else:
+            sample = controller
 
-    plant.reset()
-    bar = _progress_bar(progress, n_steps)
-    bar_every = max(1, n_steps // 200)
-    tau = np.zeros(nv)
-    fric = np.zeros(nv)
-    message = f"reached t_final={t_final!r}"
-    names = model.joint_names
-    r = 0  # the next row to keep
-    t_sample = t0
+        plant.reset()
+        bar = _progress_bar(progress, n_steps)
+        bar_every = max(1, n_steps // 200)
+        tau = np.zeros(nv)
+        fric = np.zeros(nv)
+        message = f"reached t_final={t_final!r}"
+        names = model.joint_names
+        r = 0  # the next row to keep
+        t_sample = t0
 
-    def diverged(msg: str, joint: str, t_bad: float) -> SimulationDiverged:
-        # rows 0..r-1 hold finite states (the last kept one at or before the failure)
-        partial = SimResult(
-            t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r],
-            friction=FR[:r], disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()},
-            joint_names=names, success=False, message=msg,
-            metadata=_metadata(plant, dt, ratio, t0, t_final).replace(engine_reason=fallback),
+        def diverged(msg: str, joint: str, t_bad: float) -> SimulationDiverged:
+            # rows 0..r-1 hold finite states (the last kept one at or before the failure)
+            partial = SimResult(
+                t=T_REC[:r], q=Q[:r], v=V[:r], tau=TAU[:r], contact_force=FC[:r],
+                friction=FR[:r], disturbance=W[:r], logs={n: a[:r] for n, a in logs.items()},
+                joint_names=names, success=False, message=msg,
+                metadata=_metadata(plant, dt, ratio, t0, t_final).replace(
+                engine=label, engine_reason=fallback),
+            )
+            return SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
+
+        def bad_torque() -> None:
+            # checked only once something went wrong: no cost in the loop of a healthy run
+            if not np.all(np.isfinite(tau)):
+                j = int(np.flatnonzero(~np.isfinite(tau))[0])
+                raise diverged(f"simulation diverged at t={t_sample:.6g} s: the controller "
+                               f"returned tau[{j}] = {tau[j]} for joint '{names[j]}'", names[j],
+                               t_sample)
+
+        try:
+            for k in range(n_steps + 1):
+                t = t0 + dt * k
+                if k % ratio == 0:
+                    tau = np.array(sample(t, q, v), dtype=float)
+                    if tau.shape != (nv,):
+                        raise ShapeError(f"controller returned shape {tau.shape}; "
+                                         f"expected ({nv},)")
+                    t_sample = t
+                keep = k % every == 0 or k == n_steps
+                if keep:
+                    T_REC[r] = t
+                    Q[r] = q
+                    V[r] = v
+                    TAU[r] = tau
+                    for arr, buf in log_items:  # the logs held at this step (zero-order hold)
+                        arr[r] = buf
+                if callback is not None:
+                    callback(k, t, q, v)
+                if k == n_steps:
+                    # quantities that act over a step: the final row holds the last value
+                    FR[r] = fric
+                    W[r] = plant.disturbance(t)
+                    if nc:
+                        FC[r] = plant.contact_force(q, v)
+                    r += 1
+                    break
+                try:
+                    q, v, fric, contact, w = plant.step(t, q, v, tau, dt)
+                except (np.linalg.LinAlgError, SolverError, FloatingPointError) as exc:
+                    bad_torque()  # a NaN torque is named first: it is the likely cause
+                    raise diverged(f"simulation diverged at t={t:.6g} s: the plant's step failed "
+                                   f"({exc})", names[0], t) from None
+                if keep:
+                    FR[r] = fric
+                    W[r] = w
+                    if nc:
+                        FC[r] = contact
+                    r += 1
+                if not math.isfinite(float(v.sum())) or (
+                    k % 16 == 15 and (np.any(q < lo_far) or np.any(q > hi_far))
+                ):
+                    bad_torque()
+                    t_next = t0 + dt * (k + 1)
+                    msg, joint = _divergence(q, v, lo_far, hi_far, model, t_next)
+                    raise diverged(msg, joint, t_next)
+                if bar is not None and k % bar_every == 0:
+                    bar.update(bar_every)
+        finally:
+            if bar is not None:
+                bar.close()
+        return SimResult(
+            t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR, disturbance=W, logs=logs,
+            joint_names=names, success=True, message=message,
+            metadata=_metadata(plant, dt, ratio, t0, t_final).replace(
+                engine=label, engine_reason=fallback),
         )
-        return SimulationDiverged(msg, time=t_bad, joint=joint, result=partial)
-
-    def bad_torque() -> None:
-        # checked only once something went wrong: no cost in the loop of a healthy run
-        if not np.all(np.isfinite(tau)):
-            j = int(np.flatnonzero(~np.isfinite(tau))[0])
-            raise diverged(f"simulation diverged at t={t_sample:.6g} s: the controller "
-                           f"returned tau[{j}] = {tau[j]} for joint '{names[j]}'", names[j],
-                           t_sample)
-
-    try:
-        for k in range(n_steps + 1):
-            t = t0 + dt * k
-            if k % ratio == 0:
-                tau = np.array(sample(t, q, v), dtype=float)
-                if tau.shape != (nv,):
-                    raise ShapeError(f"controller returned shape {tau.shape}; expected ({nv},)")
-                t_sample = t
-            keep = k % every == 0 or k == n_steps
-            if keep:
-                T_REC[r] = t
-                Q[r] = q
-                V[r] = v
-                TAU[r] = tau
-                for arr, buf in log_items:  # the logs held at this step (zero-order hold)
-                    arr[r] = buf
-            if callback is not None:
-                callback(k, t, q, v)
-            if k == n_steps:
-                # quantities that act over a step: the final row holds the last value
-                FR[r] = fric
-                W[r] = plant.disturbance(t)
-                if nc:
-                    FC[r] = plant.contact_force(q, v)
-                r += 1
-                break
-            try:
-                q, v, fric, contact, w = plant.step(t, q, v, tau, dt)
-            except (np.linalg.LinAlgError, SolverError, FloatingPointError) as exc:
-                bad_torque()  # a NaN torque is named first: it is the likely cause
-                raise diverged(f"simulation diverged at t={t:.6g} s: the plant's step failed "
-                               f"({exc})", names[0], t) from None
-            if keep:
-                FR[r] = fric
-                W[r] = w
-                if nc:
-                    FC[r] = contact
-                r += 1
-            if not math.isfinite(float(v.sum())) or (
-                k % 16 == 15 and (np.any(q < lo_far) or np.any(q > hi_far))
-            ):
-                bad_torque()
-                t_next = t0 + dt * (k + 1)
-                msg, joint = _divergence(q, v, lo_far, hi_far, model, t_next)
-                raise diverged(msg, joint, t_next)
-            if bar is not None and k % bar_every == 0:
-                bar.update(bar_every)
-    finally:
-        if bar is not None:
-            bar.close()
-    return SimResult(
-        t=T_REC, q=Q, v=V, tau=TAU, contact_force=FC, friction=FR, disturbance=W, logs=logs,
-        joint_names=names, success=True, message=message,
-        metadata=_metadata(plant, dt, ratio, t0, t_final).replace(engine_reason=fallback),
-    )
 
 
 def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarray,
                        t0: float, t_final: float, dt: float, period: float, ratio: int,
                        n_steps: int, every: int, N: int, lo_far: np.ndarray,
-                       hi_far: np.ndarray) -> SimResult:
-    """:func:`simulate` on the compiled engine (same arguments, already checked)."""
+                       hi_far: np.ndarray, *, background: bool = False,
+                       notify: Callable[[str], None] | None = None) -> SimResult | str:
+    """:func:`simulate` on the compiled engine (same arguments, already checked).
+
+    With ``background``, a loop that is not built yet is compiled in a background
+    process and the reason to run interpreted meanwhile is returned instead of a result.
+    """
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
     lowered = controller.lower()
@@ -372,7 +409,19 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
                    np.zeros((N, nc)), np.empty((N, nv)), np.empty((N, nv)),
                    np.full((N, size), np.nan))
     tau = np.zeros(nv)
-    code, k, r = module.run_loop(pa, ca, ra, q, v, tau)
+    args = (pa, ca, ra, q, v, tau)
+    if not loop_ready(module, args):
+        meanwhile = compile_in_background(module, args) if background else None
+        if meanwhile is not None:
+            said = ("the compiled loop of this kind of run is not built yet: this run is "
+                    f"interpreted (nothing to compile) while {meanwhile}")
+            if notify is not None:
+                notify(said)
+            return said
+        if notify is not None:
+            notify("compiling the closed loop of this kind of run (about a minute, once; "
+                   f"cached in {cache_dir() / 'loops'})")
+    code, k, r = module.run_loop(*args)
     logs = {name: ra.LOG[:, off:off + int(np.prod(shape, dtype=np.int64))].reshape(
         (N, *shape)) for name, (off, shape) in layout.items()}
     meta = _metadata(plant, dt, ratio, t0, t_final).replace(engine="compiled")

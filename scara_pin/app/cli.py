@@ -18,16 +18,11 @@ from typing import Any, NoReturn
 
 from scara_pin import __version__
 from scara_pin.errors import ScaraPinError
-from scara_pin.viz import summary_table
 
-from .build import build
-from .metrics import verdict_line
-from .replay_run import replay_run
-from .runner import bounds_of, run_scenario, sliding_report
-from .scenario import load_scenario
 from .setlang import engine_sets
-from .sweep import sweep_main
-from .sweep.sample import is_sweep_folder, rerun_sample
+
+# Each command imports what it needs when it runs (numpy, Pinocchio, numba, matplotlib
+# and meshcat take about a second): '--version' and 'COMMAND --help' load none of them.
 
 __all__ = ["Terminated", "main"]
 
@@ -85,9 +80,12 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_engine_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", choices=["auto", "compiled", "reference"], default=None,
-                   help="the compiled closed loop, the Python loop around Pinocchio, or "
-                        "compiled where the scenario allows (default: the scenario's "
+    p.add_argument("--engine", choices=["auto", "compiled", "reference", "interpreted"],
+                   default=None,
+                   help="the compiled closed loop, the Python loop around Pinocchio, the "
+                        "same with its kernels interpreted (nothing compiled), or compiled "
+                        "where the scenario allows, interpreted while the loop is compiled "
+                        "in the background the first time (default: the scenario's "
                         "'engine', auto)")
 
 
@@ -218,6 +216,12 @@ def _paper_sets(args: argparse.Namespace) -> list[str]:
 
 
 def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
+    from scara_pin.viz import summary_table
+
+    from .metrics import verdict_line
+    from .runner import run_scenario
+    from .scenario import load_scenario
+
     scenario, path = load_scenario(name, sets)
     said: list[str] = []
 
@@ -225,10 +229,18 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
         said.append(text)
         print(f"warning: {text}", file=sys.stderr, flush=True)
 
+    told: list[str] = []
+
+    def notify(text: str) -> None:  # a compilation starts: once, one line
+        if not told:
+            told.append(text)
+            print(f"scara-pin: {text}", file=sys.stderr, flush=True)
+
     out = run_scenario(
         scenario, path.parent, out=args.out, compare=args.compare,
         figures=not args.no_figures, replay=not args.no_replay,
         progress=False if args.quiet else None, memory_limit=args.max_memory, warn=warn,
+        compile="background", notify=notify,
     )
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
     for warning in out.summary.get("warnings", []):
@@ -272,6 +284,10 @@ def _display(summary: dict) -> dict:
 
 
 def _do_check_gains(args: argparse.Namespace) -> int:
+    from .build import build
+    from .runner import bounds_of, sliding_report
+    from .scenario import load_scenario
+
     scenario, path = load_scenario(args.scenario, args.set)
     built = build(scenario, path.parent)
     A, B = bounds_of(scenario, built.plant)
@@ -283,6 +299,9 @@ def _do_check_gains(args: argparse.Namespace) -> int:
 
 
 def _do_replay(args: argparse.Namespace) -> int:
+    from .replay_run import replay_run
+    from .sweep.sample import is_sweep_folder, rerun_sample
+
     folder = Path(args.run_dir)
     if args.sample is not None:
         folder = rerun_sample(folder, args.sample, replay=False)
@@ -298,6 +317,8 @@ def _do_replay(args: argparse.Namespace) -> int:
 
 
 def _do_sweep(args: argparse.Namespace) -> int:
+    from .sweep import sweep_main
+
     return sweep_main(args)
 
 

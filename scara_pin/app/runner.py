@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from scara_pin.controllers import check_sliding_conditions
-from scara_pin.engines.compiled import compiled_support
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text, default_mode
 from scara_pin.plant import Plant
@@ -127,6 +126,8 @@ def simulate_scenario(
     memory_limit: float | None = None,
     engine: str | None = None,
     warn: Callable[[str], None] | None = None,
+    compile: str = "now",
+    notify: Callable[[str], None] | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -142,13 +143,16 @@ def simulate_scenario(
     memory_limit : float, optional
         Largest size of the result [bytes] (default: half the available memory); a larger
         run is refused before it starts, naming the keys to change (:func:`check_memory`).
-    engine : {"auto", "compiled", "reference"}, optional
+    engine : {"auto", "compiled", "reference", "interpreted"}, optional
         Overrides the scenario's ``engine``.  With ``"auto"``, the reason the compiled
-        engine cannot run the scenario is in ``summary["engine_reason"]``.
+        engine did not run the scenario is in ``summary["engine_reason"]``.
     warn : callable, optional
         Called with each warning about the scenario (a contact pressed at t = 0, an
         initial position outside the limits) before the simulation starts; all of them
         are in ``summary["warnings"]`` too.
+    compile, notify
+        As :func:`scara_pin.simulate`'s: what ``"auto"`` does when the compiled loop is
+        not built yet, and who is told when a compilation starts.
 
     Returns
     -------
@@ -164,14 +168,13 @@ def simulate_scenario(
     A, B = bounds_of(scenario, built.plant)
     report = sliding_report(built, A, B)
     choice = engine or scenario.engine
-    reason = compiled_support(built.plant, built.controller) if choice != "reference" else None
     every = scenario.record_every
     full = every == 1 or _full_record_fits(built, memory_limit)  # metrics from every step
     start = time.perf_counter()
     result = simulate(built.plant, built.controller, built.q0, built.v0, scenario.duration,
                       dt=scenario.dt, control_period=built.control_period, progress=progress,
                       record_every=1 if full else every, memory_limit=math.inf,
-                      engine=choice)
+                      engine=choice, compile=compile, notify=notify)
     wall = time.perf_counter() - start
     result.metadata = result.metadata.replace(
         scenario=scenario.to_dict(),
@@ -194,8 +197,8 @@ def simulate_scenario(
     if diff:
         summary["model_mismatch"] = diff
     summary["engine"] = result.metadata.engine
-    summary["engine_reason"] = reason if result.metadata.engine == "reference" and (
-        choice == "auto") else None
+    summary["engine_reason"] = (result.metadata.engine_reason
+                                if result.metadata.engine != "compiled" else None)
     summary["plant_friction"] = friction_provenance(built.plant)
     summary["warnings"] = list(built.warnings)
     if not full:
@@ -394,6 +397,8 @@ def run_scenario(
     progress: bool | None = None,
     memory_limit: float | None = None,
     warn: Callable[[str], None] | None = None,
+    compile: str = "now",
+    notify: Callable[[str], None] | None = None,
 ) -> RunOutput:
     """Run a scenario and write its folder: result.npz, summary.json, figures, replay.html.
 
@@ -420,6 +425,8 @@ def run_scenario(
     warn : callable, optional
         Called with each warning about the scenario before its run starts
         (:func:`simulate_scenario`).
+    compile, notify
+        As :func:`simulate_scenario`'s.
 
     Returns
     -------
@@ -449,14 +456,15 @@ def run_scenario(
         result, summary, built = simulate_scenario(
             scenario, base_dir, discretization=discretization, progress=progress,
             memory_limit=None if memory_limit is None else memory_limit / (1 + compare),
-            warn=warn)
+            warn=warn, compile=compile, notify=notify)
         other = None
         if compare:
             disc = summary["discretization"]
             alt = "explicit" if disc == "implicit" else "implicit"
             other, other_summary, _ = simulate_scenario(
                 scenario, base_dir, discretization=alt, progress=progress,
-                memory_limit=None if memory_limit is None else memory_limit / 2)
+                memory_limit=None if memory_limit is None else memory_limit / 2,
+                compile=compile, notify=notify)
             summary["compare"] = {k: other_summary[k] for k in (
                 "discretization", "tracking_rmse", "steady_max_abs_error", "reaching_time",
                 "final_force", "control_total_variation_per_s",

@@ -495,8 +495,10 @@ class Scenario(_Strict):
 
     ``record_every`` keeps every k-th plant step in the result (1: all), for long runs.
     ``engine``: ``"compiled"`` (one compiled loop, :mod:`scara_pin.engines.compiled`),
-    ``"reference"`` (the Python loop around Pinocchio) or ``"auto"`` (compiled where every
-    part of the scenario is supported, else the reference, saying why).
+    ``"reference"`` (the Python loop around Pinocchio), ``"interpreted"`` (the reference
+    with its kernels run as Python: nothing compiled) or ``"auto"`` (compiled where every
+    part of the scenario is supported, else the reference, saying why; ``scara-pin run``
+    runs interpreted while a loop not built yet compiles in the background).
     """
 
     name: Annotated[str, AfterValidator(_folder_name)]
@@ -512,7 +514,7 @@ class Scenario(_Strict):
     bounds: BoundsSpec = BoundsSpec()
     objectives: ObjectivesSpec = ObjectivesSpec()
     record_every: Annotated[int, AfterValidator(_at_least_one)] = 1
-    engine: Literal["auto", "compiled", "reference"] = "auto"
+    engine: Literal["auto", "compiled", "reference", "interpreted"] = "auto"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form.

@@ -59,7 +59,7 @@ __all__ = [
 _F64 = np.dtype(np.float64)
 
 #: The engines :func:`scara_pin.simulate` knows.
-ENGINES = ("auto", "compiled", "reference")
+ENGINES = ("auto", "compiled", "reference", "interpreted")
 
 
 class EngineUnsupported(ScaraPinError):

@@ -27,6 +27,7 @@ from scara_pin.engines.layout import (
     frame_width,
 )
 from scara_pin.errors import ScaraPinError, SolverError
+from scara_pin.jit import current
 from scara_pin.model import dynamics
 from scara_pin.model.frames import point_acceleration_bias, point_kinematics
 
@@ -146,7 +147,7 @@ class ReferenceController:
         for lw, st, lo in zip(laws, states, offsets, strict=True):
             ref = np.zeros((3, max(width, nv)))
             frame = np.zeros(frame_width(nv))
-            self.items.append((lw, lw.kernel, lw.params, lw.iparams, st,
+            self.items.append((lw, current(lw.kernel), lw.params, lw.iparams, st,
                                state_offsets(lw.law), lo, ref, frame))
         mask = np.zeros(nv, dtype=bool)
         for lw in laws:

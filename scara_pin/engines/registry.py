@@ -32,7 +32,7 @@ import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Any, NamedTuple
 
 from scara_pin.errors import ModelError
 
@@ -275,11 +275,43 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
             setattr(mod, f"_law_{i}", fn)
         for i, fn in enumerate(references):
             setattr(mod, f"_ref_{i}", fn)
+        # what another process needs to build the same module (scara_pin.engines.warm)
+        mod.LOOP_RECIPE = LoopRecipe(
+            key, cacheable, tuple(_kernel_name(fn) for fn in laws),
+            tuple(_kernel_name(fn) for fn in references),
+            {k: tuple(v) for k, v in fields.items()})
         sys.modules[name] = mod
         spec.loader.exec_module(mod)
         _MODULES[key] = mod
         _BY_KERNELS[same] = mod
         return mod
+
+
+class LoopRecipe(NamedTuple):
+    """How a generated loop module was made: enough for another process to remake it.
+
+    Attributes
+    ----------
+    key : str
+        The module's content hash (its file is ``loops/loop_<key>.py``).
+    cacheable : bool
+        Whether numba caches its compiled loop on disk (every kernel importable).
+    laws, references : tuple of (str, str)
+        Each kernel's module and qualified name, in the order of their kinds.
+    fields : dict of str to tuple of str
+        The ``fields`` argument of :func:`loop_module`.
+    """
+
+    key: str
+    cacheable: bool
+    laws: tuple[tuple[str, str], ...]
+    references: tuple[tuple[str, str], ...]
+    fields: dict[str, tuple[str, ...]]
+
+
+def _kernel_name(fn: Any) -> tuple[str, str]:
+    py = getattr(fn, "py_func", fn)
+    return py.__module__, py.__qualname__
 
 
 def kernel_kinds(kernels: Sequence[Callable]) -> tuple[tuple[Any, ...], list[int]]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from scara_pin.errors import ModelError
-from scara_pin.jit import inline_jit
+from scara_pin.jit import current, inline_jit
 from scara_pin.model.frames import ContactPlane, offset_vector
 
 __all__ = ["Contact", "FrameContact", "UnilateralSpring", "frame_contact_force",
@@ -72,7 +72,7 @@ class UnilateralSpring:
         -------
         float
         """
-        return spring_force(self.k, self.d0, float(d))
+        return current(spring_force)(self.k, self.d0, float(d))
 
     def describe(self) -> dict[str, Any]:
         """``{"joint", "k", "d0"}`` (JSON; the run metadata's description of the contact).

@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from scara_pin.errors import ModelError, ScaraPinError, ShapeError, SolverError
+from scara_pin.jit import current
 from scara_pin.model import RobotModel, dynamics
 from scara_pin.model.frames import frame_id, point_kinematics
 from scara_pin.plant.contacts import (
@@ -221,7 +222,7 @@ class Plant:
         """
         if self._springs_only:
             ql = q.tolist()
-            return np.array([spring_force(k, d0, ql[iq]) for _, iq, _, k, d0 in
+            return np.array([current(spring_force)(k, d0, ql[iq]) for _, iq, _, k, d0 in
                              self._contact_idx])
         return self._contact_forces(q, v)[0]
 
@@ -232,7 +233,7 @@ class Plant:
         out = np.zeros(len(self.contacts))
         ql = q.tolist()
         for col, iq, _, k, d0 in self._contact_idx:
-            out[col] = spring_force(k, d0, ql[iq])
+            out[col] = current(spring_force)(k, d0, ql[iq])
         pm, pd = self._pin
         frames = []
         for col, fid, offset, p0, n, k, c in self._frame_contacts:
@@ -242,9 +243,9 @@ class Plant:
                 continue
             Jn = n @ Jp  # d(n.p)/dq: the penetration rate is -Jn v
             if v is None:
-                f = frame_contact_force(k, 0.0, depth, 0.0)
+                f = current(frame_contact_force)(k, 0.0, depth, 0.0)
             else:
-                f = frame_contact_force(k, c, depth, float(Jn @ v))
+                f = current(frame_contact_force)(k, c, depth, float(Jn @ v))
             out[col] = f
             frames.append((col, Jn, f))
         return out, frames
@@ -427,7 +428,7 @@ class Plant:
         Minv = dynamics.minverse(pm, pd, q)
         v_next = np.empty(self._nv)
         fric = np.empty(self._nv)
-        if coulomb_step(v, a, Minv, self.alpha, float(h), self._coulomb, self._status,
+        if current(coulomb_step)(v, a, Minv, self.alpha, float(h), self._coulomb, self._status,
                             v_next, fric, self._max_pivots) < 0:
             raise SolverError(
                 f"friction solver did not converge in {self._max_pivots} pivots at q={q}"

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from scara_pin.errors import ModelError
-from scara_pin.jit import inline_jit
+from scara_pin.jit import current, inline_jit
 
 __all__ = [
     "SIGNAL_CONSTANT",
@@ -112,7 +112,7 @@ class Sinusoid(Signal):
         self._pool = np.array([self.amplitude, self.omega, self.phase, self.offset])
 
     def __call__(self, t: float) -> float:
-        return signal_value(SIGNAL_SINUSOID, self._pool, 0, float(t))
+        return current(signal_value)(SIGNAL_SINUSOID, self._pool, 0, float(t))
 
     def lowered(self, t_final: float) -> tuple[int, np.ndarray]:
         """``(SIGNAL_SINUSOID, [amplitude, omega, phase, offset])``.
@@ -204,7 +204,7 @@ class BoundedNoise(Signal):
 
     def __call__(self, t: float) -> float:
         self._ensure(int(max(t, 0.0) / self.period) + 1)
-        return signal_value(SIGNAL_NOISE, self._pool, 0, float(t))
+        return current(signal_value)(SIGNAL_NOISE, self._pool, 0, float(t))
 
     def lowered(self, t_final: float) -> tuple[int, np.ndarray]:
         """``(SIGNAL_NOISE, [period, count, knots...])`` with knots past ``t_final``.
