@@ -79,7 +79,7 @@ def finish(ax: Axes, *, zero_line: bool = False) -> None:
 def zero_panel(ax: Axes, ylabel: str, title: str, has_data: bool, missing: str) -> None:
     """Label a panel whose quantity should go to zero, or say why it is empty."""
     ax.set_ylabel(ylabel)
-    ax.set_title(title, loc="left", fontsize=9)
+    ax.set_title(title, loc="left", fontsize=9, y=1.0)
     if not has_data:
         note(ax, missing)
     finish(ax, zero_line=has_data)
@@ -105,7 +105,7 @@ def run_styles(variations: Sequence[float]) -> list[dict[str, Any]]:
 
 
 def panel_title(ax: Axes, text: str) -> None:
-    ax.set_title(text, loc="left", fontsize=9)
+    ax.set_title(text, loc="left", fontsize=9, y=1.0)
 
 
 def steady_range(

@@ -52,14 +52,16 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Mapping
+from concurrent.futures import Executor
 from pathlib import Path
+from typing import Any
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_bytes
 from scara_pin.results import SimResult
 
 from .captions import format_seconds, metric_title, run_caption
-from .figure_data import figure_runs, has_values
+from .figure_data import FigureRun, figure_runs, has_values
 from .figure_style import TRANSIENT_FRACTION, png_bytes
 from .force_figures import draw_force_figure, force_figure
 from .joint_figures import draw_joint_figure, joint_figure
@@ -104,6 +106,7 @@ def write_figures(
     names: Mapping[str, str] | None = None,
     compare: SimResult | None = None,
     dpi: int = 100,
+    pool: Executor | None = None,
 ) -> list[Path]:
     """Write the paper-style figures of a finished run as PNG files.
 
@@ -147,6 +150,10 @@ def write_figures(
         ``metadata.discretization`` of each run (defaults ``"run"`` and ``"compare"``).
     dpi : int, optional
         Resolution of the PNG files.
+    pool : concurrent.futures.Executor, optional
+        Draw the figures in this pool's processes, side by side (the files are the same:
+        each figure is drawn by the same code from the same arrays); the files are
+        written here, in order.  Default: one after the other, in this process.
 
     Returns
     -------
@@ -201,15 +208,33 @@ def write_figures(
         raise ScaraPinError(f"names maps several figures to the same file(s) {clashes}")
 
     out = Path(out_dir)
+    kinds = [(what if i >= len(controlled) and what in (FORCE_KEY, PATH_KEY, JOINTS_KEY)
+              else "joint", what) for i, (_, what) in enumerate(jobs)]
+    if pool is None:
+        pngs: list[Any] = [_png(runs, kind, what, dpi) for kind, what in kinds]
+    else:  # drawn side by side in the pool's processes, written here in order
+        pngs = [pool.submit(_figure_png, result, compare, kind, what, dpi)
+                for kind, what in kinds]
     written = []
-    for i, (file_name, what) in enumerate(jobs):
-        if i >= len(controlled) and what == FORCE_KEY:
-            fig = draw_force_figure(runs, dpi)
-        elif i >= len(controlled) and what == PATH_KEY:
-            fig = draw_path_figure(runs, dpi)
-        elif i >= len(controlled) and what == JOINTS_KEY:
-            fig = draw_joints_figure(runs, dpi)
-        else:
-            fig = draw_joint_figure(what, runs, dpi)
-        written.append(atomic_write_bytes(out / file_name, png_bytes(fig, dpi)))
+    for (file_name, _), png in zip(jobs, pngs, strict=True):
+        data = png if isinstance(png, bytes) else png.result()
+        written.append(atomic_write_bytes(out / file_name, data))
     return written
+
+
+def _png(runs: list[FigureRun], kind: str, what: str, dpi: int) -> bytes:
+    if kind == FORCE_KEY:
+        fig = draw_force_figure(runs, dpi)
+    elif kind == PATH_KEY:
+        fig = draw_path_figure(runs, dpi)
+    elif kind == JOINTS_KEY:
+        fig = draw_joints_figure(runs, dpi)
+    else:
+        fig = draw_joint_figure(what, runs, dpi)
+    return png_bytes(fig, dpi)
+
+
+def _figure_png(result: SimResult, compare: SimResult | None, kind: str, what: str,
+                dpi: int) -> bytes:
+    """One figure's PNG, in a process of ``write_figures``'s pool."""
+    return _png(figure_runs(result, compare, dpi), kind, what, dpi)

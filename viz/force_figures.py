@@ -58,7 +58,7 @@ def steady_zoom(ax: Axes, runs: list[FigureRun], styles: list[dict], c: int,
     inset.set_xlim(t_from, float(max(run.t[-1] for run in runs)))
     inset.tick_params(labelsize=7)
     inset.grid(True, linewidth=0.4, alpha=0.5)
-    inset.set_title(f"t ≥ {t_from:.3g} s, zoomed", fontsize=7, loc="left", pad=2)
+    inset.set_title(f"t ≥ {t_from:.3g} s, zoomed", fontsize=7, loc="left", pad=2, y=1.0)
     ax.indicate_inset_zoom(inset, edgecolor="0.5", alpha=0.6)
     return inset
 

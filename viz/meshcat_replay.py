@@ -13,6 +13,7 @@ SIGTERM.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -117,6 +118,7 @@ def replay(
     contacts: Iterable[Mapping[str, Any]] | Mapping[str, Any] | None = None,
     tool_frame: str | None = None,
     arrow_length: float = 0.3,
+    server: MeshcatServer | None = None,
 ) -> ReplayInfo:
     """Replay a finished run in meshcat: write one HTML file and/or serve it live.
 
@@ -157,6 +159,10 @@ def replay(
         forces get proportionally shorter arrows, but never shorter than a visible
         minimum while there is contact (see
         :func:`~scara_pin.viz.replay_plan.arrow_lengths`).
+    server : MeshcatServer, optional
+        A server of the caller's, launched (:meth:`MeshcatServer.launch`) or started, to
+        draw into instead of a new one; the caller closes it.  Launched early, it is
+        ready by the time the replay is drawn.
 
     Returns
     -------
@@ -187,7 +193,8 @@ def replay(
     )
     shapes = visual_shapes(plan)  # a visual that cannot be drawn fails before the server
     html_path: Path | None = None
-    with MeshcatServer() as server:
+    owned = server is None
+    with MeshcatServer() if owned else contextlib.nullcontext(server.start()) as server:
         with server.answering():
             vis = server.visualizer()
             draw(vis, plan, shapes)

@@ -121,10 +121,45 @@ class MeshcatServer:
         MeshcatServerError
             The process could not be started, exited, or did not report its URLs in time.
         """
-        if self.proc is not None:
+        if self.proc is not None and self.zmq_url is not None:
             if self.running:
                 return self
             raise MeshcatServerError("this meshcat server was closed; start a new one")
+        if self.proc is None:
+            self.launch()
+        try:
+            lines = self._read_lines(2, time.monotonic() + self.timeout)
+            urls = dict(line.split("=", 1) for line in lines if "=" in line)
+            self.zmq_url, self.web_url = urls["zmq_url"], urls["web_url"]
+        except MeshcatServerError:
+            self.close()
+            raise
+        except KeyError:
+            self.close()
+            raise MeshcatServerError(
+                f"the meshcat server printed {lines!r}; expected 'zmq_url=...' and "
+                "'web_url=...' (is meshcat 0.3.2 installed?)"
+            ) from None
+        return self
+
+    def launch(self) -> MeshcatServer:
+        """Start the server process without waiting for it (:meth:`start` waits).
+
+        The process takes a few tenths of a second to import meshcat and listen; what
+        is launched early is ready when :meth:`start` is called later.
+
+        Returns
+        -------
+        MeshcatServer
+            ``self``.
+
+        Raises
+        ------
+        MeshcatServerError
+            The process could not be started, or this server was launched already.
+        """
+        if self.proc is not None:
+            raise MeshcatServerError("this meshcat server was launched already")
         self._stderr = tempfile.TemporaryFile()
         try:
             self.proc = subprocess.Popen(
@@ -139,19 +174,6 @@ class MeshcatServer:
             self._stderr = None
             raise MeshcatServerError(f"the meshcat server could not be started: {exc}") from None
         atexit.register(self.close)
-        try:
-            lines = self._read_lines(2, time.monotonic() + self.timeout)
-            urls = dict(line.split("=", 1) for line in lines if "=" in line)
-            self.zmq_url, self.web_url = urls["zmq_url"], urls["web_url"]
-        except MeshcatServerError:
-            self.close()
-            raise
-        except KeyError:
-            self.close()
-            raise MeshcatServerError(
-                f"the meshcat server printed {lines!r}; expected 'zmq_url=...' and "
-                "'web_url=...' (is meshcat 0.3.2 installed?)"
-            ) from None
         return self
 
     def _read_lines(self, count: int, deadline: float) -> list[str]:

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
 import json
 import math
+import multiprocessing as mp
 import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
@@ -25,6 +27,7 @@ from scara_pin.results import SimResult
 from scara_pin.simulate import default_memory_limit, result_bytes, simulate
 from scara_pin.viz import replay as make_replay
 from scara_pin.viz import write_figures
+from scara_pin.viz.meshcat_server import MeshcatServer
 
 from .build import Built, build
 from .metrics import summarize
@@ -385,6 +388,26 @@ def json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+@contextlib.contextmanager
+def _figure_pool(figures: bool) -> Iterator[cf.Executor | None]:
+    """Two forked processes that draw the figures side by side, or None.
+
+    None (the figures are drawn one after the other) without figures, on one core, or
+    where processes cannot be forked (the pool's processes start from this one's
+    memory: what is imported here is imported there).
+    """
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    if not figures or cores < 2 or "fork" not in mp.get_all_start_methods():
+        yield None
+        return
+    pool = cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"))
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def run_scenario(
     scenario: Scenario,
     base_dir: Path | None = None,
@@ -451,6 +474,9 @@ def run_scenario(
     except OSError as exc:
         raise ScaraPinError(f"cannot write the result folder in '{folder.parent}': "
                             f"{exc.strerror or exc}") from None
+    # the replay's meshcat server starts while the run does (it takes a few tenths of a
+    # second to listen); the figures are drawn side by side in forked processes
+    server = MeshcatServer().launch() if replay else None
     try:
         os.chmod(tmp, default_mode(directory=True))
         result, summary, built = simulate_scenario(
@@ -477,19 +503,24 @@ def run_scenario(
             files.append(f"result_{other.metadata.discretization}.npz")
         # what follows the simulation may fail without losing it: the folder is kept
         failed: dict[str, str] = {}
-        if figures:
-            names = PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"} else None
-            try:
-                for p in write_figures(result, tmp, names=names, compare=other):
-                    files.append(Path(p).name)
-            except Exception as exc:
-                failed["figures"] = _one_line(exc)
-        if replay:
-            try:
-                make_replay(result, built.plant_model, html=tmp / "replay.html")
-                files.append("replay.html")
-            except Exception as exc:
-                failed["replay.html"] = _one_line(exc)
+        with _figure_pool(figures) as pool, cf.ThreadPoolExecutor(1) as side:
+            names = (PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"}
+                     else None)
+            drawing = side.submit(write_figures, result, tmp, names=names, compare=other,
+                                  pool=pool) if figures else None
+            if replay:  # meanwhile
+                try:
+                    make_replay(result, built.plant_model, html=tmp / "replay.html",
+                                server=server)
+                except Exception as exc:
+                    failed["replay.html"] = _one_line(exc)
+            if drawing is not None:
+                try:
+                    files += [Path(p).name for p in drawing.result()]
+                except Exception as exc:
+                    failed["figures"] = _one_line(exc)
+        if replay and "replay.html" not in failed:
+            files.append("replay.html")
         summary["files"] = files
         if failed:
             summary["postprocessing_errors"] = failed
@@ -497,9 +528,13 @@ def run_scenario(
                           json.dumps(summary, indent=2, default=json_default) + "\n")
         folder = _reserve_folder(folder)
         os.rename(tmp, folder)  # onto the empty folder just reserved: atomic
+        if server is not None:
+            server.close()
     except BaseException as exc:
         with contextlib.suppress(OSError):
             shutil.rmtree(tmp)
+        if server is not None:
+            server.close()
         if isinstance(exc, OSError):
             where = f" '{exc.filename}'" if exc.filename else ""
             raise ScaraPinError(f"cannot write the result{where}: "

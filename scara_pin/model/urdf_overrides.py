@@ -16,15 +16,17 @@ import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 from lxml import etree
 
 from scara_pin.errors import ModelError, OverrideError, URDFError
 from scara_pin.model.inertial_scale import scale_inertial
+
+if TYPE_CHECKING:
+    import yourdfpy  # imported where overrides are applied (it loads trimesh and SciPy)
 
 __all__ = [
     "JOINT_FIELDS",
@@ -207,6 +209,8 @@ def apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
     OverrideError
         An unknown or ambiguous link, joint or field, or a bad value.
     """
+    import yourdfpy
+
     links, joints = urdf.link_map, urdf.joint_map
     if isinstance(key, str) and key.startswith("*."):
         # wildcard: every link with mass (link fields) or every joint (joint fields)
@@ -361,6 +365,8 @@ def urdf_with_overrides(xml: bytes, overrides: Mapping[str, Any], *, source: str
     ModelError
         A link whose inertial is not physically valid (overrides applied).
     """
+    import yourdfpy
+
     strict_parse(xml, source)
     try:
         urdf = yourdfpy.URDF.load(
