@@ -35,7 +35,7 @@ from scara_pin.controllers import (
 )
 from scara_pin.engines.compiled import EngineUnsupported, compiled_support
 from scara_pin.engines.registry import law_kernel
-from scara_pin.jit import jit
+from scara_pin.jit import interpreting, jit
 from scara_pin.model.frames import ContactPlane
 from scara_pin.plant import BoundedNoise, Constant, FrameContact, Sinusoid
 
@@ -149,20 +149,27 @@ def _close(a: np.ndarray, b: np.ndarray, what: str) -> None:
 
 
 def _side_by_side(law: Law, model: RobotModel, seed: int) -> None:
+    """Reference, compiled and interpreted sessions of ``law`` over the same samples."""
     ref = law.start(T)
     comp = law.start(T, engine="compiled")
+    with interpreting():  # the kernels as their Python source (scara_pin.jit)
+        interp = law.start(T)
     for k, (q, v) in enumerate(_states(model, seed, 6)):
         t = k * T
         tau_r = ref(t, q, v)
         tau_c = comp(t, q, v)
+        with interpreting():
+            tau_i = interp(t, q, v)
         _close(tau_r, tau_c, f"tau at sample {k}")
+        _close(tau_r, tau_i, f"interpreted tau at sample {k}")
         for name in ref.log:
             _close(ref.log[name], comp.log[name], f"log {name} at sample {k}")
-    states_r = getattr(ref.state, "children", None) or (ref.state,)
-    states_c = getattr(comp.state, "children", None) or (comp.state,)
-    for sr, sc in zip(states_r, states_c, strict=True):
+            _close(ref.log[name], interp.log[name], f"interpreted log {name} at sample {k}")
+    states = [getattr(s.state, "children", None) or (s.state,) for s in (ref, comp, interp)]
+    for sr, sc, si in zip(*states, strict=True):
         for name in sr:
             _close(sr[name], sc[name], f"state {name}")
+            _close(sr[name], si[name], f"interpreted state {name}")
 
 
 @pytest.mark.parametrize("index", range(len(_scara_laws(RobotModel.scara()))))
@@ -270,12 +277,14 @@ def test_plant_terms_agree_on_both_engines(scara):
                            kd=20.0)
     q0, v0 = np.zeros(4), np.zeros(4)
     runs = {e: simulate(plant, law, q0, v0, 0.5, dt=5e-4, engine=e)
-            for e in ("reference", "compiled")}
-    r, c = runs["reference"], runs["compiled"]
+            for e in ("reference", "compiled", "interpreted")}
+    r, c, i = runs["reference"], runs["compiled"], runs["interpreted"]
     assert np.max(c.contact_force) > 0.0
     for name in ("disturbance", "contact_force", "friction", "q", "v"):
         np.testing.assert_allclose(getattr(c, name), getattr(r, name), rtol=0, atol=1e-9,
                                    err_msg=name)
+        np.testing.assert_allclose(getattr(i, name), getattr(r, name), rtol=0, atol=1e-12,
+                                   err_msg=f"interpreted {name}")
 
 
 def test_compiled_session_refuses_a_law_without_kernel(scara):
