@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "default_mode"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "cache_dir", "default_mode"]
 
 
 def default_mode(directory: bool = False) -> int:
@@ -100,3 +100,29 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     pathlib.Path
     """
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def cache_dir() -> Path:
+    """scara-pin's cache folder: the generated loops (and numba's cache of them), URDFs.
+
+    ``$SCARA_PIN_CACHE_DIR``, else ``$XDG_CACHE_HOME/scara-pin`` (``~/.cache/scara-pin``),
+    else a folder in the temporary directory when that one cannot be written.  Whatever
+    is in it can be deleted: it is made again when needed.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    env = os.environ.get("SCARA_PIN_CACHE_DIR")
+    base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME",
+                                                     Path.home() / ".cache")) / "scara-pin"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        probe = base / f".probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+        return base
+    except OSError:
+        alt = Path(tempfile.gettempdir()) / f"scara-pin-{os.getuid()}"
+        alt.mkdir(parents=True, exist_ok=True)
+        return alt

@@ -193,3 +193,29 @@ def test_package_names_are_loaded_on_first_use():
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=120, check=True)
     assert out.stdout.split() == ["[]", "True", "RobotModel", "True"]
+
+
+def test_urdf_text_is_cached_without_overrides(tmp_path):
+    """Later loads of a URDF read yourdfpy's text back: no yourdfpy, the same model."""
+    script = textwrap.dedent("""
+        import sys
+        from scara_pin import RobotModel
+        pm = RobotModel.scara().pin_model
+        numbers = [float(x) for I in pm.inertias for x in (I.mass, *I.lever, *I.inertia.ravel())]
+        numbers += [float(x) for M in pm.jointPlacements for x in M.homogeneous.ravel()]
+        print("yourdfpy" in sys.modules, numbers)
+    """)
+    env = _env(tmp_path, background=False)
+    runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                           env=env, timeout=120, check=True).stdout.strip()
+            for _ in range(2)]
+    assert runs[0].startswith("True ") and runs[1].startswith("False ")
+    first, later = (run.split(" ", 1)[1] for run in runs)
+    assert first == later and "0.38" in first  # the same model to the last digit (m1 = 0.38)
+    files = list((tmp_path / "loops" / "urdf").glob("*.urdf"))
+    assert len(files) == 1
+    from scara_pin.model.robots import scara_urdf_path
+    from scara_pin.model.urdf_overrides import _through_yourdfpy, read_urdf
+
+    xml, _ = read_urdf(scara_urdf_path())
+    assert files[0].read_text(encoding="utf-8") == _through_yourdfpy(xml, {}, "scara")

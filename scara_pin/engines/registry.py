@@ -27,7 +27,6 @@ import importlib.util
 import inspect
 import os
 import sys
-import tempfile
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -35,6 +34,7 @@ from types import ModuleType
 from typing import Any, NamedTuple
 
 from scara_pin.errors import ModelError
+from scara_pin.io import cache_dir
 
 __all__ = ["cache_dir", "law_kernel", "loop_module", "reference_kernel"]
 
@@ -111,31 +111,6 @@ def is_reference_kernel(fn: Any) -> bool:
     bool
     """
     return fn in _REFERENCE_KERNELS
-
-
-def cache_dir() -> Path:
-    """Where the generated loops are written (and numba caches them).
-
-    ``$SCARA_PIN_CACHE_DIR``, else ``$XDG_CACHE_HOME/scara-pin`` (``~/.cache/scara-pin``),
-    else a folder in the temporary directory when that one cannot be written.
-
-    Returns
-    -------
-    pathlib.Path
-    """
-    env = os.environ.get("SCARA_PIN_CACHE_DIR")
-    base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME",
-                                                     Path.home() / ".cache")) / "scara-pin"
-    try:
-        base.mkdir(parents=True, exist_ok=True)
-        probe = base / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-        return base
-    except OSError:
-        alt = Path(tempfile.gettempdir()) / f"scara-pin-{os.getuid()}"
-        alt.mkdir(parents=True, exist_ok=True)
-        return alt
 
 
 def _source(fn: Any) -> str:

@@ -11,10 +11,13 @@ pipeline, from URDF bytes to the URDF text that Pinocchio then builds.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import io
 import math
 import os
 from collections.abc import Mapping
+from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -23,6 +26,7 @@ import pinocchio as pin
 from lxml import etree
 
 from scara_pin.errors import ModelError, OverrideError, URDFError
+from scara_pin.io import atomic_write_text, cache_dir
 from scara_pin.model.inertial_scale import scale_inertial
 
 if TYPE_CHECKING:
@@ -364,10 +368,45 @@ def urdf_with_overrides(xml: bytes, overrides: Mapping[str, Any], *, source: str
         A bad override.
     ModelError
         A link whose inertial is not physically valid (overrides applied).
+
+    Notes
+    -----
+    Without overrides the text is kept in the cache folder
+    (:func:`scara_pin.io.cache_dir`, ``urdf/``), keyed by the URDF's bytes and the versions
+    of yourdfpy and lxml, and read back the next time: the same text, so the same model.
     """
+    strict_parse(xml, source)
+    cached = _cached_path(xml) if not overrides else None
+    if cached is not None:
+        try:
+            return cached.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            pass  # not there yet (or unreadable): made below
+    text = _through_yourdfpy(xml, overrides, source)
+    if cached is not None:
+        with contextlib.suppress(OSError):  # a cache that cannot be written is no cache
+            atomic_write_text(cached, text)
+    return text
+
+
+def _cached_path(xml: bytes) -> Path | None:
+    """Where the yourdfpy text of ``xml`` without overrides is kept, or None.
+
+    The text yourdfpy writes depends only on the input and on the versions of yourdfpy
+    and lxml: a URDF's later loads read it back (bit for bit the same model) instead of
+    importing yourdfpy, trimesh and SciPy (about half a second).
+    """
+    try:
+        versions = f"{metadata.version('yourdfpy')} {metadata.version('lxml')}"
+    except metadata.PackageNotFoundError:
+        return None
+    key = hashlib.sha256(versions.encode() + b"\0" + xml).hexdigest()[:24]
+    return cache_dir() / "urdf" / f"{key}.urdf"
+
+
+def _through_yourdfpy(xml: bytes, overrides: Mapping[str, Any], source: str) -> str:
     import yourdfpy
 
-    strict_parse(xml, source)
     try:
         urdf = yourdfpy.URDF.load(
             io.BytesIO(xml),
