@@ -123,7 +123,9 @@ def test_a_failing_figure_keeps_the_result_and_says_so(tmp_path, capsys, monkeyp
     def broken(*args, **kwargs):
         raise RuntimeError("the figure writer broke")
 
-    monkeypatch.setattr(runner, "write_figures", broken)
+    from scara_pin.viz import figures
+
+    monkeypatch.setattr(figures, "write_figures", broken)  # here and in the figure processes
     out = tmp_path / "kept"
     code = main(["paper", "--duration", "0.2", "--no-replay", "--out", str(out), "--quiet"])
     err = capsys.readouterr().err

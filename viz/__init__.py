@@ -21,25 +21,27 @@ if __name__ != "scara_pin.viz":  # the folder is installed as scara_pin/viz
         "'from scara_pin.viz import ...', not as a top-level 'viz'"
     )
 
-from .figures import (
-    PathData,
-    force_figure,
-    joint_figure,
-    joints_figure,
-    metric_title,
-    path_data,
-    path_figure,
-    run_caption,
-    summary_table,
-    write_figures,
-)
-from .meshcat_replay import (
-    MeshcatServerError,
-    MissingMeshWarning,
-    ReplayError,
-    ReplayInfo,
-    replay,
-)
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # imported on first use (see __getattr__): matplotlib, meshcat
+    from .captions import metric_title, run_caption
+    from .figures import (
+        PathData,
+        force_figure,
+        joint_figure,
+        joints_figure,
+        path_data,
+        path_figure,
+        write_figures,
+    )
+    from .meshcat_replay import (
+        MeshcatServerError,
+        MissingMeshWarning,
+        ReplayError,
+        ReplayInfo,
+        replay,
+    )
+    from .tables import summary_table
 
 __all__ = [
     "MeshcatServerError",
@@ -58,3 +60,29 @@ __all__ = [
     "summary_table",
     "write_figures",
 ]
+
+# Where each name lives: importing the package (or one of its light modules, such as
+# scara_pin.viz.tables) loads neither matplotlib nor meshcat.
+_LAZY = {
+    **dict.fromkeys(("PathData", "force_figure", "joint_figure", "joints_figure",
+                     "path_data", "path_figure", "write_figures"), "figures"),
+    **dict.fromkeys(("metric_title", "run_caption"), "captions"),
+    "summary_table": "tables",
+    **dict.fromkeys(("MeshcatServerError", "MissingMeshWarning", "ReplayError",
+                     "ReplayInfo", "replay"), "meshcat_replay"),
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -52,9 +52,7 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Mapping
-from concurrent.futures import Executor
 from pathlib import Path
-from typing import Any
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_bytes
@@ -106,7 +104,7 @@ def write_figures(
     names: Mapping[str, str] | None = None,
     compare: SimResult | None = None,
     dpi: int = 100,
-    pool: Executor | None = None,
+    part: tuple[int, int] | None = None,
 ) -> list[Path]:
     """Write the paper-style figures of a finished run as PNG files.
 
@@ -150,16 +148,17 @@ def write_figures(
         ``metadata.discretization`` of each run (defaults ``"run"`` and ``"compare"``).
     dpi : int, optional
         Resolution of the PNG files.
-    pool : concurrent.futures.Executor, optional
-        Draw the figures in this pool's processes, side by side (the files are the same:
-        each figure is drawn by the same code from the same arrays); the files are
-        written here, in order.  Default: one after the other, in this process.
+    part : (int, int), optional
+        ``(k, n)``: write only the figures ``k, k + n, k + 2n, ...`` of the list that
+        would be written, so that ``n`` processes can share the work (each figure is the
+        same file whoever draws it).  Default: all of them.
 
     Returns
     -------
     list of pathlib.Path
         The files written: the joint figures in joint order (or the joints figure), then
-        the force figure, then the path figure.
+        the force figure, then the path figure (with ``part``, the part's share of that
+        list, in its order).
 
     Raises
     ------
@@ -168,8 +167,10 @@ def write_figures(
         joints imply (the message names the array and the expected shape), if ``compare``
         shares no joint with ``result``, if a joint kind is unknown, or if ``names`` has a
         key that is neither a joint nor ``"force"``, ``"path"`` or ``"joints"``, or maps
-        two figures to one file.
+        two figures to one file, or if ``part`` is not ``(k, n)`` with ``0 <= k < n``.
     """
+    if part is not None and not (len(part) == 2 and 0 <= part[0] < part[1]):
+        raise ScaraPinError(f"part={part!r}; expected (k, n) with 0 <= k < n")
     runs = figure_runs(result, compare, dpi)
     main = runs[0]
 
@@ -208,17 +209,13 @@ def write_figures(
         raise ScaraPinError(f"names maps several figures to the same file(s) {clashes}")
 
     out = Path(out_dir)
-    kinds = [(what if i >= len(controlled) and what in (FORCE_KEY, PATH_KEY, JOINTS_KEY)
-              else "joint", what) for i, (_, what) in enumerate(jobs)]
-    if pool is None:
-        pngs: list[Any] = [_png(runs, kind, what, dpi) for kind, what in kinds]
-    else:  # drawn side by side in the pool's processes, written here in order
-        pngs = [pool.submit(_figure_png, result, compare, kind, what, dpi)
-                for kind, what in kinds]
     written = []
-    for (file_name, _), png in zip(jobs, pngs, strict=True):
-        data = png if isinstance(png, bytes) else png.result()
-        written.append(atomic_write_bytes(out / file_name, data))
+    for i, (file_name, what) in enumerate(jobs):
+        if part is not None and i % part[1] != part[0]:
+            continue
+        kind = (what if i >= len(controlled) and what in (FORCE_KEY, PATH_KEY, JOINTS_KEY)
+                else "joint")
+        written.append(atomic_write_bytes(out / file_name, _png(runs, kind, what, dpi)))
     return written
 
 
@@ -232,9 +229,3 @@ def _png(runs: list[FigureRun], kind: str, what: str, dpi: int) -> bytes:
     else:
         fig = draw_joint_figure(what, runs, dpi)
     return png_bytes(fig, dpi)
-
-
-def _figure_png(result: SimResult, compare: SimResult | None, kind: str, what: str,
-                dpi: int) -> bytes:
-    """One figure's PNG, in a process of ``write_figures``'s pool."""
-    return _png(figure_runs(result, compare, dpi), kind, what, dpi)

@@ -23,7 +23,7 @@ from typing import Any
 from scara_pin.model import RobotModel
 from scara_pin.results import RunMetadata, SimResult
 
-from .figures import run_caption
+from .captions import run_caption
 from .meshcat_server import MeshcatServer, MeshcatServerError
 from .replay_html import Overlay, OverlayForce, write_html
 from .replay_plan import (

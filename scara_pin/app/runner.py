@@ -9,9 +9,10 @@ import math
 import multiprocessing as mp
 import os
 import shutil
+import signal
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
@@ -25,9 +26,6 @@ from scara_pin.io import atomic_write_text, default_mode
 from scara_pin.plant import Plant
 from scara_pin.results import SimResult
 from scara_pin.simulate import default_memory_limit, result_bytes, simulate
-from scara_pin.viz import replay as make_replay
-from scara_pin.viz import write_figures
-from scara_pin.viz.meshcat_server import MeshcatServer
 
 from .build import Built, build
 from .metrics import summarize
@@ -388,24 +386,42 @@ def json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-@contextlib.contextmanager
-def _figure_pool(figures: bool) -> Iterator[cf.Executor | None]:
-    """Two forked processes that draw the figures side by side, or None.
+def _prepare_figures() -> None:
+    """A figure process's start: the plotting modules, while the run goes on.
 
-    None (the figures are drawn one after the other) without figures, on one core, or
-    where processes cannot be forked (the pool's processes start from this one's
-    memory: what is imported here is imported there).
+    Ctrl-C and SIGTERM are this process's parent's to handle (it stops the pool).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    import scara_pin.viz.figures  # noqa: F401  (matplotlib)
+
+
+def _no_op() -> None:
+    return None
+
+
+def _figure_pool(figures: bool) -> cf.ProcessPoolExecutor | None:
+    """Two processes that draw the figures side by side, started now, or None.
+
+    They are forked before the run and import matplotlib while it runs, so that this
+    process never imports it.  None (the figures are drawn here, one after the other)
+    without figures, on one core, or where processes cannot be forked.
     """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
         os.cpu_count() or 1)
     if not figures or cores < 2 or "fork" not in mp.get_all_start_methods():
-        yield None
-        return
-    pool = cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"))
-    try:
-        yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        return None
+    pool = cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
+                                  initializer=_prepare_figures)
+    pool.submit(_no_op)  # with fork, the first task starts every process
+    return pool
+
+
+def _write_figures(result: SimResult, folder: Path, names: Any, compare: SimResult | None,
+                   part: tuple[int, int] | None) -> list[Path]:
+    from scara_pin.viz import figures
+
+    return figures.write_figures(result, folder, names=names, compare=compare, part=part)
 
 
 def run_scenario(
@@ -475,8 +491,14 @@ def run_scenario(
         raise ScaraPinError(f"cannot write the result folder in '{folder.parent}': "
                             f"{exc.strerror or exc}") from None
     # the replay's meshcat server starts while the run does (it takes a few tenths of a
-    # second to listen); the figures are drawn side by side in forked processes
-    server = MeshcatServer().launch() if replay else None
+    # second to listen), and so do the two processes that will draw the figures
+    if replay:
+        from scara_pin.viz.meshcat_server import MeshcatServer
+
+        server = MeshcatServer().launch()
+    else:
+        server = None
+    pool = _figure_pool(figures)
     try:
         os.chmod(tmp, default_mode(directory=True))
         result, summary, built = simulate_scenario(
@@ -503,22 +525,29 @@ def run_scenario(
             files.append(f"result_{other.metadata.discretization}.npz")
         # what follows the simulation may fail without losing it: the folder is kept
         failed: dict[str, str] = {}
-        with _figure_pool(figures) as pool, cf.ThreadPoolExecutor(1) as side:
-            names = (PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"}
-                     else None)
-            drawing = side.submit(write_figures, result, tmp, names=names, compare=other,
-                                  pool=pool) if figures else None
-            if replay:  # meanwhile
-                try:
-                    make_replay(result, built.plant_model, html=tmp / "replay.html",
-                                server=server)
-                except Exception as exc:
-                    failed["replay.html"] = _one_line(exc)
-            if drawing is not None:
-                try:
-                    files += [Path(p).name for p in drawing.result()]
-                except Exception as exc:
-                    failed["figures"] = _one_line(exc)
+        names = (PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"}
+                 else None)
+        parts = [] if not figures or pool is None else [
+            pool.submit(_write_figures, result, tmp, names, other, (k, 2)) for k in range(2)]
+        if replay:  # meanwhile
+            from scara_pin.viz import replay as make_replay
+
+            try:
+                make_replay(result, built.plant_model, html=tmp / "replay.html",
+                            server=server)
+            except Exception as exc:
+                failed["replay.html"] = _one_line(exc)
+        if figures:
+            try:
+                if pool is None:
+                    drawn = _write_figures(result, tmp, names, other, None)
+                else:  # the parts' files interleaved: the order of one process's list
+                    lists = [p.result() for p in parts]
+                    drawn = [f for i in range(max(map(len, lists)))
+                             for f in (lst[i] for lst in lists if i < len(lst))]
+                files += [Path(p).name for p in drawn]
+            except Exception as exc:
+                failed["figures"] = _one_line(exc)
         if replay and "replay.html" not in failed:
             files.append("replay.html")
         summary["files"] = files
@@ -530,11 +559,15 @@ def run_scenario(
         os.rename(tmp, folder)  # onto the empty folder just reserved: atomic
         if server is not None:
             server.close()
+        if pool is not None:
+            pool.shutdown(wait=True)
     except BaseException as exc:
         with contextlib.suppress(OSError):
             shutil.rmtree(tmp)
         if server is not None:
             server.close()
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         if isinstance(exc, OSError):
             where = f" '{exc.filename}'" if exc.filename else ""
             raise ScaraPinError(f"cannot write the result{where}: "
