@@ -14,12 +14,18 @@ if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/
     )
 
 from .base import JointLaw, gains, selector
-from .conditions import Check, SlidingReport, check_sliding_conditions
+from .conditions import Check, SlidingReport, check_sliding_conditions, super_twisting_margins
 from .force import IntegralSlidingModeForce
 from .hybrid import HybridForceMotion
 from .pd import ComputedTorquePD
 from .sliding import DISCRETIZATIONS, SWITCHINGS, SlidingLaw
 from .stack import Stack
+from .super_twisting import (
+    ST_DISCRETIZATIONS,
+    SuperTwistingForce,
+    SuperTwistingLaw,
+    SuperTwistingTracker,
+)
 from .task import ORIENTATIONS, TaskSingularityError
 from .task_force import TaskSpaceForce
 from .task_path import TaskPath
@@ -29,6 +35,7 @@ from .trajectory import Trajectory
 __all__ = [
     "DISCRETIZATIONS",
     "ORIENTATIONS",
+    "ST_DISCRETIZATIONS",
     "SWITCHINGS",
     "Check",
     "ComputedTorquePD",
@@ -39,6 +46,9 @@ __all__ = [
     "SlidingModeTracker",
     "SlidingReport",
     "Stack",
+    "SuperTwistingForce",
+    "SuperTwistingLaw",
+    "SuperTwistingTracker",
     "TaskPath",
     "TaskSingularityError",
     "TaskSpaceForce",
@@ -46,4 +56,5 @@ __all__ = [
     "check_sliding_conditions",
     "gains",
     "selector",
+    "super_twisting_margins",
 ]

@@ -11,6 +11,24 @@ For the tracker on joints J with ``|w_i| <= A_i`` and Coulomb levels ``alpha_i <
   ``max (A_i+B_i)/beta_i <= 1``.  This is necessary and sufficient for the ideal sliding
   mode to persist, independently of M.
 * **force (Section III-C)**: ``beta_4 > A_4 + B_4``.
+* **super-twisting** (:mod:`scara_pin.controllers.super_twisting`): with the perturbation
+  in the units of ``ds/dt``, ``phi = W_J^-1 p``, and ``|d phi_i/dt| <= L_i``, where
+  ``L_i = max_t sum_k |(W_J^-1)_ik| R_k + |d(W_J^-1)_ik/dt| (A_k + B_k)`` along the
+  trajectory (``|dw_k/dt| <= R_k``, ``bounds["disturbance_rate"]``): Levant's
+  recommended gains ``lambda1 >= 1.5 sqrt(L)``, ``lambda2 >= 1.1 L`` (Levant 1998);
+  Levant's sufficient condition ``lambda2 > L``,
+  ``lambda1^2 >= 4 L (lambda2 + L) / (lambda2 - L)`` (Levant 1993, 1998); and a
+  sufficient Lyapunov condition: the quadratic form of Moreno & Osorio (2012) in
+  ``zeta = (|s|^(1/2) sgn(s), nu + phi)`` has ``dzeta/dt = (A zeta + B rho) / |zeta_1|``
+  with ``A = [[-lambda1/2, 1/2], [-lambda2, 0]]``, ``B = e_2`` and
+  ``|rho| <= L |zeta_1|``; by the S-procedure and the KYP lemma a strict quadratic
+  Lyapunov function exists iff ``L ||C (sI - A)^-1 B||_inf < 1``, ``C = e_1^T``; here
+  ``C (sI - A)^-1 B = 1 / (2 s^2 + lambda1 s + lambda2)``, so the condition reads
+  ``min_w |lambda2 - 2 w^2 + i lambda1 w| > L``: ``lambda1 sqrt(lambda2/2 -
+  lambda1^2/16) > L`` when ``lambda2 > lambda1^2/4``, else ``lambda2 > L``.  Coulomb
+  friction is not Lipschitz: each reversal of a joint's velocity is a jump of up to
+  ``|W_J^-1| 2 B`` in ``phi``, outside all three; the report says so (a note) and gives
+  the time ``nu`` takes to absorb such a jump, ``|W_J^-1| 2 B / lambda2``.
 * **reaching time (13)**: ``t_f = sqrt(V(0)) / (lambda_min(M^-1) lambda_min(beta)
   - lambda_max(M^-1) sum (A_i+B_i))`` from the initial state; infinite (no bound) when the
   denominator is not positive.  The paper's sums run over i = 1, 2 in (12)-(13) but over
@@ -30,9 +48,10 @@ from scara_pin.model import RobotModel
 
 from .force import IntegralSlidingModeForce
 from .stack import Stack
+from .super_twisting import SuperTwistingLaw, SuperTwistingTracker
 from .tracker import SlidingModeTracker
 
-__all__ = ["Check", "SlidingReport", "check_sliding_conditions"]
+__all__ = ["Check", "SlidingReport", "check_sliding_conditions", "super_twisting_margins"]
 
 
 @dataclass
@@ -64,10 +83,13 @@ class SlidingReport:
     checks : list of Check
     reaching_time_bound : float
         Bound (13) on the reaching time of the tracker [s] (inf when it gives none).
+    notes : list of str
+        What the checks do not cover (Coulomb friction under a super-twisting law).
     """
 
     checks: list[Check] = field(default_factory=list)
     reaching_time_bound: float = math.inf
+    notes: list[str] = field(default_factory=list)
 
     @property
     def all_hold(self) -> bool:
@@ -82,13 +104,16 @@ class SlidingReport:
         dict
         """
         rtb = self.reaching_time_bound
-        return {
+        out = {
             "checks": [
                 {**asdict(c), "margin": c.margin if math.isfinite(c.margin) else None}
                 for c in self.checks
             ],
             "reaching_time_bound": rtb if math.isfinite(rtb) else None,
         }
+        if self.notes:
+            out["notes"] = list(self.notes)
+        return out
 
     def table(self) -> str:
         """A short text table, one line per check.
@@ -102,6 +127,7 @@ class SlidingReport:
             flag = "holds" if c.holds else "FAILS"
             lines.append(f"{c.name:<34} {flag:<6} margin {c.margin:+.4g}   {c.detail}")
         lines.append(f"{'reaching-time bound (13)':<34} {self.reaching_time_bound:.4g} s")
+        lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
 
 
@@ -127,7 +153,9 @@ def check_sliding_conditions(
         The laws and their gains.
     bounds : mapping
         ``{"disturbance": A, "friction": B}``, each per joint (a sequence of nv values or a
-        {joint: value} mapping): ``|w_i| <= A_i``, Coulomb level ``alpha_i <= B_i``.
+        {joint: value} mapping): ``|w_i| <= A_i``, Coulomb level ``alpha_i <= B_i``; and,
+        for the super-twisting laws, ``"disturbance_rate"``: ``|dw_i/dt| <= R_i``
+        (default: 0, a constant disturbance).
     trajectory : Trajectory, optional
         Where to evaluate M(q) (default: the tracker's own trajectory).
     q0, v0 : sequence of float, optional
@@ -147,6 +175,8 @@ def check_sliding_conditions(
     """
     A = model.joint_values(bounds.get("disturbance"), "bounds['disturbance']")
     B = model.joint_values(bounds.get("friction"), "bounds['friction']")
+    R = (model.joint_values(bounds["disturbance_rate"], "bounds['disturbance_rate']")
+         if bounds.get("disturbance_rate") is not None else np.zeros(model.nv))
     laws = controller.controllers if isinstance(controller, Stack) else (controller,)
     report = SlidingReport()
     reach = []
@@ -154,6 +184,9 @@ def check_sliding_conditions(
         if isinstance(law, SlidingModeTracker):
             reach.append(_check_tracker(model, law, A, B, trajectory or law.trajectory, q0,
                                         v0, t0, horizon, samples, report))
+        elif isinstance(law, SuperTwistingLaw):
+            _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
+                                  report)
         elif isinstance(law, IntegralSlidingModeForce):
             j = law.joint_idx[0]
             beta, need = float(law.beta[0]), A[j] + B[j]
@@ -231,3 +264,90 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
         qi = np.asarray(q0, dtype=float)
     s0 = law.sliding_variable(t0, qi, vi)
     return math.sqrt(float(s0 @ s0)) / worst if worst > 0 else math.inf
+
+
+def super_twisting_margins(lambda1: float, lambda2: float, L: float) -> dict[str, float]:
+    """The three super-twisting conditions for one component, as margins (> 0: holds).
+
+    Parameters
+    ----------
+    lambda1, lambda2 : float
+        The gains.
+    L : float
+        Bound on the rate of the perturbation in the units of ``ds/dt`` (>= 0).
+
+    Returns
+    -------
+    dict of str to float
+        ``levant_choice``: ``min(lambda1 / (1.5 sqrt L), lambda2 / (1.1 L)) - 1``;
+        ``levant``: ``min(lambda2 / L, lambda1^2 (lambda2 - L) / (4 L (lambda2 + L)))
+        - 1``; ``lyapunov``: ``min_w |lambda2 - 2 w^2 + i lambda1 w| / L - 1`` (module
+        docstring).  ``inf`` when ``L = 0``.
+    """
+    if L <= 0.0:
+        return {"levant_choice": math.inf, "levant": math.inf, "lyapunov": math.inf}
+    choice = min(lambda1 / (1.5 * math.sqrt(L)), lambda2 / (1.1 * L)) - 1.0
+    levant = (min(lambda2 / L, lambda1**2 * (lambda2 - L) / (4.0 * L * (lambda2 + L))) - 1.0
+              if lambda2 > L else lambda2 / L - 1.0)
+    x = lambda2 / 2.0 - lambda1**2 / 8.0  # the squared frequency of the minimum
+    fmin = (lambda1**2 * lambda2 / 2.0 - lambda1**4 / 16.0) if x > 0.0 else lambda2**2
+    return {"levant_choice": choice, "levant": levant,
+            "lyapunov": math.sqrt(max(fmin, 0.0)) / L - 1.0}
+
+
+def _seen_inverse(model: RobotModel, idx: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``(M^-1)_JJ = W_J^-1`` at ``q`` (inv(M_JJ) when J is decoupled from the others)."""
+    M = model.mass_matrix(q)
+    if len(idx) < model.nv and np.any(np.delete(M[idx], idx, axis=1)):
+        return np.linalg.inv(M)[np.ix_(idx, idx)]
+    return np.linalg.inv(M[np.ix_(idx, idx)])
+
+
+def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
+                          report) -> None:
+    idx = law.joint_idx
+    names = ",".join(law.joint_names)
+    pos = model.joint_positions(model.neutral() if q0 is None else q0)
+    if isinstance(law, SuperTwistingTracker):
+        traj = trajectory or law.trajectory
+        times = np.linspace(t0, t0 + horizon, samples)
+    else:  # a force law holds its joint at d_desired
+        traj, times = None, np.array([t0])
+        pos[idx] = law.d_desired
+    h = 1e-4
+    L = np.zeros(law.n)
+    jumps = np.zeros(law.n)
+    for t in times:
+        inv = []
+        for dt in (-h, 0.0, h):
+            if traj is not None:
+                pos[idx] = traj(float(t + dt))[0]
+            inv.append(_seen_inverse(model, idx, model.configuration(pos)))
+        rate = (inv[2] - inv[0]) / (2.0 * h)  # d(W^-1)/dt along the trajectory
+        L = np.maximum(L, np.abs(inv[1]) @ R[idx] + np.abs(rate) @ (A[idx] + B[idx]))
+        jumps = np.maximum(jumps, np.abs(inv[1]) @ (2.0 * B[idx]))
+    margins = [super_twisting_margins(float(a), float(b), float(c))
+               for a, b, c in zip(law.lambda1, law.lambda2, L, strict=True)]
+    need1 = 1.5 * np.sqrt(L)
+    for key, label, detail in (
+        ("levant_choice", "Levant's gains",
+         f"L={_fmt(L)}, lambda1={_fmt(law.lambda1)} (>= 1.5 sqrt L = {_fmt(need1)}), "
+         f"lambda2={_fmt(law.lambda2)} (>= 1.1 L = {_fmt(1.1 * L)})"),
+        ("levant", "Levant's condition",
+         "lambda2 > L and lambda1^2 >= 4 L (lambda2 + L) / (lambda2 - L)"),
+        ("lyapunov", "Lyapunov (Moreno-Osorio)",
+         "min_w |lambda2 - 2 w^2 + i lambda1 w| > L"),
+    ):
+        m = min(mg[key] for mg in margins)
+        report.checks.append(Check(f"super-twisting {label} ({names})", bool(m > 0.0),
+                                   float(m), detail))
+    if np.any(jumps > 0.0):
+        report.notes.append(
+            f"super-twisting ({names}): Coulomb friction is not Lipschitz; a velocity "
+            f"reversal jumps phi by up to |W^-1| 2B = {_fmt(jumps)} (ds/dt units), outside "
+            f"the conditions above; nu absorbs such a jump in |W^-1| 2B / lambda2 = "
+            f"{_fmt(jumps / law.lambda2)} s")
+
+
+def _fmt(x: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in np.atleast_1d(x)) + "]"

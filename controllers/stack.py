@@ -18,6 +18,7 @@ from scara_pin.solvers.setvalued import implicit_switch_kernel, norm_kernel, sgn
 from .base import JointLaw
 from .force import IntegralSlidingModeForce
 from .sliding import SWITCH_UNIT, sample_clock_kernel, seen_inertia_kernel
+from .super_twisting import SuperTwistingLaw
 from .tracker import SlidingModeTracker
 
 __all__ = ["CoupledSwitching", "Stack", "coupled_switch_kernel"]
@@ -427,6 +428,19 @@ class Stack(Law):
                    and isinstance(c, IntegralSlidingModeForce | SlidingModeTracker)]
         self.coupled = (CoupledSwitching(grouped) if len(grouped) >= 2 and _coupled(
             model, [c.joint_idx for c in grouped]) else None)
+        # a super-twisting law predicts with the inertia its joints see (W_J); solving it
+        # together with other sliding laws on coupled joints is not implemented: refused
+        twisting = [c for c in controllers if isinstance(c, SuperTwistingLaw)]
+        sliding = grouped + twisting
+        for c in twisting:
+            for other in sliding:
+                if other is not c and _coupled(model, [c.joint_idx, other.joint_idx]):
+                    raise ModelError(
+                        f"Stack: the super-twisting law on {list(c.joint_names)} is "
+                        f"inertially coupled to {type(other).__name__} on "
+                        f"{list(other.joint_names)}; expected decoupled joint groups (a "
+                        "joint solve of coupled second-order laws is not implemented): put "
+                        "the coupled joints in one super-twisting law")
 
     def initial_state(self, period: float) -> LawState:
         """The laws' fresh states, and this run's workspace.

@@ -21,6 +21,8 @@ from scara_pin.controllers import (
     IntegralSlidingModeForce,
     SlidingModeTracker,
     Stack,
+    SuperTwistingForce,
+    SuperTwistingTracker,
     TaskPath,
     TaskSpaceForce,
     Trajectory,
@@ -202,9 +204,9 @@ def build(
     warnings.extend(start_warnings(plant, q0, v0))  # in contact at t = 0, outside limits
     claimed: set[str] = set()
     for law in scenario.controller.laws:
-        if law.type in ("sliding_mode", "pd"):
+        if law.type in ("sliding_mode", "pd", "super_twisting"):
             claimed.update(law.joints or ctrl_model.joint_names)
-        elif law.type == "integral_force":
+        elif law.type in ("integral_force", "super_twisting_force"):
             claimed.add(law.joint)
         elif law.type == "hybrid":
             claimed.update(ctrl_model.joint_names)
@@ -231,6 +233,10 @@ def build(
                     ctrl_model, Trajectory.constant(pos0[idx]), joints=joints, kp=law.kp,
                     kd=law.kd))
                 continue
+            if law.type in ("super_twisting", "super_twisting_force"):
+                laws.append(_super_twisting(law, ctrl_model, disc,
+                                            scenario.controller.disturbance_estimation))
+                continue
             if law.type == "sliding_mode":
                 laws.append(SlidingModeTracker(
                     ctrl_model, _trajectory(law.trajectory), joints=law.joints, mu=law.mu,
@@ -250,6 +256,22 @@ def build(
     controller = laws[0] if len(laws) == 1 else Stack(laws)
     return Built(scenario, plant_model, ctrl_model, plant, controller, laws, q0, v0, period,
                  warnings)
+
+
+def _super_twisting(law: Any, model: RobotModel, disc: str, estimation: bool | None) -> Any:
+    """A super-twisting law of the scenario: its own discretisation, else the controller's
+    (the estimate on when implicit, unless the controller turns it off)."""
+    own = law.discretization or disc
+    common = dict(discretization=own,
+                  disturbance_estimation=bool((True if estimation is None else estimation)
+                                              and own == "implicit"))
+    if law.type == "super_twisting":
+        return SuperTwistingTracker(model, _trajectory(law.trajectory), joints=law.joints,
+                                    mu=law.mu, lambda1=law.lambda1, lambda2=law.lambda2,
+                                    **common)
+    return SuperTwistingForce(model, joint=law.joint, k=law.k, d0=law.d0,
+                              f_desired=law.f_desired, mu=law.mu, lambda1=law.lambda1,
+                              lambda2=law.lambda2, gamma=law.gamma, s0=law.s0, **common)
 
 
 def _reach_warning(model: RobotModel, contact: FrameContact, i: int) -> list[str]:

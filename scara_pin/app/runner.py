@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.controllers import check_sliding_conditions
+from scara_pin.controllers import SuperTwistingLaw, check_sliding_conditions
 from scara_pin.engines.compiled import compiled_support
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text, default_mode
-from scara_pin.plant import Plant
+from scara_pin.plant import Constant, Plant, Sinusoid
 from scara_pin.results import SimResult
 from scara_pin.simulate import default_memory_limit, result_bytes, simulate
 from scara_pin.viz import replay as make_replay
@@ -39,6 +39,7 @@ __all__ = [
     "RunOutput",
     "bounds_of",
     "check_memory",
+    "disturbance_rate_of",
     "estimate_run",
     "friction_provenance",
     "run_scenario",
@@ -112,10 +113,43 @@ def sliding_report(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
     -------
     SlidingReport
     """
+    bounds = {"disturbance": A, "friction": B}
+    if any(isinstance(law, SuperTwistingLaw) for law in built.laws):
+        bounds["disturbance_rate"] = disturbance_rate_of(built.scenario, built.plant)
     return check_sliding_conditions(
-        built.controller_model, built.controller, {"disturbance": A, "friction": B},
-        q0=built.q0, v0=built.v0,
+        built.controller_model, built.controller, bounds, q0=built.q0, v0=built.v0,
     )
+
+
+def disturbance_rate_of(scenario: Scenario, plant: Plant) -> np.ndarray:
+    """The designer's bound R on the disturbance's rate, ``|dw_i/dt| <= R_i``, per joint.
+
+    Default: the plant's own signals' (``|amplitude omega|`` for a sinusoid, 0 for a
+    constant, inf for bounded noise or a disturbance function: no bound).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``bounds.disturbance_rate``, if given.
+    plant : Plant
+        The plant built from it.
+
+    Returns
+    -------
+    numpy.ndarray, shape (nv,)
+    """
+    model = plant.model
+    if scenario.bounds.disturbance_rate is not None:
+        return model.joint_values(scenario.bounds.disturbance_rate, "bounds.disturbance_rate")
+    if plant.disturbance_function is not None:
+        return np.full(model.nv, math.inf)
+    out = np.zeros(model.nv)
+    for i, sig in plant.disturbance_signals:
+        if isinstance(sig, Sinusoid):
+            out[i] += abs(sig.amplitude * sig.omega)
+        elif not isinstance(sig, Constant):
+            out[i] = math.inf
+    return out
 
 
 def simulate_scenario(

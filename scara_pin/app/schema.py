@@ -322,6 +322,36 @@ class IntegralForceSpec(_Strict):
     boundary_layer: PosNum | None = None
 
 
+class SuperTwistingSpec(_Strict):
+    """The super-twisting tracker (:class:`~scara_pin.controllers.SuperTwistingTracker`);
+    ``discretization``: this law's (default: the controller's)."""
+
+    type: Literal["super_twisting"]
+    joints: list[str] | None = None
+    trajectory: TrajectorySpec
+    mu: Gain
+    lambda1: Gain
+    lambda2: Gain
+    discretization: Literal["explicit", "implicit"] | None = None
+
+
+class SuperTwistingForceSpec(_Strict):
+    """The super-twisting force law on the paper's integral sliding variable (eqs. 16-18,
+    :class:`~scara_pin.controllers.SuperTwistingForce`)."""
+
+    type: Literal["super_twisting_force"]
+    joint: str
+    k: PosNum
+    d0: Num
+    f_desired: PosNum
+    mu: PosNum
+    lambda1: PosNum
+    lambda2: PosNum
+    gamma: PosNum
+    s0: Num | None = None
+    discretization: Literal["explicit", "implicit"] | None = None
+
+
 class PDSpec(_Strict):
     type: Literal["pd"]
     joints: list[str] | None = None
@@ -447,7 +477,8 @@ class HybridSpec(_Strict):
 
 
 LawSpec = Annotated[
-    SlidingModeSpec | IntegralForceSpec | PDSpec | HoldSpec | TaskForceSpec | HybridSpec,
+    SlidingModeSpec | IntegralForceSpec | PDSpec | HoldSpec | TaskForceSpec | HybridSpec
+    | SuperTwistingSpec | SuperTwistingForceSpec,
     Field(discriminator="type"),
 ]
 
@@ -467,10 +498,13 @@ class InitialSpec(_Strict):
 
 
 class BoundsSpec(_Strict):
-    """Known bounds for the gain checks: ``|w_i| <= A_i`` and ``alpha_i <= B_i``."""
+    """Known bounds for the gain checks: ``|w_i| <= A_i`` and ``alpha_i <= B_i``;
+    ``disturbance_rate``: ``|dw_i/dt| <= R_i`` (the super-twisting conditions; default:
+    the plant's sinusoids' ``amplitude * omega``)."""
 
     disturbance: JointValues | None = None
     friction: JointValues | None = None
+    disturbance_rate: JointValues | None = None
 
 
 class ObjectivesSpec(_Strict):
