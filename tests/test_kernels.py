@@ -28,6 +28,8 @@ from scara_pin.controllers import (
     JointLaw,
     SlidingModeTracker,
     Stack,
+    SuperTwistingForce,
+    SuperTwistingTracker,
     TaskPath,
     TaskSpaceForce,
     Trajectory,
@@ -93,6 +95,24 @@ def _scara_laws(model: RobotModel) -> list[tuple[str, Law]]:
             IntegralSlidingModeForce(model, joint="d1", k=500.0, d0=0.5, f_desired=5.0,
                                      mu=2.0, lam=10.0, beta=1.0, gamma=1.0,
                                      discretization=disc)])))
+    for disc in ("explicit", "implicit"):  # issue 22: the super-twisting laws
+        for traj in ("sinusoids", "constant", "waypoints"):
+            laws.append((f"super_twisting-{disc}-{traj}", SuperTwistingTracker(
+                model, _traj(traj, 3), joints=["q1", "q2", "q3"], mu=[5, 20, 30],
+                lambda1=[150.0, 250.0, 600.0], lambda2=[5600.0, 15500.0, 9e4],
+                discretization=disc)))
+        laws.append((f"super_twisting_force-{disc}", SuperTwistingForce(
+            model, joint="d1", k=500.0, d0=0.5, f_desired=5.0, mu=2.0, lambda1=10.0,
+            lambda2=100.0, gamma=1.0, s0=0.1, discretization=disc)))
+        st = SuperTwistingTracker(model, _traj("sinusoids", 3), joints=["q1", "q2", "q3"],
+                                  mu=[5, 20, 30], lambda1=150.0, lambda2=5600.0,
+                                  discretization=disc)
+        laws.append((f"stack-super_twisting-{disc}", Stack([st, SuperTwistingForce(
+            model, joint="d1", k=500.0, d0=0.5, f_desired=5.0, mu=2.0, lambda1=10.0,
+            lambda2=100.0, gamma=1.0, discretization=disc)])))
+        laws.append((f"stack-mixed-{disc}", Stack([st, IntegralSlidingModeForce(
+            model, joint="d1", k=500.0, d0=0.5, f_desired=5.0, mu=2.0, lam=10.0, beta=1.0,
+            gamma=1.0, discretization=disc)])))
     laws.append(("pd", ComputedTorquePD(model, _traj("waypoints", 4), kp=100.0, kd=20.0)))
     return laws
 
@@ -176,6 +196,16 @@ def test_every_task_space_kernel_agrees_on_both_engines(ur5, index):
     laws = _ur5_laws(ur5)
     _, law = laws[index]
     _side_by_side(law, ur5, seed=100 + index)
+
+
+@pytest.mark.parametrize("disc", ["explicit", "implicit"])
+def test_the_super_twisting_tracker_on_a_coupled_arm_agrees_on_both_engines(ur5, disc):
+    """Issue 22 on the UR5: joints 2-4 coupled to the others, so the law scales its input
+    by the Schur complement W_J (seen_inertia_kernel), in both engines alike."""
+    law = SuperTwistingTracker(ur5, Trajectory.constant(UR5_POSTURE[1:4]),
+                               joints=list(ur5.joint_names[1:4]), mu=10.0, lambda1=30.0,
+                               lambda2=300.0, discretization=disc)
+    _side_by_side(law, ur5, seed=200)
 
 
 def test_the_comparison_can_fail(scara):
