@@ -377,7 +377,7 @@ def summarize(
         cols = np.flatnonzero(np.isfinite(band))
         outside = np.any(np.abs(s[:, cols]) > band[cols], axis=1)
         idx = np.flatnonzero(outside)
-        reach = 0.0 if idx.size == 0 else (
+        reach = None if cols.size == 0 else 0.0 if idx.size == 0 else (  # no band: none
             float(t[idx[-1] + 1]) if idx[-1] + 1 < len(t) else None)
         out["sampling_band"] = [None if not math.isfinite(b) else float(b) for b in band]
     out["reaching_time"] = reach
