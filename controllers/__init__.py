@@ -31,6 +31,7 @@ from .task_force import TaskSpaceForce
 from .task_path import TaskPath
 from .tracker import SlidingModeTracker
 from .trajectory import Trajectory
+from .twisting import TwistingTracker
 
 __all__ = [
     "DISCRETIZATIONS",
@@ -53,6 +54,7 @@ __all__ = [
     "TaskSingularityError",
     "TaskSpaceForce",
     "Trajectory",
+    "TwistingTracker",
     "check_sliding_conditions",
     "gains",
     "selector",

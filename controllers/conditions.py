@@ -29,6 +29,10 @@ For the tracker on joints J with ``|w_i| <= A_i`` and Coulomb levels ``alpha_i <
   friction is not Lipschitz: each reversal of a joint's velocity is a jump of up to
   ``|W_J^-1| 2 B`` in ``phi``, outside all three; the report says so (a note) and gives
   the time ``nu`` takes to absorb such a jump, ``|W_J^-1| 2 B / lambda2``.
+* **twisting** (:mod:`scara_pin.controllers.twisting`): with the perturbation bounded,
+  ``|phi_i| <= C_i = max_t sum_k |(W_J^-1)_ik| (A_k + B_k)`` (Coulomb friction
+  included: the twisting algorithm needs no rate bound), Levant's (1993) conditions for
+  ``d2 sigma/dt2 = u + phi``: ``r2 > C`` and ``r1 - r2 > C``.
 * **reaching time (13)**: ``t_f = sqrt(V(0)) / (lambda_min(M^-1) lambda_min(beta)
   - lambda_max(M^-1) sum (A_i+B_i))`` from the initial state; infinite (no bound) when the
   denominator is not positive.  The paper's sums run over i = 1, 2 in (12)-(13) but over
@@ -50,6 +54,7 @@ from .force import IntegralSlidingModeForce
 from .stack import Stack
 from .super_twisting import SuperTwistingLaw, SuperTwistingTracker
 from .tracker import SlidingModeTracker
+from .twisting import TwistingTracker
 
 __all__ = ["Check", "SlidingReport", "check_sliding_conditions", "super_twisting_margins"]
 
@@ -184,6 +189,8 @@ def check_sliding_conditions(
         if isinstance(law, SlidingModeTracker):
             reach.append(_check_tracker(model, law, A, B, trajectory or law.trajectory, q0,
                                         v0, t0, horizon, samples, report))
+        elif isinstance(law, TwistingTracker):
+            _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, report)
         elif isinstance(law, SuperTwistingLaw):
             _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
                                   report)
@@ -347,6 +354,21 @@ def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samp
             f"reversal jumps phi by up to |W^-1| 2B = {_fmt(jumps)} (ds/dt units), outside "
             f"the conditions above; nu absorbs such a jump in |W^-1| 2B / lambda2 = "
             f"{_fmt(jumps / law.lambda2)} s")
+
+
+def _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, report) -> None:
+    idx = law.joint_idx
+    pos = model.joint_positions(model.neutral() if q0 is None else q0)
+    traj = trajectory or law.trajectory
+    C = np.zeros(law.n)
+    for t in np.linspace(t0, t0 + horizon, samples):
+        pos[idx] = traj(float(t))[0]
+        C = np.maximum(C, np.abs(_seen_inverse(model, idx, model.configuration(pos)))
+                       @ (A[idx] + B[idx]))
+    margin = float(np.min(np.minimum(law.r2 - C, law.r1 - law.r2 - C) / np.maximum(C, 1e-300)))
+    report.checks.append(Check(
+        f"twisting r2 > C, r1 - r2 > C ({','.join(law.joint_names)})", bool(margin > 0.0),
+        margin, f"C={_fmt(C)}, r1={_fmt(law.r1)}, r2={_fmt(law.r2)} (margin relative to C)"))
 
 
 def _fmt(x: np.ndarray) -> str:

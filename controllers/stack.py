@@ -20,6 +20,7 @@ from .force import IntegralSlidingModeForce
 from .sliding import SWITCH_UNIT, sample_clock_kernel, seen_inertia_kernel
 from .super_twisting import SuperTwistingLaw
 from .tracker import SlidingModeTracker
+from .twisting import TwistingTracker
 
 __all__ = ["CoupledSwitching", "Stack", "coupled_switch_kernel"]
 
@@ -428,19 +429,21 @@ class Stack(Law):
                    and isinstance(c, IntegralSlidingModeForce | SlidingModeTracker)]
         self.coupled = (CoupledSwitching(grouped) if len(grouped) >= 2 and _coupled(
             model, [c.joint_idx for c in grouped]) else None)
-        # a super-twisting law predicts with the inertia its joints see (W_J); solving it
+        # a second-order law predicts with the inertia its joints see (W_J); solving it
         # together with other sliding laws on coupled joints is not implemented: refused
-        twisting = [c for c in controllers if isinstance(c, SuperTwistingLaw)]
+        twisting = [c for c in controllers
+                    if isinstance(c, SuperTwistingLaw | TwistingTracker)]
         sliding = grouped + twisting
         for c in twisting:
             for other in sliding:
                 if other is not c and _coupled(model, [c.joint_idx, other.joint_idx]):
                     raise ModelError(
-                        f"Stack: the super-twisting law on {list(c.joint_names)} is "
+                        f"Stack: the second-order law {type(c).__name__} on "
+                        f"{list(c.joint_names)} is "
                         f"inertially coupled to {type(other).__name__} on "
                         f"{list(other.joint_names)}; expected decoupled joint groups (a "
                         "joint solve of coupled second-order laws is not implemented): put "
-                        "the coupled joints in one super-twisting law")
+                        "the coupled joints in one second-order law")
 
     def initial_state(self, period: float) -> LawState:
         """The laws' fresh states, and this run's workspace.

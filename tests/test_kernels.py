@@ -33,6 +33,7 @@ from scara_pin.controllers import (
     TaskPath,
     TaskSpaceForce,
     Trajectory,
+    TwistingTracker,
     gains,
 )
 from scara_pin.engines.compiled import EngineUnsupported, compiled_support
@@ -113,6 +114,10 @@ def _scara_laws(model: RobotModel) -> list[tuple[str, Law]]:
         laws.append((f"stack-mixed-{disc}", Stack([st, IntegralSlidingModeForce(
             model, joint="d1", k=500.0, d0=0.5, f_desired=5.0, mu=2.0, lam=10.0, beta=1.0,
             gamma=1.0, discretization=disc)])))
+    for disc in ("explicit", "implicit"):  # issue 22: the twisting law
+        laws.append((f"twisting-{disc}", TwistingTracker(
+            model, _traj("sinusoids", 3), joints=["q1", "q2", "q3"], r1=[80.0, 200.0, 7e4],
+            r2=[40.0, 100.0, 3.5e4], discretization=disc)))
     laws.append(("pd", ComputedTorquePD(model, _traj("waypoints", 4), kp=100.0, kd=20.0)))
     return laws
 

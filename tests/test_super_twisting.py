@@ -27,10 +27,12 @@ from scara_pin.controllers import (
     SuperTwistingForce,
     SuperTwistingTracker,
     Trajectory,
+    TwistingTracker,
     check_sliding_conditions,
     super_twisting_margins,
 )
 from scara_pin.controllers.super_twisting import super_twisting_implicit_1d
+from scara_pin.controllers.twisting import twisting_implicit_1d
 from scara_pin.errors import ModelError, ScenarioError
 from scara_pin.plant import Sinusoid
 
@@ -284,9 +286,16 @@ def test_a_stack_refuses_coupled_second_order_laws():
                               mu=5.0, lambda1=10.0, lambda2=100.0)
     first = SlidingModeTracker(ur5, Trajectory.constant([1.5, -1.9]), joints=names[2:4],
                                mu=5.0, lam=10.0, beta=1.0, discretization="implicit")
-    with pytest.raises(ModelError, match=r"super-twisting law on \['shoulder_pan_joint', "
-                                         r"'shoulder_lift_joint'\] is inertially coupled"):
+    with pytest.raises(ModelError, match=r"second-order law SuperTwistingTracker on "
+                                         r"\['shoulder_pan_joint', 'shoulder_lift_joint'\] "
+                                         r"is inertially coupled to SlidingModeTracker"):
         Stack([st, first])
+    tw = TwistingTracker(ur5, Trajectory.constant([1.5, -1.9]), joints=names[2:4], r1=20.0,
+                         r2=10.0)
+    with pytest.raises(ModelError, match=r"TwistingTracker on \['elbow_joint', "
+                                         r"'wrist_1_joint'\] is inertially coupled"):
+        Stack([tw, SuperTwistingTracker(ur5, Trajectory.constant([0.0]), joints=names[4:5],
+                                        mu=5.0, lambda1=10.0, lambda2=100.0)])
 
 
 def test_a_stack_mixes_first_and_second_order_laws_on_the_scara(scara):
@@ -303,3 +312,83 @@ def test_a_stack_mixes_first_and_second_order_laws_on_the_scara(scara):
     run(0.0, np.array([0.7, 0.7, 0.7, 0.0]), np.zeros(4))
     assert np.all(np.isfinite(run.log["nu"][:3])) and np.isnan(run.log["nu"][3])
     assert np.isfinite(run.log["xi"]).all()
+
+
+# ------------------------------------------------------------ twisting (Huber et al.)
+def test_the_implicit_twisting_step_satisfies_its_inclusion():
+    """w = r1 l1 + r2 l2 with l1 in Sgn(sigma+), l2 in Sgn(dsigma+) and
+    (sigma+, dsigma+) = (q1 - T^2 w / 2, q2 - T w), on random numbers; every face and
+    vertex of the parallelogram is hit."""
+    rng = np.random.default_rng(14)
+    kinds = set()
+    for _ in range(4000):
+        T = 10.0 ** rng.uniform(-4, -2)
+        r2 = 10.0 ** rng.uniform(0, 3)
+        r1 = r2 * (1.0 + 10.0 ** rng.uniform(-2, 1))
+        scale = (r1 + r2) * 10.0 ** rng.uniform(-2, 1.5)
+        q1, q2 = rng.normal(0.0, scale * T * T), rng.normal(0.0, scale * T)
+        if rng.uniform() < 0.05:
+            q1 = 0.5 * T * q2  # the corner: both at rest
+        w, l1, l2, x1, x2 = twisting_implicit_1d(q1, q2, T, r1, r2)
+        assert math.isfinite(w)
+        assert w == pytest.approx(r1 * l1 + r2 * l2, rel=1e-12, abs=1e-12 * r1)
+        assert x1 == pytest.approx(q1 - 0.5 * T * T * w, abs=1e-12 * (abs(q1) + T * T * r1))
+        assert x2 == pytest.approx(q2 - T * w, abs=1e-12 * (abs(q2) + T * r1))
+        for x, lam in ((x1, l1), (x2, l2)):
+            assert abs(lam) <= 1.0
+            if x != 0.0:
+                assert lam == math.copysign(1.0, x)
+        kinds.add((x1 == 0.0, x2 == 0.0, abs(l1) == 1.0 and abs(l2) == 1.0))
+    assert {(False, False, True), (True, False, False), (False, True, False)} <= kinds
+
+
+def test_the_twisting_law_holds_a_joint_under_coulomb_friction(scara):
+    """d1 in free space, the paper's Coulomb level and a sinusoidal disturbance: with
+    r2 > C and r1 - r2 > C (C = (A + B) / m3 = 1.2 m/s^2) the implicit law tracks to
+    O(T^2), the explicit one to O(T) or worse: halving T divides |e| by about 4."""
+    def steady(T, disc):
+        plant = Plant(scara, CoulombFriction([0.0, 0.0, 0.0, 0.1]),
+                      disturbance={"d1": Sinusoid(0.2, omega=3.0)})
+        law = TwistingTracker(scara, Trajectory.sinusoids([0.05], omega=2.0, offset=[0.2]),
+                              joints=["d1"], r1=8.0, r2=3.0, discretization=disc)
+        res = simulate(plant, law, np.array([0.0, 0.0, 0.0, 0.25]), np.zeros(4), 4.0, dt=T,
+                       control_period=T, engine="compiled")
+        ss = res.t >= 2.0
+        return float(np.max(np.abs(res.q[ss, 3] - res.logs["q_des"][ss, 3])))
+
+    e = [steady(T, "implicit") for T in (2e-3, 1e-3)]
+    assert e[1] <= 1e-5 and 3.0 <= e[0] / e[1] <= 6.0, e
+    assert steady(1e-3, "explicit") > 3.0 * e[1]
+
+
+def test_check_gains_reports_the_twisting_conditions(scara):
+    law = TwistingTracker(scara, Trajectory.constant([0.2]), joints=["d1"], r1=8.0, r2=3.0)
+    bounds = {"disturbance": [0.0, 0.0, 0.0, 0.2], "friction": [0.0, 0.0, 0.0, 0.1]}
+    check = check_sliding_conditions(scara, law, bounds).checks[0]
+    # C = 0.3 / 0.25 = 1.2: margin min(3 - 1.2, 8 - 3 - 1.2) / 1.2 = 1.5
+    assert check.holds and check.margin == pytest.approx(1.5, rel=1e-12)
+    weak = TwistingTracker(scara, Trajectory.constant([0.2]), joints=["d1"], r1=2.0, r2=1.0)
+    assert not check_sliding_conditions(scara, weak, bounds).checks[0].holds
+    with pytest.raises(ModelError, match=r"expected r1 > r2 > 0"):
+        TwistingTracker(scara, Trajectory.constant([0.2]), joints=["d1"], r1=1.0, r2=2.0)
+
+
+def test_a_scenario_builds_the_twisting_law(tmp_path):
+    text = open(SCENARIO, encoding="utf-8").read()
+    start = text.index('type = "super_twisting"\n')
+    end = text.index("[[controller.laws]]", start)
+    law = ('type = "twisting"\njoints = ["q1", "q2", "q3"]\nr1 = [400.0, 900.0, 1.2e5]\n'
+           'r2 = [150.0, 400.0, 5e4]\ndiscretization = "explicit"\n'
+           'trajectory = { type = "sinusoids", amplitude = [0.1, 0.2, 0.1] }\n\n')
+    path = tmp_path / "twisting.toml"
+    path.write_text(text[:start] + law + text[end:], encoding="utf-8")
+    scenario, base = load_scenario(str(path), [])
+    built = build(scenario, base.parent if base.is_file() else base)
+    tw = built.laws[0]
+    assert isinstance(tw, TwistingTracker) and tw.discretization == "explicit"
+    np.testing.assert_array_equal(tw.r1, [400.0, 900.0, 1.2e5])
+    # C = [157.1, 387.4, 3.356e4] (|W^-1| (A + B) along the trajectory): r2 = 150 on q1
+    # is below it, r2 = 200 is not
+    assert main(["check-gains", str(path)]) == 1
+    assert main(["check-gains", str(path), "--set",
+                 "controller.laws.0.r2=[200.0, 500.0, 5e4]"]) == 0

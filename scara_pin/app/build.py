@@ -26,6 +26,7 @@ from scara_pin.controllers import (
     TaskPath,
     TaskSpaceForce,
     Trajectory,
+    TwistingTracker,
 )
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.model import RobotModel
@@ -204,7 +205,7 @@ def build(
     warnings.extend(start_warnings(plant, q0, v0))  # in contact at t = 0, outside limits
     claimed: set[str] = set()
     for law in scenario.controller.laws:
-        if law.type in ("sliding_mode", "pd", "super_twisting"):
+        if law.type in ("sliding_mode", "pd", "super_twisting", "twisting"):
             claimed.update(law.joints or ctrl_model.joint_names)
         elif law.type in ("integral_force", "super_twisting_force"):
             claimed.add(law.joint)
@@ -233,7 +234,7 @@ def build(
                     ctrl_model, Trajectory.constant(pos0[idx]), joints=joints, kp=law.kp,
                     kd=law.kd))
                 continue
-            if law.type in ("super_twisting", "super_twisting_force"):
+            if law.type in ("super_twisting", "super_twisting_force", "twisting"):
                 laws.append(_super_twisting(law, ctrl_model, disc,
                                             scenario.controller.disturbance_estimation))
                 continue
@@ -259,12 +260,15 @@ def build(
 
 
 def _super_twisting(law: Any, model: RobotModel, disc: str, estimation: bool | None) -> Any:
-    """A super-twisting law of the scenario: its own discretisation, else the controller's
+    """A second-order law of the scenario: its own discretisation, else the controller's
     (the estimate on when implicit, unless the controller turns it off)."""
     own = law.discretization or disc
     common = dict(discretization=own,
                   disturbance_estimation=bool((True if estimation is None else estimation)
                                               and own == "implicit"))
+    if law.type == "twisting":
+        return TwistingTracker(model, _trajectory(law.trajectory), joints=law.joints,
+                               r1=law.r1, r2=law.r2, **common)
     if law.type == "super_twisting":
         return SuperTwistingTracker(model, _trajectory(law.trajectory), joints=law.joints,
                                     mu=law.mu, lambda1=law.lambda1, lambda2=law.lambda2,

@@ -335,6 +335,18 @@ class SuperTwistingSpec(_Strict):
     discretization: Literal["explicit", "implicit"] | None = None
 
 
+class TwistingSpec(_Strict):
+    """The twisting tracker on joint positions (:class:`~scara_pin.controllers.TwistingTracker`,
+    ``r1 > r2 > 0``); ``discretization``: this law's (default: the controller's)."""
+
+    type: Literal["twisting"]
+    joints: list[str] | None = None
+    trajectory: TrajectorySpec
+    r1: Gain
+    r2: Gain
+    discretization: Literal["explicit", "implicit"] | None = None
+
+
 class SuperTwistingForceSpec(_Strict):
     """The super-twisting force law on the paper's integral sliding variable (eqs. 16-18,
     :class:`~scara_pin.controllers.SuperTwistingForce`)."""
@@ -478,7 +490,7 @@ class HybridSpec(_Strict):
 
 LawSpec = Annotated[
     SlidingModeSpec | IntegralForceSpec | PDSpec | HoldSpec | TaskForceSpec | HybridSpec
-    | SuperTwistingSpec | SuperTwistingForceSpec,
+    | SuperTwistingSpec | SuperTwistingForceSpec | TwistingSpec,
     Field(discriminator="type"),
 ]
 
