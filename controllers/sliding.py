@@ -56,6 +56,7 @@ __all__ = [
     "implicit_scalar_kernel",
     "integral_sliding_kernel",
     "sample_clock_kernel",
+    "seen_inertia_block_kernel",
     "seen_inertia_kernel",
     "start_clock",
     "switch_explicit_kernel",
@@ -222,6 +223,17 @@ def seen_inertia_kernel(M, J, W, mark):  # pragma: no cover - compiled
                 acc += M[J[a], K[c]] * x[c]
             W[a, b] = M[J[a], J[b]] - acc
     return True
+
+
+@inline_jit
+def seen_inertia_block_kernel(M, J, W, mark):  # pragma: no cover - compiled
+    """``W_J`` into ``W`` (n, n) always: the Schur complement when the joints are coupled
+    to the others (:func:`seen_inertia_kernel`), else the block ``M_JJ`` itself."""
+    if not seen_inertia_kernel(M, J, W, mark):
+        n = J.shape[0]
+        for i in range(n):
+            for k in range(n):
+                W[i, k] = M[J[i], J[k]]
 
 
 @inline_jit

@@ -86,7 +86,7 @@ from .sliding import (
     integral_sliding_kernel,
     joint_error_kernel,
     sample_clock_kernel,
-    seen_inertia_kernel,
+    seen_inertia_block_kernel,
     start_clock,
 )
 from .trajectory import Trajectory
@@ -164,16 +164,6 @@ def super_twisting_step_kernel(s, st, so, first, l1, l2, T, mode, estimate, has_
     return 0
 
 
-@inline_jit
-def _seen_inertia(M, J, W, mark):  # pragma: no cover - compiled
-    """``W_J`` into ``W`` (n, n): the Schur complement on a coupled arm, else ``M_JJ``."""
-    if not seen_inertia_kernel(M, J, W, mark):
-        n = J.shape[0]
-        for i in range(n):
-            for k in range(n):
-                W[i, k] = M[J[i], J[k]]
-
-
 @law_kernel
 @inline_jit
 def super_twisting_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, a,
@@ -199,7 +189,7 @@ def super_twisting_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, l
     if has_prev < 0:
         return has_prev
     W = work[8 + nv:8 + nv + n, :n]
-    _seen_inertia(M, J, W, work[7])
+    seen_inertia_block_kernel(M, J, W, work[7])
     u, xi, spred, ph = work[1, :n], work[2, :n], work[3, :n], work[4, :n]
     super_twisting_step_kernel(s, st, so, 1, p[n:2 * n], p[2 * n:3 * n], T, ip[1],
                                ip[2] == 1, has_prev, u, xi, spred, ph)
@@ -242,7 +232,7 @@ def super_twisting_force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, 
     if has_prev < 0:
         return has_prev
     W = work[8 + nv:9 + nv, :1]
-    _seen_inertia(M, ip[2:3], W, work[7])
+    seen_inertia_block_kernel(M, ip[2:3], W, work[7])
     u, xi, spred, ph = work[1, :1], work[2, :1], work[3, :1], work[4, :1]
     super_twisting_step_kernel(s, st, so, 4, p[1:2], p[2:3], T, ip[0], ip[1] == 1,
                                has_prev, u, xi, spred, ph)

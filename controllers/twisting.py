@@ -57,7 +57,12 @@ from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 
 from .base import JointLaw, gains
-from .sliding import joint_error_kernel, sample_clock_kernel, seen_inertia_kernel, start_clock
+from .sliding import (
+    joint_error_kernel,
+    sample_clock_kernel,
+    seen_inertia_block_kernel,
+    start_clock,
+)
 from .trajectory import Trajectory
 
 __all__ = ["TwistingTracker", "twisting_implicit_1d", "twisting_kernel"]
@@ -122,10 +127,7 @@ def twisting_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, wor
     if has_prev < 0:
         return has_prev
     W = work[8 + nv:8 + nv + n, :n]
-    if not seen_inertia_kernel(M, J, W, work[7]):
-        for i in range(n):
-            for k in range(n):
-                W[i, k] = M[J[i], J[k]]
+    seen_inertia_block_kernel(M, J, W, work[7])
     u = work[1, :n]
     de_prev = st[so[1]:so[1] + n]
     u_prev = st[so[2]:so[2] + n]

@@ -203,13 +203,16 @@ def test_every_task_space_kernel_agrees_on_both_engines(ur5, index):
     _side_by_side(law, ur5, seed=100 + index)
 
 
+@pytest.mark.parametrize("kind", ["super_twisting", "twisting"])
 @pytest.mark.parametrize("disc", ["explicit", "implicit"])
-def test_the_super_twisting_tracker_on_a_coupled_arm_agrees_on_both_engines(ur5, disc):
+def test_the_second_order_laws_on_a_coupled_arm_agree_on_both_engines(ur5, disc, kind):
     """Issue 22 on the UR5: joints 2-4 coupled to the others, so the law scales its input
     by the Schur complement W_J (seen_inertia_kernel), in both engines alike."""
-    law = SuperTwistingTracker(ur5, Trajectory.constant(UR5_POSTURE[1:4]),
-                               joints=list(ur5.joint_names[1:4]), mu=10.0, lambda1=30.0,
-                               lambda2=300.0, discretization=disc)
+    traj, joints = Trajectory.constant(UR5_POSTURE[1:4]), list(ur5.joint_names[1:4])
+    law = (SuperTwistingTracker(ur5, traj, joints=joints, mu=10.0, lambda1=30.0,
+                                lambda2=300.0, discretization=disc) if kind == "super_twisting"
+           else TwistingTracker(ur5, traj, joints=joints, r1=30.0, r2=10.0,
+                                discretization=disc))
     _side_by_side(law, ur5, seed=200)
 
 
