@@ -14,21 +14,29 @@ if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/
     )
 
 from .base import JointLaw, gains, selector
-from .conditions import Check, SlidingReport, check_sliding_conditions
+from .conditions import Check, SlidingReport, check_sliding_conditions, super_twisting_margins
 from .force import IntegralSlidingModeForce
 from .hybrid import HybridForceMotion
 from .pd import ComputedTorquePD
 from .sliding import DISCRETIZATIONS, SWITCHINGS, SlidingLaw
 from .stack import Stack
+from .super_twisting import (
+    ST_DISCRETIZATIONS,
+    SuperTwistingForce,
+    SuperTwistingLaw,
+    SuperTwistingTracker,
+)
 from .task import ORIENTATIONS, TaskSingularityError
 from .task_force import TaskSpaceForce
 from .task_path import TaskPath
 from .tracker import SlidingModeTracker
 from .trajectory import Trajectory
+from .twisting import TwistingTracker
 
 __all__ = [
     "DISCRETIZATIONS",
     "ORIENTATIONS",
+    "ST_DISCRETIZATIONS",
     "SWITCHINGS",
     "Check",
     "ComputedTorquePD",
@@ -39,11 +47,16 @@ __all__ = [
     "SlidingModeTracker",
     "SlidingReport",
     "Stack",
+    "SuperTwistingForce",
+    "SuperTwistingLaw",
+    "SuperTwistingTracker",
     "TaskPath",
     "TaskSingularityError",
     "TaskSpaceForce",
     "Trajectory",
+    "TwistingTracker",
     "check_sliding_conditions",
     "gains",
     "selector",
+    "super_twisting_margins",
 ]

@@ -21,9 +21,12 @@ from scara_pin.controllers import (
     IntegralSlidingModeForce,
     SlidingModeTracker,
     Stack,
+    SuperTwistingForce,
+    SuperTwistingTracker,
     TaskPath,
     TaskSpaceForce,
     Trajectory,
+    TwistingTracker,
 )
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.model import RobotModel
@@ -202,9 +205,9 @@ def build(
     warnings.extend(start_warnings(plant, q0, v0))  # in contact at t = 0, outside limits
     claimed: set[str] = set()
     for law in scenario.controller.laws:
-        if law.type in ("sliding_mode", "pd"):
+        if law.type in ("sliding_mode", "pd", "super_twisting", "twisting"):
             claimed.update(law.joints or ctrl_model.joint_names)
-        elif law.type == "integral_force":
+        elif law.type in ("integral_force", "super_twisting_force"):
             claimed.add(law.joint)
         elif law.type == "hybrid":
             claimed.update(ctrl_model.joint_names)
@@ -231,6 +234,10 @@ def build(
                     ctrl_model, Trajectory.constant(pos0[idx]), joints=joints, kp=law.kp,
                     kd=law.kd))
                 continue
+            if law.type in ("super_twisting", "super_twisting_force", "twisting"):
+                laws.append(_super_twisting(law, ctrl_model, disc,
+                                            scenario.controller.disturbance_estimation))
+                continue
             if law.type == "sliding_mode":
                 laws.append(SlidingModeTracker(
                     ctrl_model, _trajectory(law.trajectory), joints=law.joints, mu=law.mu,
@@ -250,6 +257,25 @@ def build(
     controller = laws[0] if len(laws) == 1 else Stack(laws)
     return Built(scenario, plant_model, ctrl_model, plant, controller, laws, q0, v0, period,
                  warnings)
+
+
+def _super_twisting(law: Any, model: RobotModel, disc: str, estimation: bool | None) -> Any:
+    """A second-order law of the scenario: its own discretisation, else the controller's
+    (the estimate on when implicit, unless the controller turns it off)."""
+    own = law.discretization or disc
+    common = dict(discretization=own,
+                  disturbance_estimation=bool((True if estimation is None else estimation)
+                                              and own == "implicit"))
+    if law.type == "twisting":
+        return TwistingTracker(model, _trajectory(law.trajectory), joints=law.joints,
+                               r1=law.r1, r2=law.r2, **common)
+    if law.type == "super_twisting":
+        return SuperTwistingTracker(model, _trajectory(law.trajectory), joints=law.joints,
+                                    mu=law.mu, lambda1=law.lambda1, lambda2=law.lambda2,
+                                    **common)
+    return SuperTwistingForce(model, joint=law.joint, k=law.k, d0=law.d0,
+                              f_desired=law.f_desired, mu=law.mu, lambda1=law.lambda1,
+                              lambda2=law.lambda2, gamma=law.gamma, s0=law.s0, **common)
 
 
 def _reach_warning(model: RobotModel, contact: FrameContact, i: int) -> list[str]:
