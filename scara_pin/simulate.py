@@ -39,12 +39,19 @@ from scara_pin.results import RobotInfo, RunMetadata, SimResult
 from scara_pin.run_checks import check_declarations, check_law_model, initial_vectors
 
 __all__ = [
+    "INTERPRET_MAX_STEPS",
     "ZeroController",
     "control_ratio",
     "default_memory_limit",
     "result_bytes",
     "simulate",
 ]
+
+
+#: The most plant steps ``compile="background"`` runs interpreted while the loop compiles;
+#: a longer run compiles now.  The interpreted engine takes about 0.12 ms a step on the
+#: paper's SCARA and 0.75 ms on the UR5's task-space laws, a compilation 40-60 s here.
+INTERPRET_MAX_STEPS = 100_000
 
 
 class ZeroController:
@@ -190,7 +197,8 @@ def simulate(
         (default; a few tens of seconds, once), or run ``"interpreted"`` now and compile
         the loop in a background process for the runs that follow
         (:func:`scara_pin.engines.warm.compile_in_background`; what ``scara-pin run``
-        does).  ``engine="compiled"`` always compiles now.
+        does) when the run has at most :data:`INTERPRET_MAX_STEPS` steps.
+        ``engine="compiled"`` always compiles now.
     notify : callable, optional
         Called with one line when a compilation starts, now or in the background.
 
@@ -267,7 +275,8 @@ def simulate(
         if reason is None:
             done = _simulate_compiled(plant, controller, q, v, t0, t_final, dt, period,
                                       ratio, n_steps, every, N, lo_far, hi_far,
-                                      background=engine == "auto" and compile == "background",
+                                      background=engine == "auto" and compile == "background"
+                                      and n_steps <= INTERPRET_MAX_STEPS,
                                       notify=notify)
             if isinstance(done, SimResult):
                 return done
