@@ -63,22 +63,23 @@ def test_interpreted_engine_compiles_nothing_in_a_fresh_process(tmp_path):
                 compiled.append(ev.data["dispatcher"].py_func.__qualname__)
             def on_end(self, ev):
                 pass
+        event.register("numba:compile", Listen())
         from scara_pin import simulate
         from scara_pin.app.build import build
         from scara_pin.app.scenario import load_scenario
         scenario, path = load_scenario("paper", ["duration=0.05"])
-        b = build(scenario, path.parent)  # may compile its checks' kernels: not the run
-        event.register("numba:compile", Listen())
+        b = build(scenario, path.parent)  # its one-off kernel calls interpreted too
         r = simulate(b.plant, b.controller, b.q0, b.v0, 0.05, dt=scenario.dt,
                      control_period=b.control_period, engine="interpreted")
         print(json.dumps({"compiled": compiled, "engine": r.metadata.engine,
-                          "rows": int(r.t.shape[0])}))
+                          "rows": int(r.t.shape[0]),
+                          "numba_started": "numba.np.arraymath" in sys.modules}))
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          env=_env(tmp_path, background=False), timeout=300, check=True)
     said = json.loads(out.stdout.strip().splitlines()[-1])
     assert said["engine"] == "interpreted" and said["rows"] == 51
-    assert said["compiled"] == []
+    assert said["compiled"] == [] and not said["numba_started"]
 
 
 def test_interpreted_engine_gives_the_reference_results():

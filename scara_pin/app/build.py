@@ -29,6 +29,7 @@ from scara_pin.controllers import (
     TwistingTracker,
 )
 from scara_pin.errors import ScaraPinError, ScenarioError
+from scara_pin.jit import interpreting
 from scara_pin.model import RobotModel
 from scara_pin.model.frames import ContactPlane, deepest_reach, frame_id, point_position
 from scara_pin.model.robots import example_robot_names
@@ -154,7 +155,19 @@ def build(
     Returns
     -------
     Built
+
+    Notes
+    -----
+    What building evaluates of the kernels (a trajectory's first sample, the contact
+    forces at t = 0) is evaluated interpreted (:func:`scara_pin.jit.interpreting`):
+    one-off numbers, the same as compiled, and a run that never compiles (the
+    interpreted engine) does not start numba for them (about half a second).
     """
+    with interpreting():
+        return _build(scenario, base_dir, discretization)
+
+
+def _build(scenario: Scenario, base_dir: Path | None, discretization: str | None) -> Built:
     plant_model = _robot(scenario.robot, scenario.plant.overrides, base_dir)
     ctrl_model = _robot(scenario.robot, scenario.controller.overrides, base_dir)
     ps = scenario.plant

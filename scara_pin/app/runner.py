@@ -23,6 +23,7 @@ import numpy as np
 from scara_pin.controllers import SuperTwistingLaw, check_sliding_conditions
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text, default_mode
+from scara_pin.jit import interpreting
 from scara_pin.plant import Constant, Plant, Sinusoid
 from scara_pin.results import SimResult
 from scara_pin.simulate import default_memory_limit, result_bytes, simulate
@@ -116,9 +117,10 @@ def sliding_report(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
     bounds = {"disturbance": A, "friction": B}
     if any(isinstance(law, SuperTwistingLaw) for law in built.laws):
         bounds["disturbance_rate"] = disturbance_rate_of(built.scenario, built.plant)
-    return check_sliding_conditions(
-        built.controller_model, built.controller, bounds, q0=built.q0, v0=built.v0,
-    )
+    with interpreting():  # the trajectories' samples it takes: as build() evaluates them
+        return check_sliding_conditions(
+            built.controller_model, built.controller, bounds, q0=built.q0, v0=built.v0,
+        )
 
 
 def disturbance_rate_of(scenario: Scenario, plant: Plant) -> np.ndarray:

@@ -69,6 +69,12 @@ def loop_ready(module: ModuleType, args: Sequence[Any]) -> bool:
     recipe = getattr(module, "LOOP_RECIPE", None)
     if recipe is None or not recipe.cacheable:
         return False
+    try:  # the index first: a miss then costs no start of numba's code generator
+        index = disp._cache._cache_file._load_index()
+        if not any(key[0] == sig for key in index):
+            return False
+    except Exception:  # numba's private layout changed: ask load_overload below
+        pass
     with global_compiler_lock:  # as numba's Dispatcher.compile loads a cached version
         try:
             cres = disp._cache.load_overload(sig, disp.targetctx)
