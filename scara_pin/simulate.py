@@ -20,7 +20,7 @@ from scara_pin.engines.compiled import (
     decode_failure,
     plant_arrays,
 )
-from scara_pin.engines.compiled_model import compile_model
+from scara_pin.engines.compiled_model import compiled_of
 from scara_pin.engines.reference import log_offsets
 from scara_pin.errors import (
     ResourceError,
@@ -365,7 +365,7 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
     children = getattr(state, "children", None) or (state,)
     pa = plant_arrays(plant, t_final)
     ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
-                                   compile_model(model.pin_model))
+                                   compiled_of(model))
     layout, size, _ = log_offsets(lowered)
     ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
                    np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),

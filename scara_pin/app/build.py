@@ -7,7 +7,7 @@ overrides (model mismatch).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -137,6 +137,7 @@ def build(
     base_dir: Path | None = None,
     *,
     discretization: str | None = None,
+    models: Callable[[RobotSpec, Mapping[str, Any], Path | None], RobotModel] | None = None,
 ) -> Built:
     """Build the plant, the controller and the initial state of a scenario.
 
@@ -147,13 +148,18 @@ def build(
         Folder against which a relative URDF path is resolved.
     discretization : {"explicit", "implicit"}, optional
         Overrides the scenario's (used by ``--compare``).
+    models : callable, optional
+        ``models(robot_spec, overrides, base_dir)`` makes the plant's and the controller's
+        models (default: from the URDF each time); a sweep's worker passes its cache
+        (:class:`scara_pin.app.sweep.cache.ModelCache`), which gives the same models.
 
     Returns
     -------
     Built
     """
-    plant_model = _robot(scenario.robot, scenario.plant.overrides, base_dir)
-    ctrl_model = _robot(scenario.robot, scenario.controller.overrides, base_dir)
+    robot = models or _robot
+    plant_model = robot(scenario.robot, scenario.plant.overrides, base_dir)
+    ctrl_model = robot(scenario.robot, scenario.controller.overrides, base_dir)
     ps = scenario.plant
     signals = {}
     for joint, sig in ps.disturbance.items():

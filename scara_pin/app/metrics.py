@@ -289,8 +289,11 @@ def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: fl
     drive = beta + bounds_a + bounds_b
     worst = np.zeros(nv)
     step = max(1, len(result) // 200)
-    for q in result.q[::step]:
-        Minv = np.linalg.inv(model.mass_matrix(q))
+    rows = result.q[::step]
+    # one call inverts them all (LAPACK's solve of each matrix, as one call each would)
+    inverses = np.linalg.inv(np.stack([model.mass_matrix(q) for q in rows])) if len(
+        rows) else ()
+    for Minv in inverses:
         worst = np.maximum(worst, np.abs(Minv) @ drive)
     band = period * worst
     band[~has] = np.nan

@@ -127,6 +127,8 @@ def simulate_scenario(
     memory_limit: float | None = None,
     engine: str | None = None,
     warn: Callable[[str], None] | None = None,
+    models: Callable[..., Any] | None = None,
+    sliding: Callable[[Built, np.ndarray, np.ndarray], Any] | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -149,6 +151,11 @@ def simulate_scenario(
         Called with each warning about the scenario (a contact pressed at t = 0, an
         initial position outside the limits) before the simulation starts; all of them
         are in ``summary["warnings"]`` too.
+    models : callable, optional
+        Makes the robot models (:func:`scara_pin.app.build.build`'s ``models``).
+    sliding : callable, optional
+        ``sliding(built, A, B)`` gives the sliding conditions' report (default
+        :func:`sliding_report`; a sweep's worker passes its cache of it).
 
     Returns
     -------
@@ -156,13 +163,13 @@ def simulate_scenario(
     summary : dict
     built : Built
     """
-    built = build(scenario, base_dir, discretization=discretization)
+    built = build(scenario, base_dir, discretization=discretization, models=models)
     check_memory(built, memory_limit)
     for text in built.warnings if warn is not None else ():
         warn(text)  # before the run, which may be long
     disc = discretization or scenario.controller.discretization
     A, B = bounds_of(scenario, built.plant)
-    report = sliding_report(built, A, B)
+    report = (sliding or sliding_report)(built, A, B)
     choice = engine or scenario.engine
     reason = compiled_support(built.plant, built.controller) if choice != "reference" else None
     every = scenario.record_every

@@ -33,6 +33,18 @@ def parse_value(text: str) -> Any:
         return text  # a bare string
 
 
+def _copy_tree(data: Any) -> Any:
+    """A deep copy of TOML data: its tables and arrays copied, its values shared (all
+    immutable); several times faster than :func:`copy.deepcopy` on a scenario."""
+    if type(data) is dict:
+        return {k: _copy_tree(v) for k, v in data.items()}
+    if type(data) is list:
+        return [_copy_tree(v) for v in data]
+    if isinstance(data, dict | list):  # anything else: as before
+        return copy.deepcopy(data)
+    return data
+
+
 def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     """Apply one ``dotted.key=value`` assignment to raw scenario data (a copy is returned).
 
@@ -57,7 +69,7 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     if not key:
         raise ScenarioError(f"--set {assignment!r}: empty key")
     value = parse_value(text.strip())
-    out = copy.deepcopy(data)
+    out = _copy_tree(data)
     parts = key.split(".")
     node: Any = out
     i = 0

@@ -33,7 +33,7 @@ from numba import types
 from numba.experimental import structref
 
 from scara_pin.control import SESSIONS, LoweredController, LoweredReference
-from scara_pin.engines.compiled_model import compile_model, unsupported_reason
+from scara_pin.engines.compiled_model import compiled_of, unsupported_reason
 from scara_pin.engines.frames import compile_frame_point
 from scara_pin.engines.layout import frame_width
 from scara_pin.engines.reference import kernel_error, log_offsets, state_offsets
@@ -268,7 +268,7 @@ def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:
     -------
     PlantArrays
     """
-    pm = compile_model(plant.model.pin_model)
+    pm = compiled_of(plant.model)
     nv = plant.model.nv
     pin_model = plant.model.pin_model
     springs = np.array([[col, pin_model.joints[pin_model.getJointId(c.joint)].idx_q,
@@ -331,7 +331,7 @@ def controller_arrays(lowered: LoweredController, period: float,
         The generated loop (:func:`scara_pin.engines.registry.loop_module`).
     """
     model = lowered.model
-    cm = compile_model(model.pin_model)
+    cm = compiled_of(model)
     nv = model.nv
     laws = lowered.laws
     kernels, kinds = kernel_kinds([lw.kernel for lw in laws])
@@ -443,7 +443,7 @@ class CompiledSession:
         children = getattr(state, "children", None) or (state,)
         # its own model's M and nle (sample_once) serve the laws and the RNEA: "same"
         arrays, module = controller_arrays(lowered, period, [s.flat for s in children],
-                                           compile_model(lowered.model.pin_model))
+                                           compiled_of(lowered.model))
         self._arrays = arrays
         self._ref = ControllerRef(arrays)
         self._sample = module.sample_once

@@ -11,6 +11,7 @@ and the workspace) are described here, where they are written.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -26,6 +27,7 @@ __all__ = [
     "WS_FIXED_COLS",
     "CompiledModel",
     "compile_model",
+    "compiled_of",
     "unsupported_reason",
     "workspace_shape",
 ]
@@ -241,6 +243,34 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a)
     a.setflags(write=False)
     return a
+
+
+def compiled_of(model: Any) -> CompiledModel:
+    """``compile_model(model.pin_model)``, kept on ``model`` for the next call.
+
+    A :class:`~scara_pin.model.RobotModel`'s Pinocchio model is not changed after it is
+    built, so its arrays are read once (a sweep's worker runs many samples on one
+    controller model).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Anything with a ``pin_model``.
+
+    Returns
+    -------
+    CompiledModel
+    """
+    pm = model.pin_model
+    kept = getattr(model, "_compiled_model", None)
+    if kept is not None and kept[0] is pm:
+        return kept[1]
+    cm = compile_model(pm)
+    try:
+        model._compiled_model = (pm, cm)
+    except AttributeError:  # a model that keeps no attributes: read it each time
+        pass
+    return cm
 
 
 def compile_model(pin_model: pin.Model) -> CompiledModel:

@@ -252,7 +252,9 @@ class RobotModel:
         model.gravity.linear = np.array([0.0, 0.0, -g])
         self._model = model
         self._data = model.createData()
-        self._urdf_xml = urdf_xml
+        self._urdf_xml: str | None = urdf_xml
+        self._urdf_text: Any = None  # makes _urdf_xml on demand (a variant's)
+        self._source: tuple[bytes, str] | None = None  # the URDF as read, by from_urdf
         self._gravity = g
         self.name = name or model.name or "robot"
         self.package_dirs = tuple(str(p) for p in package_dirs)
@@ -332,7 +334,7 @@ class RobotModel:
         overrides = dict(overrides or {})
         check_urdf_tree(xml, source, mimic=mimic)  # as written (yourdfpy drops <mimic>)
         text = urdf_with_overrides(xml, overrides, source=source)
-        return cls(
+        model = cls(
             text,
             name=name,
             gravity=gravity,
@@ -341,6 +343,8 @@ class RobotModel:
             overrides=overrides,
             mimic=mimic,
         )
+        model._source = (xml, source)  # for variants (scara_pin.model.inertial_update)
+        return model
 
     @classmethod
     def scara(
@@ -614,7 +618,23 @@ class RobotModel:
         -------
         str
         """
+        if self._urdf_xml is None:
+            self._urdf_xml = self._urdf_text()
         return self._urdf_xml
+
+    def _variant(self, model: pin.Model, overrides: dict[str, Any],
+                 urdf_text: Any) -> RobotModel:
+        """This model with another ``pinocchio.Model`` of the same joint tree (link
+        inertials changed, :mod:`scara_pin.model.inertial_update`); ``urdf_text()`` writes
+        its URDF text when it is first asked for."""
+        new = object.__new__(RobotModel)
+        new.__dict__.update(self.__dict__)
+        new._model = model
+        new._data = model.createData()
+        new._urdf_xml = None
+        new._urdf_text = urdf_text
+        new.overrides = overrides
+        return new
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> RobotModel:
         """A new model with further overrides applied on top of this one's URDF.
@@ -629,7 +649,7 @@ class RobotModel:
         RobotModel
         """
         new = RobotModel.from_urdf(
-            self._urdf_xml.encode(),
+            self.to_urdf().encode(),
             overrides,
             gravity=self._gravity,
             package_dirs=self.package_dirs,

@@ -17,7 +17,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +30,12 @@ from scara_pin.simulate import default_memory_limit
 from ..metrics import objectives_not_run
 from ..runner import json_default, simulate_scenario
 from ..scenario import load_scenario
+from .cache import SampleRunner
 from .folder import check_sweep_folder, remove_if_unused, sweep_lock
 from .outputs import write_outputs
 from .plan import SweepPlan, check_sweep_memory, toml_value
 
-__all__ = ["run_batch", "run_sample", "run_sweep"]
+__all__ = ["run_batch", "run_sample", "run_sweep", "sample_runner"]
 
 #: How often a worker checks that its sweep process is still alive [s].
 _PARENT_POLL = 0.5
@@ -74,9 +75,29 @@ def _flatten(summary: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _row(sample: Mapping[str, Any], simulate: Callable[[], tuple[Any, dict, Any]]) -> dict:
+    """A sample's row from ``simulate()`` (a ScaraPinError is the row's error)."""
+    row: dict[str, Any] = {"index": sample["index"], "seed": sample["seed"]}
+    row.update({f"vary.{k}": v for k, v in sample["values"].items()})
+    try:
+        _, summary, _ = simulate()
+    except ScaraPinError as exc:
+        row.update(ok=False, error=str(exc).replace("\n", " "))
+        _nested("objectives", objectives_not_run(), row)
+        return row
+    row.update(ok=bool(summary["success"]), error="" if summary["success"] else summary["message"])
+    row.update(_flatten(summary))
+
+    return json.loads(json.dumps(row, default=json_default))  # plain types only
+
+
 def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any],
                memory_limit: float | None = None) -> dict:
     """Run one sample of a sweep and reduce it to a row (never raises for a bad sample).
+
+    This builds the sample from the scenario file, as ``scara-pin run`` would; a sweep's
+    workers run their samples with :func:`run_batch`, which builds once what the samples
+    share and gives the same rows.
 
     Parameters
     ----------
@@ -94,23 +115,53 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
     dict
         The row: index, seed, varied values, ``ok``, ``error`` and the summary metrics.
     """
-
-    row: dict[str, Any] = {"index": sample["index"], "seed": sample["seed"]}
-    row.update({f"vary.{k}": v for k, v in sample["values"].items()})
     assigns = [*sets, f"seed={sample['seed']}"]
     assigns += [f"{k}={toml_value(v)}" for k, v in sample["values"].items()]
-    try:
-        scenario, path = load_scenario(scenario_path, assigns)
-        _, summary, _ = simulate_scenario(scenario, path.parent, progress=False,
-                                          memory_limit=memory_limit)
-    except ScaraPinError as exc:
-        row.update(ok=False, error=str(exc).replace("\n", " "))
-        _nested("objectives", objectives_not_run(), row)
-        return row
-    row.update(ok=bool(summary["success"]), error="" if summary["success"] else summary["message"])
-    row.update(_flatten(summary))
 
-    return json.loads(json.dumps(row, default=json_default))  # plain types only
+    def simulate() -> tuple[Any, dict, Any]:
+        scenario, path = load_scenario(scenario_path, assigns)
+        return simulate_scenario(scenario, path.parent, progress=False,
+                                 memory_limit=memory_limit)
+
+    return _row(sample, simulate)
+
+
+#: This process's sample runners, by scenario, fixed assignments and file state.
+_RUNNERS: dict[tuple[Any, ...], SampleRunner] = {}
+_RUNNERS_LOCK = threading.Lock()
+
+
+def _file_state(scenario_path: str) -> tuple[int, int] | None:
+    try:
+        st = os.stat(scenario_path)
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size
+
+
+def sample_runner(scenario_path: str, sets: Sequence[str]) -> SampleRunner:
+    """This process's (and thread's) :class:`SampleRunner` of a sweep, made once.
+
+    A new one is made when the scenario file changed (its modification time or size).
+
+    Parameters
+    ----------
+    scenario_path : str
+    sets : sequence of str
+
+    Returns
+    -------
+    SampleRunner
+    """
+    key = (scenario_path, tuple(sets), _file_state(scenario_path), threading.get_ident())
+    with _RUNNERS_LOCK:
+        runner = _RUNNERS.get(key)
+        if runner is None:
+            for old in [k for k in _RUNNERS if k[0] == key[0] and k[1] == key[1]
+                        and k[3] == key[3]]:
+                del _RUNNERS[old]  # the file changed: forget what was built from it
+            runner = _RUNNERS[key] = SampleRunner(scenario_path, sets)
+    return runner
 
 
 def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping[str, Any]],
@@ -118,9 +169,12 @@ def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping
     """Run several samples of a sweep in this process, one after the other.
 
     A sweep hands each worker process batches of samples rather than one sample at a time
-    (fewer round trips, and the compiled engine's kernels stay loaded).  Each sample is
-    :func:`run_sample`: a failed or diverged sample is a row like the others, and a row
-    depends only on its sample (its seed and values), not on the batch it ran in.
+    (fewer round trips, and the compiled engine's kernels stay loaded).  The worker builds
+    what the samples share once (:func:`sample_runner`: the scenario's data, the robot
+    models, the sliding conditions' report) and each sample changes only the numbers it
+    varies; its row is the one :func:`run_sample` gives, bit for bit: a failed or diverged
+    sample is a row like the others, and a row depends only on its sample (its seed and
+    values), not on the batch it ran in.
 
     Parameters
     ----------
@@ -137,7 +191,9 @@ def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping
     list of dict
         The rows, in the order of ``samples``.
     """
-    return [run_sample(scenario_path, sets, s, memory_limit) for s in samples]
+    runner = sample_runner(scenario_path, sets)
+    return [_row(s, lambda s=s: runner.simulate(s["seed"], s["values"], memory_limit))
+            for s in samples]
 
 
 def _batches(todo: Sequence[dict], workers: int) -> list[list[dict]]:

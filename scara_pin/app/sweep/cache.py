@@ -1,0 +1,287 @@
+"""What a sweep's worker builds once and reuses for every sample it runs.
+
+A sample differs from the others only in the numbers it varies, so a worker
+(:class:`SampleRunner`, one per process or thread) keeps:
+
+* the scenario file's data with the fixed ``--set`` assignments applied, read and
+  validated once (a sample applies its seed and varied values to it and validates the
+  result, as :func:`scara_pin.app.scenario.load_scenario` does);
+* the robot models (:class:`ModelCache`): each URDF with its structural overrides is parsed
+  once; a sample whose overrides change link inertials only (``plant.overrides.link3.mass``)
+  gets its model from that one through the model's arrays
+  (:class:`scara_pin.model.inertial_update.InertialVariants`), bit for bit the model the
+  URDF route builds;
+* the sliding conditions' report (:class:`SlidingCache`), keyed by everything it is
+  computed from (the robot, the controller's overrides and laws, the contacts, the initial
+  state, the bounds).
+
+Anything the fast route cannot make the same way is made the old way: a row never depends
+on the route, nor on the other samples the worker ran before.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scara_pin.errors import ScaraPinError
+from scara_pin.model import RobotModel
+from scara_pin.model.inertial_update import InertialVariants, split_overrides
+
+from ..build import Built, _robot
+from ..runner import simulate_scenario, sliding_report
+from ..scenario import load_scenario, validate_scenario
+from ..schema import RobotSpec
+from ..setlang import apply_set
+from .plan import _base_data, toml_value
+
+__all__ = ["ModelCache", "SampleRunner", "SlidingCache"]
+
+#: Models (and sliding reports) a worker keeps by their exact key, the latest used.
+_KEEP = 16
+
+
+def _json(value: Any) -> str:
+    """An exact text key of TOML-like data (its numbers by ``repr``, which round-trips)."""
+    return repr(value)
+
+
+class _Recent(OrderedDict):
+    """A small mapping of the most recently used entries."""
+
+    def get_recent(self, key: Any) -> Any:
+        value = self.get(key)
+        if value is not None:
+            self.move_to_end(key)
+        return value
+
+    def put(self, key: Any, value: Any) -> None:
+        self[key] = value
+        self.move_to_end(key)
+        while len(self) > _KEEP:
+            self.popitem(last=False)
+
+
+class ModelCache:
+    """The robot models of one worker, as :func:`scara_pin.app.build.build` asks for them.
+
+    Call it as ``build``'s ``models``: ``cache(robot_spec, overrides, base_dir)`` returns
+    the model :func:`scara_pin.app.build._robot` would build, reusing a model of the same
+    URDF and structural overrides (parsed once) when only link inertials differ.
+
+    Attributes
+    ----------
+    full_builds : int
+        Models built from the URDF (a new source or structure, or a variant the arrays
+        cannot make).
+    variants : int
+        Models made through the arrays of a model already built.
+    """
+
+    def __init__(self) -> None:
+        self._recent = _Recent()
+        self._plain: dict[Any, InertialVariants | None] = {}
+        self._bases: dict[Any, InertialVariants | None] = {}
+        self.full_builds = 0
+        self.variants = 0
+
+    def _full(self, spec: RobotSpec, overrides: Mapping[str, Any],
+              base_dir: Path | None) -> RobotModel:
+        self.full_builds += 1
+        return _robot(spec, overrides, base_dir)
+
+    def _routes(self, source: Any, spec: RobotSpec, base_dir: Path | None,
+                structural: Mapping[str, Any] | None) -> InertialVariants | None:
+        """The parsed base of ``spec``'s URDF with ``structural`` (None: no overrides)."""
+        store = self._plain if structural is None else self._bases
+        key = source if structural is None else (source, _json(list(structural.items())))
+        if key not in store:
+            try:
+                model = self._full(spec.model_copy(update={"overrides": dict(structural or {})}),
+                                   {}, base_dir)
+                xml, where = model._source or (None, "")
+                store[key] = None if xml is None else InertialVariants(
+                    xml, dict(structural or {}), model, where)
+            except ScaraPinError:
+                store[key] = None  # the full route reports it, sample by sample
+        return store[key]
+
+    def __call__(self, spec: RobotSpec, overrides: Mapping[str, Any],
+                 base_dir: Path | None) -> RobotModel:
+        """The model of ``spec`` with ``overrides`` (on top of the spec's own).
+
+        Parameters
+        ----------
+        spec : RobotSpec
+            The scenario's ``robot`` table.
+        overrides : mapping
+            The plant's or the controller's overrides.
+        base_dir : path or None
+            The scenario file's folder.
+
+        Returns
+        -------
+        RobotModel
+
+        Raises
+        ------
+        ScaraPinError
+            As :func:`scara_pin.app.build.build` raises it for the same scenario.
+        """
+        merged = {**spec.overrides, **overrides}
+        source = (spec.urdf, spec.gravity, spec.mimic, str(base_dir))
+        key = (source, _json(list(merged.items())))
+        hit = self._recent.get_recent(key)
+        if hit is not None:
+            return hit
+        model = self._variant(source, spec, merged, base_dir)
+        if model is None:
+            model = self._full(spec, overrides, base_dir)
+        self._recent.put(key, model)
+        return model
+
+    def _variant(self, source: Any, spec: RobotSpec, merged: dict[str, Any],
+                 base_dir: Path | None) -> RobotModel | None:
+        plain = self._routes(source, spec, base_dir, None)
+        if plain is None:
+            return None
+        structural, inertial = split_overrides(plain.urdf, merged)
+        if not inertial:
+            return None
+        routes = self._routes(source, spec, base_dir, structural) if structural else plain
+        if routes is None:
+            return None
+        try:
+            model = routes.variant(inertial, merged)
+        except ScaraPinError:
+            return None  # the full route raises it, with the same words
+        if model is not None:
+            self.variants += 1
+        return model
+
+
+class SlidingCache:
+    """The sliding conditions' report of one worker's samples, computed once per key.
+
+    Call it as :func:`scara_pin.app.runner.simulate_scenario`'s ``sliding``.  The key is
+    everything the report is computed from: the robot, the controller (overrides, laws,
+    discretisation), the contacts (a task law's), the control period, the initial state
+    and the bounds A and B.
+
+    Attributes
+    ----------
+    computed : int
+        Reports computed (the others were found).
+    """
+
+    def __init__(self) -> None:
+        self._recent = _Recent()
+        self.computed = 0
+
+    def __call__(self, built: Built, A: np.ndarray, B: np.ndarray) -> Any:
+        """The report of ``built`` with bounds ``A``, ``B``.
+
+        Parameters
+        ----------
+        built : Built
+        A, B : numpy.ndarray
+            Disturbance and friction bounds per joint.
+
+        Returns
+        -------
+        SlidingReport
+        """
+        sc = built.scenario
+        key = (sc.robot.model_dump_json(), sc.controller.model_dump_json(),
+               tuple(c.model_dump_json() for c in sc.plant.contacts),
+               repr((sc.dt, sc.control_period)),
+               *(np.asarray(x, dtype=float).tobytes() for x in (built.q0, built.v0, A, B)))
+        hit = self._recent.get_recent(key)
+        if hit is None:
+            hit = sliding_report(built, A, B)
+            self.computed += 1
+            self._recent.put(key, hit)
+        return hit
+
+
+class SampleRunner:
+    """Runs the samples of one sweep in one process or thread, building once what they
+    share.
+
+    Parameters
+    ----------
+    scenario_path : str
+        The scenario file (or packaged name).
+    sets : sequence of str
+        The fixed ``--set`` assignments of every sample.
+
+    Attributes
+    ----------
+    models : ModelCache
+    sliding : SlidingCache
+    """
+
+    def __init__(self, scenario_path: str, sets: Sequence[str]) -> None:
+        self.scenario_path = scenario_path
+        self.sets = tuple(sets)
+        self.models = ModelCache()
+        self.sliding = SlidingCache()
+        try:
+            _, self._path = load_scenario(scenario_path, self.sets)
+            self._data: dict[str, Any] | None = _base_data(self._path, self.sets)
+        except ScaraPinError:
+            self._data = None  # every sample fails as the file does: load it each time
+
+    def scenario(self, seed: int, values: Mapping[str, Any]) -> tuple[Any, Path]:
+        """The scenario of one sample (its seed and varied values on the fixed ones).
+
+        Parameters
+        ----------
+        seed : int
+        values : mapping
+            Varied key -> value.
+
+        Returns
+        -------
+        scenario : Scenario
+        path : pathlib.Path
+
+        Raises
+        ------
+        ScenarioError
+            As :func:`scara_pin.app.scenario.load_scenario` raises it for the sample.
+        """
+        assigns = [f"seed={seed}", *(f"{k}={toml_value(v)}" for k, v in values.items())]
+        if self._data is None:
+            return load_scenario(self.scenario_path, [*self.sets, *assigns])
+        data = self._data
+        for a in assigns:
+            data = apply_set(data, a)
+        return validate_scenario(data, f"'{self._path.name}'"), self._path
+
+    def simulate(self, seed: int, values: Mapping[str, Any],
+                 memory_limit: float | None = None, **kwargs: Any) -> tuple[Any, dict, Built]:
+        """Simulate one sample as :func:`scara_pin.app.runner.simulate_scenario`.
+
+        Parameters
+        ----------
+        seed : int
+        values : mapping
+        memory_limit : float, optional
+        **kwargs
+            Passed to :func:`simulate_scenario`.
+
+        Returns
+        -------
+        result : SimResult
+        summary : dict
+        built : Built
+        """
+        scenario, path = self.scenario(seed, values)
+        return simulate_scenario(scenario, path.parent, progress=False,
+                                 memory_limit=memory_limit, models=self.models,
+                                 sliding=self.sliding, **kwargs)

@@ -1,0 +1,302 @@
+"""Link inertials changed on a built model, without parsing its URDF again.
+
+A sweep that varies a link's mass (``plant.overrides.link3.mass``) would otherwise
+re-read the URDF with yourdfpy, write it again and have Pinocchio parse the text for every
+sample.  :class:`InertialVariants` parses the URDF once (with the overrides that do not
+touch a link's inertial, the *structural* ones) and makes each variant from that model:
+the sample's link-inertial overrides are applied to copies of the links' yourdfpy
+inertials with :func:`~scara_pin.model.urdf_overrides.apply_override` (the same language,
+scales and errors), checked with :func:`~scara_pin.model.urdf_overrides.check_inertial`,
+and the body inertia of each joint they change is summed again the way Pinocchio's URDF
+parser sums it (from ``Inertia.Zero()``, with Pinocchio's own operator).  The result is
+bit for bit the model that the full route (:meth:`RobotModel.from_urdf` with all the
+overrides) builds, URDF text included; ``tests/test_sweep_cache.py`` holds it to that.
+
+A variant is refused (``None``: the caller takes the full route) when a joint whose
+inertia changes carries a link with a rotated inertial frame (``com_rpy``; Pinocchio's
+conversion of that rotation is not repeated here), several massive links (merged by
+fixed joints), or a massive link not at the joint's own frame; and for any joint whose
+base inertia the sum does not give exactly (checked once, on the base's own numbers).
+"""
+
+from __future__ import annotations
+
+import io
+import threading
+from collections.abc import Mapping
+from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+from lxml import etree
+
+from scara_pin.model.urdf_checks import check_moved_inertia
+from scara_pin.model.urdf_overrides import apply_override, check_inertial
+
+if TYPE_CHECKING:
+    from scara_pin.model.robot import RobotModel
+
+__all__ = ["INERTIAL_FIELDS", "InertialVariants", "split_overrides"]
+
+#: The link fields a variant may change (``com_rpy`` is not among them: a rotated
+#: inertial frame takes the full route).
+INERTIAL_FIELDS = ("mass", "com", "inertial", "inertia.ixx", "inertia.ixy", "inertia.ixz",
+                   "inertia.iyy", "inertia.iyz", "inertia.izz")
+
+
+def _is_inertial_key(key: Any, links: Mapping[str, Any], joints: Mapping[str, Any]) -> bool:
+    """Whether ``key`` names a link-inertial field (unambiguously), ``*.mass`` included."""
+    if not isinstance(key, str) or "." not in key:
+        return False
+    if key.startswith("*."):
+        return key[2:] in INERTIAL_FIELDS
+    parts = key.split(".")
+    matches = []
+    for i in range(1, len(parts)):
+        name, field = ".".join(parts[:i]), ".".join(parts[i:])
+        if name in links:
+            matches.append(("link", field))
+        if name in joints:
+            matches.append(("joint", field))
+    return len(matches) == 1 and matches[0][0] == "link" and matches[0][1] in INERTIAL_FIELDS
+
+
+def split_overrides(urdf: yourdfpy.URDF, overrides: Mapping[str, Any]
+                    ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split overrides into the structural ones and the link-inertial ones.
+
+    Parameters
+    ----------
+    urdf : yourdfpy.URDF
+        The robot the keys name links and joints of.
+    overrides : mapping
+        ``<link or joint>.<field>`` to value, as :meth:`RobotModel.from_urdf` takes them.
+
+    Returns
+    -------
+    structural, inertial : dict
+        Each in the order given.  A key that names no link or joint is structural (the
+        full route reports it).
+    """
+    structural: dict[str, Any] = {}
+    inertial: dict[str, Any] = {}
+    for key, value in overrides.items():
+        which = inertial if _is_inertial_key(key, urdf.link_map, urdf.joint_map) else structural
+        which[key] = value
+    return structural, inertial
+
+
+def _copy_inertial(inertial: Any) -> Any:
+    if inertial is None:
+        return None
+    return yourdfpy.Inertial(
+        origin=None if inertial.origin is None else np.array(inertial.origin, dtype=float),
+        mass=inertial.mass,
+        inertia=None if inertial.inertia is None else np.array(inertial.inertia, dtype=float))
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two yourdfpy inertials hold the same numbers."""
+    if a is None or b is None:
+        return a is b
+    return (a.mass == b.mass and _arrays_equal(a.origin, b.origin)
+            and _arrays_equal(a.inertia, b.inertia))
+
+
+def _arrays_equal(a: Any, b: Any) -> bool:
+    if a is None or b is None:
+        return a is b
+    return bool(np.array_equal(a, b))
+
+
+def _equal_inertia(a: pin.Inertia | None, b: pin.Inertia) -> bool:
+    return a is not None and a.mass == b.mass and bool(
+        np.array_equal(a.lever, b.lever) and np.array_equal(a.inertia, b.inertia))
+
+
+def _pin_inertia(inertial: Any) -> pin.Inertia | None:
+    """Pinocchio's conversion of a URDF inertial (unrotated frame only; None otherwise)."""
+    if inertial is None:
+        return pin.Inertia.Zero()
+    origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin)
+    if not np.array_equal(origin[:3, :3], np.eye(3)) or inertial.mass is None:
+        return None
+    inertia = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia)
+    # the URDF gives the six upper entries; Pinocchio builds the symmetric matrix of them
+    upper = np.array([[inertia[0, 0], inertia[0, 1], inertia[0, 2]],
+                      [inertia[0, 1], inertia[1, 1], inertia[1, 2]],
+                      [inertia[0, 2], inertia[1, 2], inertia[2, 2]]])
+    return pin.Inertia(float(inertial.mass), np.array(origin[:3, 3], dtype=float), upper)
+
+
+class InertialVariants:
+    """Models that differ from one built model only in link inertials.
+
+    Parameters
+    ----------
+    xml : bytes
+        The URDF text the base model was built from.
+    structural : mapping
+        The overrides of the base model (none of them a link-inertial field).
+    base : RobotModel
+        The model built from ``xml`` with ``structural`` (the full route).
+    source : str
+        What the text is, for messages.
+    """
+
+    def __init__(self, xml: bytes, structural: Mapping[str, Any], base: RobotModel,
+                 source: str) -> None:
+        urdf = yourdfpy.URDF.load(io.BytesIO(xml), build_scene_graph=False, load_meshes=False,
+                                  filename_handler=yourdfpy.filename_handler_null)
+        for key, value in structural.items():
+            apply_override(urdf, key, value)
+        self._urdf = urdf
+        self._base = base
+        self._source = source
+        self._lock = threading.Lock()  # the shared yourdfpy URDF, swapped while written
+        self._where: dict[str, tuple[int, int, str]] | None = None
+        self._base_text = ""
+        self._inertials = {link.name: link.inertial for link in urdf.robot.links}
+        pm = base.pin_model
+        self._bodies: dict[int, list[tuple[str, pin.SE3]]] = {}
+        for frame in pm.frames:
+            if frame.type == pin.FrameType.BODY and frame.name in self._inertials:
+                self._bodies.setdefault(int(frame.parentJoint), []).append(
+                    (frame.name, pin.SE3(frame.placement)))
+        self._link_joint = {name: j for j, bodies in self._bodies.items() for name, _ in bodies}
+        # the joints whose inertia the sum gives bit for bit for the base's own numbers
+        # (a parser that rounds otherwise, e.g. moving an inertia about another point,
+        # leaves its joints to the full route)
+        own = {name: SimpleNamespace(inertial=value) for name, value in self._inertials.items()}
+        self._exact = {j for j in range(1, pm.njoints)
+                       if _equal_inertia(self._joint_inertia(j, own), pm.inertias[j])}
+
+    def _joint_inertia(self, j: int, links: Mapping[str, Any]) -> pin.Inertia | None:
+        """Joint ``j``'s body inertia from the links' yourdfpy inertials, as the parser sums
+        it (None when this route cannot: several massive links, or one moved or rotated)."""
+        eps = float(np.finfo(float).eps)
+        massive = []
+        for name, placement in self._bodies.get(j, []):
+            y = _pin_inertia(links[name].inertial)
+            if y is None:
+                return None
+            if y.mass > eps:  # Pinocchio's parser appends massive bodies only
+                massive.append((y, placement))
+        if len(massive) > 1 or (massive and not massive[0][1].isIdentity()):
+            return None  # links merged on one joint: the full route
+        # the parser sums a body's inertia into its own, then into the joint's (both from
+        # zero): the same two sums, with Pinocchio's operator, give its rounding
+        total = pin.Inertia.Zero()
+        if massive:
+            body = pin.Inertia.Zero()
+            body += massive[0][0]
+            total += body
+        return total
+
+    @property
+    def urdf(self) -> yourdfpy.URDF:
+        """The base's yourdfpy URDF (structural overrides applied; treat as read-only)."""
+        return self._urdf
+
+    def variant(self, inertial: Mapping[str, Any], overrides: Mapping[str, Any]
+                ) -> RobotModel | None:
+        """The base model with link-inertial overrides applied on top.
+
+        Parameters
+        ----------
+        inertial : mapping
+            Link-inertial overrides (:func:`split_overrides`), applied in order.
+        overrides : mapping
+            All the overrides of the variant, as its :attr:`RobotModel.overrides`.
+
+        Returns
+        -------
+        RobotModel or None
+            None when the variant cannot be made here (a rotated inertial frame on a joint
+            whose inertia changes): build it with :meth:`RobotModel.from_urdf`.
+
+        Raises
+        ------
+        OverrideError, ModelError
+            As :meth:`RobotModel.from_urdf` raises them for the same overrides.
+        """
+        links = {name: SimpleNamespace(name=name, inertial=_copy_inertial(value))
+                 for name, value in self._inertials.items()}
+        fake = SimpleNamespace(link_map=links, joint_map=self._urdf.joint_map)
+        for key, value in inertial.items():
+            apply_override(fake, key, value)  # type: ignore[arg-type]  # the maps suffice
+        moved = [n for n, link in links.items() if not _same(link.inertial, self._inertials[n])]
+        for name in moved:  # the others are the base's, which passed
+            inertial = links[name].inertial
+            check_inertial(name, inertial.mass, inertial.inertia)
+        if any(n not in self._link_joint for n in moved):
+            return None  # a link Pinocchio merged elsewhere (not a body frame): full route
+        changed = {self._link_joint[n] for n in moved}
+        if not changed <= self._exact:
+            return None  # a joint whose inertia this sum does not give exactly
+        model = pin.Model(self._base.pin_model)
+        for j in sorted(changed):
+            total = self._joint_inertia(j, links)
+            if total is None:
+                return None
+            model.inertias[j] = total
+        base = self._base
+        check_moved_inertia(model, f"URDF of '{base.name}'")
+        return base._variant(model, dict(overrides), lambda: self._text(links))
+
+    def _blocks(self) -> dict[str, tuple[int, int, str]]:
+        """Where each link's ``<inertial>`` element is in the base's text, and its indent."""
+        if self._where is None:
+            text = self._full_text({link.name: SimpleNamespace(inertial=link.inertial)
+                                    for link in self._urdf.robot.links})
+            where = {}
+            for name in self._inertials:
+                head = text.find(f'<link name="{name}">')
+                if head < 0 or text.find(f'<link name="{name}">', head + 1) >= 0:
+                    continue
+                end = text.find("</link>", head)
+                start = text.find("<inertial>", head, end)
+                stop = text.find("</inertial>", start, end)
+                if start < 0 or stop < 0:
+                    continue
+                indent = text[text.rfind("\n", 0, start) + 1:start]
+                if indent.strip():
+                    continue
+                where[name] = (start, stop + len("</inertial>"), indent)
+            self._base_text, self._where = text, where
+        return self._where
+
+    def _text(self, links: Mapping[str, Any]) -> str:
+        """The URDF text of a variant, as the full route writes it: the base's text with
+        the changed links' ``<inertial>`` elements written again."""
+        with self._lock:
+            where = self._blocks()
+            changed = [n for n, link in links.items()
+                       if not _same(link.inertial, self._inertials[n])]
+            if not all(n in where and links[n].inertial is not None for n in changed):
+                return self._full_text(links)
+            text = self._base_text
+            for name in sorted(changed, key=lambda n: where[n][0], reverse=True):
+                start, stop, indent = where[name]
+                holder = etree.Element("holder")
+                self._urdf._write_inertial(holder, links[name].inertial)
+                block = etree.tostring(holder[0], pretty_print=True, encoding="unicode")
+                text = text[:start] + ("\n" + indent).join(
+                    block.rstrip("\n").split("\n")) + text[stop:]
+            return text
+
+    def _full_text(self, links: Mapping[str, Any]) -> str:
+        """The URDF text of a variant, written whole (the lock held)."""
+        saved = {link.name: link.inertial for link in self._urdf.robot.links}
+        try:
+            for link in self._urdf.robot.links:
+                link.inertial = links[link.name].inertial
+            xml = self._urdf.write_xml()
+        finally:
+            for link in self._urdf.robot.links:
+                link.inertial = saved[link.name]
+        return etree.tostring(xml, pretty_print=True, xml_declaration=True,
+                              encoding="utf-8").decode()
+

@@ -1,0 +1,194 @@
+"""A sweep worker builds once what its samples share: the rows stay those of the full route.
+
+The full route (:func:`run_sample`) reads the scenario file, parses the URDF and builds
+every model for each sample; :func:`run_batch` (what the workers run) applies each
+sample's numbers to structures built once.  These tests hold the two to the same rows,
+bit for bit, and the models made through the arrays to the URDF route's.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from scara_pin.app.build import _robot
+from scara_pin.app.metrics import sampling_band
+from scara_pin.app.scenario import load_scenario
+from scara_pin.app.setlang import apply_set
+from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
+from scara_pin.app.sweep.cache import ModelCache, SampleRunner
+from scara_pin.app.sweep.run import _row, run_batch, run_sample, sample_runner
+from scara_pin.engines.compiled_model import compile_model
+from scara_pin.errors import ScaraPinError
+from scara_pin.model import RobotModel
+from scara_pin.model.inertial_update import InertialVariants, split_overrides
+
+
+def same_inertias(a: RobotModel, b: RobotModel) -> bool:
+    pa, pb = a.pin_model, b.pin_model
+    return all(pa.inertias[j].mass == pb.inertias[j].mass
+               and np.array_equal(pa.inertias[j].lever, pb.inertias[j].lever)
+               and np.array_equal(pa.inertias[j].inertia, pb.inertias[j].inertia)
+               for j in range(pb.njoints))
+
+
+def scara_variants(structural=None):
+    base = RobotModel.scara(structural or {})
+    xml, source = base._source
+    return InertialVariants(xml, base.overrides, base, source)
+
+
+def random_overrides(rng):
+    return {"link3.mass": float(rng.uniform(0.1, 0.5)),
+            "link1.com": rng.uniform(0.0, 0.3, 3).tolist(),
+            "link2.inertia.izz": float(rng.uniform(1e-5, 1e-4)),
+            "link2.inertia.ixy": float(rng.uniform(0.0, 1e-6)),
+            "link1.inertial": f"*{rng.uniform(0.5, 2.0)!r}",
+            "*.mass": f"*{rng.uniform(0.9, 1.1)!r}"}
+
+
+def test_inertial_variant_is_the_urdf_routes_model():
+    rng = np.random.default_rng(7)
+    routes = scara_variants({"q1.limit.effort": 30.0})
+    q = np.array([0.3, -0.7, 1.1, 0.2])
+    for _ in range(40):
+        overrides = {"q1.limit.effort": 30.0, **random_overrides(rng)}
+        structural, inertial = split_overrides(routes.urdf, overrides)
+        assert structural == {"q1.limit.effort": 30.0}
+        fast = routes.variant(inertial, overrides)
+        full = RobotModel.scara(overrides)
+        assert fast is not None and same_inertias(fast, full)
+        assert np.array_equal(fast.mass_matrix(q), full.mass_matrix(q))
+        for a, b in zip(compile_model(fast.pin_model).arrays,
+                        compile_model(full.pin_model).arrays, strict=True):
+            assert np.array_equal(a, b)
+        assert fast.overrides == full.overrides
+        assert fast.to_urdf() == full.to_urdf()
+
+
+def test_inertial_variant_leaves_the_base_untouched():
+    routes = scara_variants()
+    before = RobotModel.scara()
+    routes.variant({"link3.mass": 0.4}, {"link3.mass": 0.4})
+    assert same_inertias(routes._base, before)
+    assert routes._base.to_urdf() == before.to_urdf()
+
+
+def test_rotated_inertial_frame_takes_the_full_route():
+    routes = scara_variants({"link3.com_rpy": [0.1, 0.0, 0.0]})
+    assert routes.variant({"link3.mass": 0.3}, {"link3.com_rpy": [0.1, 0.0, 0.0],
+                                                "link3.mass": 0.3}) is None
+
+
+@pytest.mark.parametrize("overrides", [
+    {"link3.mass": -0.1},            # a negative mass
+    {"link3.mass": 0.0},             # then d1 moves no mass
+    {"link2.inertia.ixx": 1.0},      # breaks the triangle inequality
+    {"link3.mass": "*x"},            # not a scale
+    {"link9.mass": 0.3},             # no such link
+    {"link3.color": 1.0},            # no such field
+])
+def test_model_cache_raises_what_the_urdf_route_raises(overrides):
+    scenario, path = load_scenario("paper")
+    with pytest.raises(ScaraPinError) as full:
+        _robot(scenario.robot, overrides, path.parent)
+    cache = ModelCache()
+    cache(scenario.robot, {}, path.parent)  # a base built before
+    with pytest.raises(type(full.value)) as fast:
+        cache(scenario.robot, overrides, path.parent)
+    assert str(fast.value) == str(full.value)
+
+
+def test_model_cache_makes_variants_and_reuses_models():
+    scenario, path = load_scenario("paper")
+    cache = ModelCache()
+    first = cache(scenario.robot, {}, path.parent)
+    assert cache(scenario.robot, {}, path.parent) is first
+    for mass in (0.21, 0.22, 0.23):
+        model = cache(scenario.robot, {"link3.mass": mass}, path.parent)
+        assert same_inertias(model, _robot(scenario.robot, {"link3.mass": mass}, path.parent))
+    assert cache.variants == 3
+
+
+VARY = ["plant.friction.q3=uniform(0.05,0.2)",
+        "plant.overrides.link3.mass=choice(0.2,0.25,-0.1,0.3)",  # -0.1: a failed row
+        "plant.disturbance.q1.amplitude=uniform(0.2,0.4)",
+        "controller.laws.1.beta=uniform(0.9,1.2)",
+        "initial.q.0=uniform(0.7,0.9)",
+        "bounds.friction.q3=choice(0.1,0.2)"]
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_sweep("paper", [parse_vary(v) for v in VARY], samples=10, seed=3,
+                      sets=["duration=0.3"])
+
+
+def test_worker_rows_are_the_full_routes_rows(plan):
+    rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
+    full = [run_sample(plan.scenario_path, plan.sets, s) for s in plan.samples]
+    assert json.dumps(rows) == json.dumps(full)  # bit for bit, NaN and key order too
+    assert any(not r["ok"] and "mass" in r["error"] for r in rows)  # the failed row kept
+    assert sum(r["ok"] for r in rows) >= 5
+    runner = sample_runner(plan.scenario_path, plan.sets)
+    assert runner.models.variants > 0  # the arrays route ran
+    assert runner.sliding.computed < len(plan.samples)  # and the report was reused
+
+
+def test_a_row_does_not_depend_on_the_samples_run_before(plan):
+    runner = SampleRunner(plan.scenario_path, plan.sets)  # a new worker, reversed order
+    backwards = [_row(s, lambda s=s: runner.simulate(s["seed"], s["values"]))
+                 for s in plan.samples[::-1]]
+    rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
+    assert json.dumps(backwards[::-1]) == json.dumps(rows)
+
+
+def test_rows_identical_on_one_and_two_workers(plan, tmp_path):
+    one = run_sweep(plan, tmp_path / "one", workers=1, progress=False)
+    two = run_sweep(plan, tmp_path / "two", workers=2, progress=False)
+    assert json.dumps(one) == json.dumps(two)
+    assert (tmp_path / "one" / "table.csv").read_bytes() == (
+        tmp_path / "two" / "table.csv").read_bytes()
+
+
+def test_edited_scenario_file_makes_a_new_runner(tmp_path):
+    path = tmp_path / "s.toml"
+    text = load_scenario("paper")[1].read_text()
+    path.write_text(text)
+    first = sample_runner(str(path), ["duration=0.01"])
+    assert sample_runner(str(path), ["duration=0.01"]) is first
+    path.write_text(text.replace('name = "paper"', 'name = "edited"'))
+    assert sample_runner(str(path), ["duration=0.01"]) is not first
+
+
+def test_sampling_band_inverts_as_one_call_each():
+    """The batched inverse gives the band of one ``inv`` per row, bit for bit."""
+    scenario, path = load_scenario("paper", ["duration=0.5"])
+    from scara_pin.app.runner import simulate_scenario
+
+    result, _, built = simulate_scenario(scenario, path.parent, progress=False)
+    model, laws = built.controller_model, built.laws
+    a, b = np.full(model.nv, 0.3), np.full(model.nv, 0.1)
+    band = sampling_band(result, model, laws, a, b, 1e-3)
+    beta = np.zeros(model.nv)
+    for law in laws:
+        for name, gain in law.switching_gains.items():
+            beta[model.joint_index(name)] = gain
+    worst = np.zeros(model.nv)
+    for q in result.q[::max(1, len(result) // 200)]:
+        worst = np.maximum(worst, np.abs(np.linalg.inv(model.mass_matrix(q))) @ (beta + a + b))
+    expected = 1e-3 * worst
+    has = beta != 0
+    assert np.array_equal(band[has], expected[has]) and np.all(np.isnan(band[~has]))
+
+
+def test_apply_set_copies_and_leaves_its_input():
+    data = {"a": {"b": [1, {"c": 2}]}, "plant": {"overrides": {}}}
+    out = apply_set(data, "a.b.1.c=3")
+    assert data == {"a": {"b": [1, {"c": 2}]}, "plant": {"overrides": {}}}
+    assert out["a"]["b"][1]["c"] == 3 and out["a"] is not data["a"]
+    out2 = apply_set(data, "plant.overrides.link3.mass=0.3")
+    assert data["plant"]["overrides"] == {} and out2["plant"]["overrides"] == {
+        "link3.mass": 0.3}
