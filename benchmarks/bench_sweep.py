@@ -1,9 +1,18 @@
-"""Sweep throughput: runs per second with 1 and 2 local worker processes.
+"""Sweep throughput: a sample's set-up, 1 and 2 worker processes, and the batch API.
 
-Each sample is a whole scenario run (the packaged paper scenario, shortened) reduced to
-its summary, as ``scara-pin sweep`` does.  The process pool is started and warmed first
-(workers import Pinocchio and load the compiled kernels once), then the sweep is timed:
-the figure is the steady throughput a long sweep sees.  Target: 2 workers >= 1.8x 1 worker.
+Each sample is a whole scenario run (the packaged paper scenario, varied friction and
+link-3 mass) reduced to its summary, as ``scara-pin sweep`` does.  Measured in one run:
+
+* **set-up per sample**: samples of one step (``duration = dt``), so that the time is
+  all set-up: the full route (:func:`run_sample`: TOML, URDF and models built for each
+  sample) against a worker's (:func:`run_batch`: built once, each sample's numbers applied
+  to them), alternately, CPU time of this process;
+* **workers**: a warmed local process pool of 1 and then 2 workers (workers import
+  Pinocchio and load the compiled kernels once before the clock starts): runs per second,
+  the scaling between them, and the same machine's scaling of a pure-Python load in 1
+  and 2 processes (target: the sweep's at least 0.9 of the machine's);
+* **batch API**: :func:`scara_pin.batch.rollout` of the same samples on 1 and 2 threads,
+  against the process sweep on 2 workers.
 """
 
 from __future__ import annotations
@@ -23,7 +32,14 @@ if __package__ in (None, ""):
 from benchmarks._common import fmt, machine_info, machine_lines, status, table, write_json
 from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 
-TARGET_SCALING = 1.8
+TARGET_SETUP_MS = 2.0
+TARGET_FRACTION = 0.9
+VARY = ("plant.friction.q3=uniform(0.05,0.3)", "plant.overrides.link3.mass=uniform(0.2,0.3)")
+
+
+def _plan(samples: int, duration: float, seed: int = 0) -> Any:
+    return plan_sweep("paper", [parse_vary(v) for v in VARY], samples=samples, seed=seed,
+                      sets=[f"duration={duration!r}"])
 
 
 def _warm(delay: float) -> int:
@@ -39,10 +55,30 @@ def _warm(delay: float) -> int:
     return os.getpid()
 
 
+def setup_cost(samples: int = 200, rounds: int = 3) -> dict[str, Any]:
+    """CPU milliseconds per one-step sample: the full route and a worker's, alternately."""
+    from scara_pin.app.sweep.run import run_batch, run_sample
+
+    plan = _plan(samples, 1e-3, seed=1)
+    path, sets = plan.scenario_path, plan.sets
+    run_batch(path, sets, plan.samples[:5])
+    [run_sample(path, sets, s) for s in plan.samples[:5]]
+    full, worker = [], []
+    for _ in range(rounds):
+        t0 = time.process_time()
+        rows_full = [run_sample(path, sets, s) for s in plan.samples]
+        full.append((time.process_time() - t0) / samples * 1e3)
+        t0 = time.process_time()
+        rows_worker = run_batch(path, sets, plan.samples)
+        worker.append((time.process_time() - t0) / samples * 1e3)
+    return {"samples": samples, "full_route_ms": min(full), "worker_ms": min(worker),
+            "full_route_all_ms": full, "worker_all_ms": worker,
+            "identical_rows": rows_full == rows_worker}
+
+
 def throughput(workers: int, samples: int, duration: float) -> dict[str, Any]:
     """Time one sweep of ``samples`` runs on a warmed pool of ``workers`` processes."""
-    plan = plan_sweep("paper", [parse_vary("plant.friction.q3=uniform(0.05,0.3)")],
-                      samples=samples, seed=0, sets=[f"duration={duration!r}"])
+    plan = _plan(samples, duration)
     with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
         pids = set(ex.map(_warm, [0.5] * workers))
         with tempfile.TemporaryDirectory() as tmp:
@@ -51,38 +87,83 @@ def throughput(workers: int, samples: int, duration: float) -> dict[str, Any]:
             wall = time.perf_counter() - start
     ok = sum(bool(r["ok"]) for r in rows)
     return {"workers": workers, "distinct_worker_pids": len(pids), "samples": samples,
-            "duration_s": duration, "wall_s": wall, "runs_per_s": samples / wall, "ok": ok}
+            "duration_s": duration, "wall_s": wall, "runs_per_s": samples / wall, "ok": ok,
+            "rows": rows}
 
 
-def run(samples: int = 16, duration: float = 5.0) -> dict[str, Any]:
-    """Throughput with 1 and 2 workers and the scaling between them."""
-    out: dict[str, Any] = {"machine": machine_info(), "cases": []}
+def batch(threads: int, samples: int, duration: float) -> dict[str, Any]:
+    """Time :func:`scara_pin.batch.rollout` of the sweep's samples on ``threads``."""
+    from scara_pin.batch import rollout
+
+    plan = _plan(samples, duration)
+    params = [{**s["values"], "seed": s["seed"]} for s in plan.samples]
+    rollout("paper", params[:2], threads=1, sets=list(plan.sets))  # loaded, as the pool is
+    start = time.perf_counter()
+    out = rollout("paper", params, threads=threads, sets=list(plan.sets))
+    wall = time.perf_counter() - start
+    return {"threads": threads, "samples": samples, "wall_s": wall,
+            "runs_per_s": samples / wall, "ok": int(out.ok.sum()),
+            "tracking_rmse_q1": out.metrics["tracking_rmse.q1"].tolist()}
+
+
+def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200) -> dict[str, Any]:
+    """Every figure of the module docstring, in one run."""
+    from benchmarks.bench_engine import python_scaling
+
+    out: dict[str, Any] = {"machine": machine_info(), "cases": [], "batch": []}
+    status(f"sweep: set-up of {setup_samples} one-step samples, full route vs worker")
+    out["setup"] = setup_cost(setup_samples)
     for w in (1, 2):
         status(f"sweep: {samples} runs of {duration:g} s on {w} worker(s)")
         out["cases"].append(throughput(w, samples, duration))
     one, two = out["cases"]
+    out["identical_1_vs_2_workers"] = one.pop("rows") == two.pop("rows")
     out["scaling_2_vs_1"] = two["runs_per_s"] / one["runs_per_s"]
+    status("sweep: a pure-Python load on 1 and 2 processes")
+    out["python_scaling"] = python_scaling()
+    out["scaling_fraction"] = out["scaling_2_vs_1"] / out["python_scaling"]
+    for t in (1, 2):
+        status(f"batch: {samples} runs of {duration:g} s on {t} thread(s)")
+        out["batch"].append(batch(t, samples, duration))
+    b1, b2 = out["batch"]
+    out["identical_1_vs_2_threads"] = b1["tracking_rmse_q1"] == b2["tracking_rmse_q1"]
     return out
 
 
 def summary_lines(res: dict[str, Any]) -> list[str]:
-    """The table."""
+    """The tables."""
+    su = res["setup"]
+    lines = table(["set-up per sample (CPU)", "ms", "target"], [
+        ["full route (run_sample)", fmt(su["full_route_ms"]), ""],
+        ["worker (run_batch)", fmt(su["worker_ms"]),
+         f"<= {TARGET_SETUP_MS:g}  {'ok' if su['worker_ms'] <= TARGET_SETUP_MS else 'MISS'}"],
+        ["rows identical", str(su["identical_rows"]), ""],
+    ], title=f"SWEEP SET-UP ({su['samples']} one-step samples of the paper scenario)")
     rows = [[f"{c['workers']} worker(s)", f"{c['samples']} x {c['duration_s']:g} s",
              fmt(c["wall_s"]), fmt(c["runs_per_s"]), ""] for c in res["cases"]]
-    s = res["scaling_2_vs_1"]
-    rows.append(["scaling 2 vs 1", "", "", fmt(s),
-                 f">= {TARGET_SCALING}  {'ok' if s >= TARGET_SCALING else 'MISS'}"])
-    return table(["sweep", "runs", "wall [s]", "runs/s", "target"], rows,
-                 title="SWEEP THROUGHPUT (paper scenario, warmed process pool)")
+    s, py, frac = res["scaling_2_vs_1"], res["python_scaling"], res["scaling_fraction"]
+    rows.append(["scaling 2 vs 1", "", "", fmt(s), ""])
+    rows.append(["pure Python 2 vs 1", "", "", fmt(py), ""])
+    rows.append(["sweep / machine", "", "", fmt(frac),
+                 f">= {TARGET_FRACTION}  {'ok' if frac >= TARGET_FRACTION else 'MISS'}"])
+    rows += [[f"rollout, {b['threads']} thread(s)", f"{b['samples']} x "
+              f"{res['cases'][0]['duration_s']:g} s", fmt(b["wall_s"]), fmt(b["runs_per_s"]),
+              ""] for b in res["batch"]]
+    lines += table(["sweep", "runs", "wall [s]", "runs/s", "target"], rows,
+                   title="SWEEP THROUGHPUT (paper scenario, warmed process pool / threads)")
+    lines.append(f"rows identical on 1 and 2 workers: {res['identical_1_vs_2_workers']}; "
+                 f"on 1 and 2 threads: {res['identical_1_vs_2_threads']}")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--samples", type=int, default=16)
-    parser.add_argument("--duration", type=float, default=5.0)
+    parser.add_argument("--samples", type=int, default=40)
+    parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--setup-samples", type=int, default=200)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
-    res = run(args.samples, args.duration)
+    res = run(args.samples, args.duration, args.setup_samples)
     print("\n".join(machine_lines(res["machine"])))
     print("\n".join(summary_lines(res)))
     print(f"written: {write_json('sweep.json', res, args.out)}")

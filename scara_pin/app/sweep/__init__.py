@@ -16,22 +16,35 @@ job each:
 
 from __future__ import annotations
 
-from .command import default_out, sweep_main
-from .figure import sweep_figure
-from .outputs import write_outputs
-from .plan import (
-    MAX_GRID_POINTS,
-    MAX_SAMPLES,
-    Distribution,
-    SweepPlan,
-    check_plan_size,
-    check_sweep_memory,
-    parse_vary,
-    plan_sweep,
-    toml_value,
-)
-from .report import failed_criteria, holds, sweep_report, table_columns
-from .run import run_sample, run_sweep
+import importlib
+from typing import Any
+
+#: Each public name and the module that defines it: imported on first use, so that a
+#: worker process, which needs :mod:`.run` only, does not import the figure's matplotlib.
+_WHERE = {
+    "default_out": ".command", "sweep_main": ".command",
+    "sweep_figure": ".figure", "write_outputs": ".outputs",
+    "MAX_GRID_POINTS": ".plan", "MAX_SAMPLES": ".plan", "Distribution": ".plan",
+    "SweepPlan": ".plan", "check_plan_size": ".plan", "check_sweep_memory": ".plan",
+    "parse_vary": ".plan", "plan_sweep": ".plan", "toml_value": ".plan",
+    "failed_criteria": ".report", "holds": ".report", "sweep_report": ".report",
+    "table_columns": ".report",
+    "run_sample": ".run", "run_sweep": ".run",
+}
+
+
+def __getattr__(name: str) -> Any:
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})
+
 
 __all__ = [
     "MAX_GRID_POINTS",

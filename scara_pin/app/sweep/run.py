@@ -32,7 +32,6 @@ from ..runner import json_default, simulate_scenario
 from ..scenario import load_scenario
 from .cache import SampleRunner
 from .folder import check_sweep_folder, remove_if_unused, sweep_lock
-from .outputs import write_outputs
 from .plan import SweepPlan, check_sweep_memory, toml_value
 
 __all__ = ["run_batch", "run_sample", "run_sweep", "sample_runner"]
@@ -197,9 +196,16 @@ def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping
 
 
 def _batches(todo: Sequence[dict], workers: int) -> list[list[dict]]:
-    """Consecutive batches: about four per worker, at most 32 samples each."""
-    size = max(1, min(32, len(todo) // (4 * max(workers, 1))))
-    return [list(todo[i:i + size]) for i in range(0, len(todo), size)]
+    """Consecutive batches, smaller towards the end (a quarter of what is left per
+    worker, at most 16 samples each): few round trips while there is much to do, and the
+    workers finish together."""
+    out: list[list[dict]] = []
+    i, n = 0, len(todo)
+    while i < n:
+        size = max(1, min(16, (n - i) // (4 * max(workers, 1))))
+        out.append(list(todo[i:i + size]))
+        i += size
+    return out
 
 
 # ---------------------------------------------------------------- the workers
@@ -428,5 +434,7 @@ def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_jso
                 else:
                     executor.shutdown(wait=True, cancel_futures=True)
     rows = [done[s["index"]] for s in plan.samples]
+    from .outputs import write_outputs  # matplotlib: only the sweep's process needs it
+
     write_outputs(plan, rows, out)
     return rows
