@@ -373,7 +373,7 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
                    np.full((N, size), np.nan))
     tau = np.zeros(nv)
     code, k, r = module.run_loop(pa, ca, ra, q, v, tau)
-    logs = {name: ra.LOG[:, off:off + int(np.prod(shape, dtype=np.int64))].reshape(
+    logs = {name: ra.LOG[:, off:off + math.prod(shape)].reshape(
         (N, *shape)) for name, (off, shape) in layout.items()}
     meta = _metadata(plant, dt, ratio, t0, t_final).replace(engine="compiled")
     names = model.joint_names
@@ -421,7 +421,7 @@ def result_bytes(rows: int, nq: int, nv: int, nc: int,
     -------
     int
     """
-    per_row = 1 + nq + 4 * nv + nc + sum(int(np.prod(s)) for s in log_shapes.values())
+    per_row = 1 + nq + 4 * nv + nc + sum(math.prod(s) for s in log_shapes.values())
     return 8 * rows * per_row
 
 

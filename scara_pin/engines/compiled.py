@@ -208,7 +208,7 @@ class RunArrays(NamedTuple):
 def _controller_reason(lowered: LoweredController | str) -> str | None:
     if isinstance(lowered, str):
         return lowered
-    reason = unsupported_reason(lowered.model.pin_model)
+    reason = _model_reason(lowered.model)
     if reason is not None:
         return f"the controller's robot: {reason}"
     for lw in lowered.laws:
@@ -218,6 +218,21 @@ def _controller_reason(lowered: LoweredController | str) -> str | None:
         if lw.reference is not None and ref is None:
             return f"{type(lw.law).__name__}: its reference has no kernel"
     return None
+
+
+def _model_reason(model: Any) -> str | None:
+    """:func:`unsupported_reason` of a model's Pinocchio model, kept on the model (its
+    Pinocchio model does not change once built)."""
+    pm = model.pin_model
+    kept = getattr(model, "_unsupported_reason", None)
+    if kept is not None and kept[0] is pm:
+        return kept[1]
+    reason = unsupported_reason(pm)
+    try:
+        model._unsupported_reason = (pm, reason)
+    except AttributeError:  # a model that keeps no attributes: ask each time
+        pass
+    return reason
 
 
 def compiled_support(plant: Plant, controller: Any) -> str | None:
@@ -233,7 +248,7 @@ def compiled_support(plant: Plant, controller: Any) -> str | None:
     str or None
         One line naming the part that is not supported.
     """
-    reason = unsupported_reason(plant.model.pin_model)
+    reason = _model_reason(plant.model)
     if reason is not None:
         return f"the plant's robot: {reason}"
     if any(not isinstance(c, UnilateralSpring | FrameContact) for c in plant.contacts):
@@ -458,7 +473,7 @@ class CompiledSession:
             cs.flat = flat
         self.state = state
         layout, _, _ = log_offsets(lowered)
-        self.log = {name: arrays.log[off:off + int(np.prod(shape, dtype=np.int64))]
+        self.log = {name: arrays.log[off:off + math.prod(shape)]
                     .reshape(shape) for name, (off, shape) in layout.items()}
         self._tau = np.zeros(lowered.model.nv)
         self._nq, self._nv = lowered.model.nq, lowered.model.nv

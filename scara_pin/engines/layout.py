@@ -19,9 +19,8 @@ them as contiguous views, ``frame[FRAME_R:FRAME_R + 9].reshape((3, 3))``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
-
-import numpy as np
 
 from scara_pin.errors import ModelError
 
@@ -87,5 +86,5 @@ def flat_layout(shapes: Mapping[str, tuple[int, ...]], what: str = "state"
             raise ModelError(f"{what} '{name}': shape {tuple(shape)!r}; expected whole "
                              "numbers >= 0")
         layout[name] = (off, dims)
-        off += int(np.prod(dims, dtype=np.int64)) if dims else 1
+        off += math.prod(dims) if dims else 1  # whole numbers: exact
     return layout, off
