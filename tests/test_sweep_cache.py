@@ -19,7 +19,7 @@ from scara_pin.app.scenario import load_scenario
 from scara_pin.app.setlang import apply_set
 from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 from scara_pin.app.sweep.cache import ModelCache, SampleRunner
-from scara_pin.app.sweep.run import _row, run_batch, run_sample, sample_runner
+from scara_pin.app.sweep.run import _batches, _row, run_batch, run_sample, sample_runner
 from scara_pin.engines.compiled_model import compile_model
 from scara_pin.errors import ScaraPinError
 from scara_pin.model import RobotModel
@@ -192,3 +192,12 @@ def test_apply_set_copies_and_leaves_its_input():
     out2 = apply_set(data, "plant.overrides.link3.mass=0.3")
     assert data["plant"]["overrides"] == {} and out2["plant"]["overrides"] == {
         "link3.mass": 0.3}
+
+
+@pytest.mark.parametrize("n, workers", [(1, 2), (7, 1), (100, 2), (1000, 2), (1000, 8)])
+def test_batches_cover_the_samples_in_order_and_shrink(n, workers):
+    todo = [{"index": i} for i in range(n)]
+    batches = _batches(todo, workers)
+    assert [s for b in batches for s in b] == todo
+    sizes = [len(b) for b in batches]
+    assert max(sizes) <= 16 and sizes == sorted(sizes, reverse=True) and sizes[-1] == 1

@@ -128,6 +128,7 @@ def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any
 #: This process's sample runners, by scenario, fixed assignments and file state.
 _RUNNERS: dict[tuple[Any, ...], SampleRunner] = {}
 _RUNNERS_LOCK = threading.Lock()
+_KEEP_RUNNERS = 8
 
 
 def _file_state(scenario_path: str) -> tuple[int, int] | None:
@@ -159,6 +160,8 @@ def sample_runner(scenario_path: str, sets: Sequence[str]) -> SampleRunner:
             for old in [k for k in _RUNNERS if k[0] == key[0] and k[1] == key[1]
                         and k[3] == key[3]]:
                 del _RUNNERS[old]  # the file changed: forget what was built from it
+            while len(_RUNNERS) >= _KEEP_RUNNERS:  # the oldest first (insertion order)
+                del _RUNNERS[next(iter(_RUNNERS))]
             runner = _RUNNERS[key] = SampleRunner(scenario_path, sets)
     return runner
 
