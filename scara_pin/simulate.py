@@ -21,7 +21,7 @@ from scara_pin.engines.compiled import (
     decode_failure,
     plant_arrays,
 )
-from scara_pin.engines.compiled_model import compile_model
+from scara_pin.engines.compiled_model import compiled_of
 from scara_pin.engines.reference import log_offsets
 from scara_pin.engines.registry import cache_dir
 from scara_pin.engines.warm import compile_in_background, loop_ready
@@ -411,7 +411,7 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
     children = getattr(state, "children", None) or (state,)
     pa = plant_arrays(plant, t_final)
     ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
-                                   compile_model(model.pin_model))
+                                   compiled_of(model))
     layout, size, _ = log_offsets(lowered)
     ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
                    np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),
@@ -431,7 +431,7 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
             notify("compiling the closed loop of this kind of run (about a minute, once; "
                    f"cached in {cache_dir() / 'loops'})")
     code, k, r = module.run_loop(*args)
-    logs = {name: ra.LOG[:, off:off + int(np.prod(shape, dtype=np.int64))].reshape(
+    logs = {name: ra.LOG[:, off:off + math.prod(shape)].reshape(
         (N, *shape)) for name, (off, shape) in layout.items()}
     meta = _metadata(plant, dt, ratio, t0, t_final).replace(engine="compiled")
     names = model.joint_names
@@ -479,7 +479,7 @@ def result_bytes(rows: int, nq: int, nv: int, nc: int,
     -------
     int
     """
-    per_row = 1 + nq + 4 * nv + nc + sum(int(np.prod(s)) for s in log_shapes.values())
+    per_row = 1 + nq + 4 * nv + nc + sum(math.prod(s) for s in log_shapes.values())
     return 8 * rows * per_row
 
 

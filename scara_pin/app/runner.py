@@ -165,6 +165,8 @@ def simulate_scenario(
     warn: Callable[[str], None] | None = None,
     compile: str = "now",
     notify: Callable[[str], None] | None = None,
+    models: Callable[..., Any] | None = None,
+    sliding: Callable[[Built, np.ndarray, np.ndarray], Any] | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -190,6 +192,11 @@ def simulate_scenario(
     compile, notify
         As :func:`scara_pin.simulate`'s: what ``"auto"`` does when the compiled loop is
         not built yet, and who is told when a compilation starts.
+    models : callable, optional
+        Makes the robot models (:func:`scara_pin.app.build.build`'s ``models``).
+    sliding : callable, optional
+        ``sliding(built, A, B)`` gives the sliding conditions' report (default
+        :func:`sliding_report`; a sweep's worker passes its cache of it).
 
     Returns
     -------
@@ -197,13 +204,13 @@ def simulate_scenario(
     summary : dict
     built : Built
     """
-    built = build(scenario, base_dir, discretization=discretization)
+    built = build(scenario, base_dir, discretization=discretization, models=models)
     check_memory(built, memory_limit)
     for text in built.warnings if warn is not None else ():
         warn(text)  # before the run, which may be long
     disc = discretization or scenario.controller.discretization
     A, B = bounds_of(scenario, built.plant)
-    report = sliding_report(built, A, B)
+    report = (sliding or sliding_report)(built, A, B)
     choice = engine or scenario.engine
     every = scenario.record_every
     full = every == 1 or _full_record_fits(built, memory_limit)  # metrics from every step

@@ -33,7 +33,7 @@ from numba import types
 from numba.experimental import structref
 
 from scara_pin.control import SESSIONS, LoweredController, LoweredReference
-from scara_pin.engines.compiled_model import compile_model, unsupported_reason
+from scara_pin.engines.compiled_model import compiled_of, unsupported_reason
 from scara_pin.engines.frames import compile_frame_point
 from scara_pin.engines.layout import frame_width
 from scara_pin.engines.reference import kernel_error, log_offsets, state_offsets
@@ -208,7 +208,7 @@ class RunArrays(NamedTuple):
 def _controller_reason(lowered: LoweredController | str) -> str | None:
     if isinstance(lowered, str):
         return lowered
-    reason = unsupported_reason(lowered.model.pin_model)
+    reason = _model_reason(lowered.model)
     if reason is not None:
         return f"the controller's robot: {reason}"
     for lw in lowered.laws:
@@ -218,6 +218,21 @@ def _controller_reason(lowered: LoweredController | str) -> str | None:
         if lw.reference is not None and ref is None:
             return f"{type(lw.law).__name__}: its reference has no kernel"
     return None
+
+
+def _model_reason(model: Any) -> str | None:
+    """:func:`unsupported_reason` of a model's Pinocchio model, kept on the model (its
+    Pinocchio model does not change once built)."""
+    pm = model.pin_model
+    kept = getattr(model, "_unsupported_reason", None)
+    if kept is not None and kept[0] is pm:
+        return kept[1]
+    reason = unsupported_reason(pm)
+    try:
+        model._unsupported_reason = (pm, reason)
+    except AttributeError:  # a model that keeps no attributes: ask each time
+        pass
+    return reason
 
 
 def compiled_support(plant: Plant, controller: Any) -> str | None:
@@ -233,7 +248,7 @@ def compiled_support(plant: Plant, controller: Any) -> str | None:
     str or None
         One line naming the part that is not supported.
     """
-    reason = unsupported_reason(plant.model.pin_model)
+    reason = _model_reason(plant.model)
     if reason is not None:
         return f"the plant's robot: {reason}"
     if any(not isinstance(c, UnilateralSpring | FrameContact) for c in plant.contacts):
@@ -268,7 +283,7 @@ def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:
     -------
     PlantArrays
     """
-    pm = compile_model(plant.model.pin_model)
+    pm = compiled_of(plant.model)
     nv = plant.model.nv
     pin_model = plant.model.pin_model
     springs = np.array([[col, pin_model.joints[pin_model.getJointId(c.joint)].idx_q,
@@ -331,7 +346,7 @@ def controller_arrays(lowered: LoweredController, period: float,
         The generated loop (:func:`scara_pin.engines.registry.loop_module`).
     """
     model = lowered.model
-    cm = compile_model(model.pin_model)
+    cm = compiled_of(model)
     nv = model.nv
     laws = lowered.laws
     kernels, kinds = kernel_kinds([lw.kernel for lw in laws])
@@ -443,7 +458,7 @@ class CompiledSession:
         children = getattr(state, "children", None) or (state,)
         # its own model's M and nle (sample_once) serve the laws and the RNEA: "same"
         arrays, module = controller_arrays(lowered, period, [s.flat for s in children],
-                                           compile_model(lowered.model.pin_model))
+                                           compiled_of(lowered.model))
         self._arrays = arrays
         self._ref = ControllerRef(arrays)
         self._sample = module.sample_once
@@ -458,7 +473,7 @@ class CompiledSession:
             cs.flat = flat
         self.state = state
         layout, _, _ = log_offsets(lowered)
-        self.log = {name: arrays.log[off:off + int(np.prod(shape, dtype=np.int64))]
+        self.log = {name: arrays.log[off:off + math.prod(shape)]
                     .reshape(shape) for name, (off, shape) in layout.items()}
         self._tau = np.zeros(lowered.model.nv)
         self._nq, self._nv = lowered.model.nq, lowered.model.nv
