@@ -195,7 +195,80 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_memory_option(sweep)
     _add_engine_option(sweep)
+    _add_tune_commands(command)
     return parser
+
+
+# ---------------------------------------------------------------- tune, suggest-gains
+def _add_tune_commands(command: Any) -> None:
+    tune = command("tune", "tune gains that hold over a Monte Carlo uncertainty set "
+                   "(Optuna; resumable)",
+                   "scara-pin tune paper --samples 50 --trials 40 --workers 2 "
+                   "--vary 'plant.overrides.link3.mass=uniform(0.15,0.5)' "
+                   "--tune 'controller.laws.1.beta=uniform(0.5,10)'",
+                   "scara-pin tune my.toml --samples 20 --vary 'plant.friction.q3=uniform"
+                   "(0.05,0.3)' --tune 'controller.laws.0.lam=loguniform(5,200)' --out runs/t")
+    tune.add_argument("scenario", help="scenario file or packaged name; its gains are the "
+                                       "given ones")
+    tune.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
+                      help="the uncertainty set, as for sweep (repeatable): uniform(a,b), "
+                           "normal(m,s), choice(a,b,...), linspace(a,b,n)")
+    tune.add_argument("--tune", action="append", default=[], metavar="KEY=DIST",
+                      help="a gain searched (repeatable): uniform(a,b), loguniform(a,b), "
+                           "choice(a,b,...)")
+    tune.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                      help="change a scenario value in every sample (repeatable)")
+    tune.add_argument("--samples", type=int, default=50, metavar="N",
+                      help="samples of the uncertainty set, the same for every trial")
+    tune.add_argument("--trials", type=int, default=50, metavar="K",
+                      help="complete trials the study should hold (a rerun adds the missing)")
+    tune.add_argument("--sampler", choices=["tpe", "cmaes"], default="tpe",
+                      help="Optuna's TPESampler or CmaEsSampler")
+    tune.add_argument("--workers", type=int, default=None, metavar="W",
+                      help="local worker processes (default: all cores)")
+    tune.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                      help="a Dask distributed scheduler instead of local processes")
+    tune.add_argument("--seed", type=int, default=0,
+                      help="seed of the samples and of the sampler (>= 0)")
+    tune.add_argument("--out", metavar="DIR", default=None,
+                      help="tuning folder (study.db, tuned.toml, report.txt, trials.csv, "
+                           "figures); the same command again resumes it (default: under "
+                           "runs/, named after the setup)")
+    tune.add_argument("--no-sensitivity", action="store_true",
+                      help="do not run the best gains changed by -10 %% and +10 %%")
+    tune.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    tune.add_argument("--quiet", action="store_true", help="no line per trial")
+    _add_memory_option(tune)
+    _add_engine_option(tune)
+
+    sug = command("suggest-gains", "the analytic first guess of the gains from the "
+                  "scenario's bounds and a settling time",
+                  "scara-pin suggest-gains", "scara-pin suggest-gains paper --out sg.toml",
+                  "scara-pin suggest-gains paper --set bounds.friction.q3=0.3 "
+                  "--settling-time 0.5 --margin 2")
+    sug.add_argument("scenario", nargs="?", default="paper",
+                     help="scenario file or packaged name")
+    sug.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="change a scenario value (repeatable), e.g. its [bounds]")
+    sug.add_argument("--settling-time", type=float, default=1.0, metavar="S",
+                     help="2 %% settling time of the errors on the sliding surfaces [s]")
+    sug.add_argument("--margin", type=float, default=1.5,
+                     help="factor over the perturbation bounds for the switching gains")
+    sug.add_argument("--out", metavar="FILE", default=None,
+                     help="also write the scenario with these gains (a TOML file)")
+    sug.add_argument("--force", action="store_true", help="overwrite --out FILE")
+
+
+def _do_tune(args: argparse.Namespace) -> int:
+    from .tune.command import tune_main
+
+    return tune_main(args)
+
+
+def _do_suggest_gains(args: argparse.Namespace) -> int:
+    from .tune.command import suggest_main
+
+    return suggest_main(args)
 
 
 
@@ -331,6 +404,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _do_check_gains(args)
         if args.command == "replay":
             return _do_replay(args)
+        if args.command == "tune":
+            return _do_tune(args)
+        if args.command == "suggest-gains":
+            return _do_suggest_gains(args)
         return _do_sweep(args)
     except ScaraPinError as exc:
         _one_line_error(str(exc))
