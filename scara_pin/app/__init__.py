@@ -1,4 +1,5 @@
-"""The application layer: scenarios, the runner, sweeps, metrics and the command line.
+"""The application layer: scenarios, the runner, sweeps, gain tuning, metrics and the
+command line.
 
 The one place that wires the core (:mod:`scara_pin`), the laws
 (:mod:`scara_pin.controllers`) and the visualisation (:mod:`scara_pin.viz`) together.

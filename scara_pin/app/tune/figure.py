@@ -82,7 +82,7 @@ def held_figure(plan: SweepPlan, best: str, given: str, bins: int = 8) -> bytes:
         isinstance(s["values"][d.key], int | float) and not isinstance(s["values"][d.key], bool)
         for s in plan.samples)]
     n = max(1, len(numeric))
-    fig = Figure(figsize=(4.2 * n, 3.6), layout="constrained")
+    fig = Figure(figsize=(4.2 * n, 3.9), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, n))
     b = np.array([c == "1" for c in best], dtype=float)
     g = np.array([c == "1" for c in given], dtype=float)
@@ -102,6 +102,7 @@ def held_figure(plan: SweepPlan, best: str, given: str, bins: int = 8) -> bytes:
         ax.set_ylabel("samples held [%]")
         ax.set_ylim(0, 105)
         ax.tick_params(labelsize=8)
-    axes[0].legend(fontsize=8, loc="lower left")
+    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=8, ncols=2,
+               loc="outside lower center")
     fig.suptitle("held fraction per varied parameter (same samples)", fontsize=10)
     return _png(fig)
