@@ -178,6 +178,18 @@ def test_the_same_command_gives_the_same_trials(tiny, tmp_path):
     assert [(t.params, t.value) for t in _complete(tmp_path / "again")] == first
 
 
+def test_a_dask_cluster_gives_the_same_trials(tiny, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out, _ = tiny
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        tune("paper", VARY, SPACE, trials=3, out=tmp_path / "dask", sensitivity=False,
+             figures=False, scheduler=cluster.scheduler_address,
+             **{k: v for k, v in TINY.items() if k != "workers"})
+    first = [(t.params, t.value) for t in _complete(out)[:3]]
+    assert [(t.params, t.value) for t in _complete(tmp_path / "dask")] == first
+
+
 def test_an_interrupted_trial_is_not_complete_and_a_rerun_finishes(tmp_path, monkeypatch):
     calls = {"n": 0}
     real = Evaluator.rows
@@ -209,13 +221,20 @@ def test_sigterm_then_kill_leave_a_study_that_resumes(tmp_path):
            *(a for v in VARY for a in ("--vary", v)),
            *(a for p in SPACE for a in ("--tune", p)), *(a for x in SETS for a in ("--set", x))]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    def complete_now():
+        # the tuning may be creating the database: opening it then races its first rows
+        try:
+            return len(_complete(out)) if (out / "study.db").exists() else 0
+        except Exception:
+            return -1
+
     for how in (signal.SIGTERM, signal.SIGKILL):
+        start = complete_now()
         proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
-        start = len(_complete(out)) if (out / "study.db").exists() else 0
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline:
             time.sleep(0.5)
-            if (out / "study.db").exists() and len(_complete(out)) >= start + 2:
+            if complete_now() >= start + 2:
                 break
         proc.send_signal(how)
         _, err = proc.communicate(timeout=60)

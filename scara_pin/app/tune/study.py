@@ -153,7 +153,8 @@ def _check_folder(out: Path, setup_json: str) -> None:
         if mine.read_text(encoding="utf-8", errors="replace") != setup_json:
             raise ScaraPinError(
                 f"'{out}' holds another tuning (its tune.json differs: another scenario, "
-                "--set, --vary, --tune, --samples, --seed or --sampler); choose another --out")
+                "--set, --vary, --tune, --samples, --seed or --sampler, or the scenario "
+                "file was edited since); choose another --out")
         return
     others = sorted(p.name for p in out.iterdir() if p.name != _LOCK)
     if others:
