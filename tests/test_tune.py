@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 import tomllib
+from pathlib import Path
 
 import pytest
 from hypothesis import given
@@ -213,6 +214,28 @@ def test_an_interrupted_trial_is_not_complete_and_a_rerun_finishes(tmp_path, mon
     assert s.trials == 4 and len(_complete(out)) == 4
 
 
+def _children(pid):
+    """The processes whose parent is ``pid`` (through Linux's /proc)."""
+    found = []
+    for d in Path("/proc").iterdir():
+        try:
+            text = (d / "stat").read_text() if d.name.isdigit() else ""
+        except OSError:
+            continue
+        if text and int(text[text.rindex(")") + 2:].split()[1]) == pid:
+            found.append(int(d.name))
+    return found
+
+
+def _alive(pid):
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return text[text.rindex(")") + 2:].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads Linux's /proc")
 def test_sigterm_then_kill_leave_a_study_that_resumes(tmp_path):
     out = tmp_path / "k"
     cmd = [sys.executable, "-m", "scara_pin.app.cli", "tune", "paper", "--samples", "3",
@@ -236,11 +259,17 @@ def test_sigterm_then_kill_leave_a_study_that_resumes(tmp_path):
             time.sleep(0.5)
             if complete_now() >= start + 2:
                 break
+        workers = _children(proc.pid)
+        assert workers  # the tuning's worker process
         proc.send_signal(how)
         _, err = proc.communicate(timeout=60)
         if how == signal.SIGTERM:
             assert proc.returncode == 143, err
             assert err.strip().endswith("scara-pin: terminated")
+        gone = time.monotonic() + 20  # the workers do not outlive their tuning
+        while any(_alive(w) for w in workers) and time.monotonic() < gone:
+            time.sleep(0.2)
+        assert not any(_alive(w) for w in workers), how
     kept = len(_complete(out))
     assert 4 <= kept < 40
     done = subprocess.run([*cmd[:cmd.index("40")], "6" if kept < 6 else str(kept + 1),
