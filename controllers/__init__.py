@@ -14,7 +14,13 @@ if __name__ != "scara_pin.controllers":  # the folder is installed as scara_pin/
     )
 
 from .base import JointLaw, gains, selector
-from .conditions import Check, SlidingReport, check_sliding_conditions, super_twisting_margins
+from .conditions import (
+    Check,
+    SlidingReport,
+    check_sliding_conditions,
+    super_twisting_bound,
+    super_twisting_margins,
+)
 from .force import IntegralSlidingModeForce
 from .hybrid import HybridForceMotion
 from .pd import ComputedTorquePD
@@ -58,5 +64,6 @@ __all__ = [
     "check_sliding_conditions",
     "gains",
     "selector",
+    "super_twisting_bound",
     "super_twisting_margins",
 ]

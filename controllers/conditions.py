@@ -56,7 +56,8 @@ from .super_twisting import SuperTwistingLaw, SuperTwistingTracker
 from .tracker import SlidingModeTracker
 from .twisting import TwistingTracker
 
-__all__ = ["Check", "SlidingReport", "check_sliding_conditions", "super_twisting_margins"]
+__all__ = ["Check", "SlidingReport", "check_sliding_conditions", "super_twisting_bound",
+           "super_twisting_margins"]
 
 
 @dataclass
@@ -310,10 +311,39 @@ def _seen_inverse(model: RobotModel, idx: np.ndarray, q: np.ndarray) -> np.ndarr
     return np.linalg.inv(M[np.ix_(idx, idx)])
 
 
-def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
-                          report) -> None:
+def super_twisting_bound(model: RobotModel, law: Any, A: np.ndarray, B: np.ndarray,
+                         R: np.ndarray, trajectory: Any = None, *,
+                         q0: Sequence[float] | None = None, t0: float = 0.0,
+                         horizon: float = 2 * math.pi,
+                         samples: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """The perturbation's rate bound ``L`` a super-twisting law sees, and its friction jump.
+
+    ``L_i = max_t sum_k |(W_J^-1)_ik| R_k + |d(W_J^-1)_ik/dt| (A_k + B_k)`` along the
+    trajectory (a force law: at its desired position), in the units of ``ds/dt`` (the
+    module docstring); the jump is ``|W_J^-1| 2B``, what a velocity reversal adds at once
+    (Coulomb friction is not Lipschitz).
+
+    Parameters
+    ----------
+    model : RobotModel
+    law : SuperTwistingTracker or SuperTwistingForce
+    A, B, R : numpy.ndarray, shape (nv,)
+        Disturbance, Coulomb level and disturbance-rate bounds per joint.
+    trajectory : Trajectory, optional
+        Where to evaluate M(q) (default: the tracker's own).
+    q0 : sequence of float, optional
+        Positions of the joints the law does not move (default: neutral).
+    t0, horizon : float, optional
+        The time span sampled [s].
+    samples : int, optional
+        Number of samples along it.
+
+    Returns
+    -------
+    L, jumps : numpy.ndarray, shape (n,)
+        Per joint of the law.
+    """
     idx = law.joint_idx
-    names = ",".join(law.joint_names)
     pos = model.joint_positions(model.neutral() if q0 is None else q0)
     if isinstance(law, SuperTwistingTracker):
         traj = trajectory or law.trajectory
@@ -333,6 +363,14 @@ def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samp
         rate = (inv[2] - inv[0]) / (2.0 * h)  # d(W^-1)/dt along the trajectory
         L = np.maximum(L, np.abs(inv[1]) @ R[idx] + np.abs(rate) @ (A[idx] + B[idx]))
         jumps = np.maximum(jumps, np.abs(inv[1]) @ (2.0 * B[idx]))
+    return L, jumps
+
+
+def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
+                          report) -> None:
+    names = ",".join(law.joint_names)
+    L, jumps = super_twisting_bound(model, law, A, B, R, trajectory, q0=q0, t0=t0,
+                                    horizon=horizon, samples=samples)
     margins = [super_twisting_margins(float(a), float(b), float(c))
                for a, b, c in zip(law.lambda1, law.lambda2, L, strict=True)]
     need1 = 1.5 * np.sqrt(L)

@@ -12,6 +12,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -348,6 +349,30 @@ def test_suggest_gains_meet_the_conditions_they_are_made_for(tmp_path, capsys):
     assert wide.values["controller.laws.0.beta"][2] > beta[2]
     assert main(["suggest-gains", "paper", "--out", str(out)]) == 2  # exists
     assert "exists" in capsys.readouterr().err
+
+
+def test_suggest_gains_for_the_super_twisting_laws_from_their_rate_bound():
+    """Levant's choice on margin * L, lambda2 at least what absorbs a friction jump."""
+    from scara_pin.app.build import build
+    from scara_pin.app.runner import bounds_of, disturbance_rate_of
+    from scara_pin.controllers import super_twisting_bound
+
+    s = suggest_gains("paper_super_twisting", settling_time=1.0, margin=1.5)
+    spec, path = load_scenario("paper_super_twisting")
+    built = build(spec, path.parent)
+    A, B = bounds_of(spec, built.plant)
+    L, jumps = super_twisting_bound(built.controller_model, built.laws[0], A, B,
+                                    disturbance_rate_of(spec, built.plant), q0=built.q0)
+    lam2 = np.asarray(s.values["controller.laws.0.lambda2"])
+    lam1 = np.asarray(s.values["controller.laws.0.lambda1"])
+    assert np.all(lam2 >= 1.1 * 1.5 * L * (1 - 1e-3))
+    assert np.all(lam2 >= jumps / 0.02 * (1 - 1e-3))
+    np.testing.assert_allclose(lam1, 1.5 * np.sqrt(lam2 / 1.1), rtol=1e-3)
+    assert s.values["controller.laws.0.mu"] == [4.0] * 3
+    assert {"controller.laws.1.lambda1", "controller.laws.1.lambda2",
+            "controller.laws.1.gamma"} <= set(s.values)
+    checks = [c for c in s.report.checks if c.name.startswith("super-twisting")]
+    assert len(checks) == 6 and all(c.holds for c in checks)
 
 
 def test_suggest_gains_errors():

@@ -33,9 +33,16 @@ The perturbation the laws see includes what the controller's model gets wrong (a
 tool is ``delta_m g`` more on the force axis): put it into ``[bounds]`` (``--set
 bounds.disturbance.d1=...``) for the guess to cover it.  The paper's eigenvalue condition
 is not sought (its ``beta`` grows with the condition number of ``M``, four decades for the
-SCARA); the report says whether it holds.  The super-twisting laws' gains (from the
-perturbation's Lipschitz bound ``L``) are suggested where those laws exist; this version
-of the project has none.
+SCARA); the report says whether it holds.
+
+* **super-twisting tracker and force law** (``u = -lambda1 |s|^(1/2) sgn(s) + nu``,
+  ``nu' = -lambda2 sgn(s)``): from the bound ``L`` on the perturbation's rate in the units
+  of ``ds/dt`` (:func:`scara_pin.controllers.super_twisting_bound`, from ``[bounds]``'s
+  ``disturbance_rate``), Levant's (1993) choice ``lambda2 = 1.1 L``, ``lambda1 =
+  1.5 sqrt(L)`` on ``margin * L``; Coulomb friction is not Lipschitz, so ``lambda2`` is
+  also at least what absorbs a velocity reversal's jump ``|W^-1| 2B`` within
+  ``0.02 T``, and ``lambda1`` keeps Levant's proportion ``lambda1 = 1.5 sqrt(lambda2 /
+  1.1)``; ``mu`` as for the first-order laws.
 """
 
 from __future__ import annotations
@@ -49,11 +56,12 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.controllers import super_twisting_bound
 from scara_pin.errors import ScaraPinError, ScenarioError
 from scara_pin.io import atomic_write_text
 
 from ..build import build
-from ..runner import bounds_of, sliding_report
+from ..runner import bounds_of, disturbance_rate_of, sliding_report
 from ..scenario import load_scenario
 from ..sweep.plan import toml_value
 from .outputs import scenario_with
@@ -62,6 +70,10 @@ __all__ = ["Suggestion", "suggest_gains", "write_suggestion"]
 
 #: The critically damped second-order system's 2 % settling time, times its frequency.
 _CRITICAL_SETTLING = 5.83
+
+#: The time a super-twisting law's integral term takes to absorb a friction reversal, as
+#: a fraction of the settling time.
+_JUMP_FRACTION = 0.02
 
 
 def _round(x: float) -> float:
@@ -160,6 +172,7 @@ def suggest_gains(scenario: str | os.PathLike[str], *, sets: Sequence[str] = (),
     T = float(settling_time)
     values: dict[str, Any] = {}
     notes: list[str] = []
+    R = None  # the disturbance-rate bound, for the super-twisting laws
     for i, (law_spec, law) in enumerate(zip(spec.controller.laws, built.laws, strict=True)):
         key = f"controller.laws.{i}"
         kind = law_spec.type
@@ -184,6 +197,32 @@ def suggest_gains(scenario: str | os.PathLike[str], *, sets: Sequence[str] = (),
             notes.append(f"law {i} (integral_force on {law_spec.joint}): beta = {margin:g} "
                          f"(A+B) with A+B = {_round(need_all[j])}; critically damped: "
                          f"w = 5.83/T = {w:.4g} rad/s, gamma = w^2/k, mu = 2 w; lam = 20/T")
+        elif kind in ("super_twisting", "super_twisting_force"):
+            if R is None:
+                R = disturbance_rate_of(spec, built.plant)
+            L, jumps = super_twisting_bound(built.controller_model, law, A, B, R,
+                                            q0=built.q0)
+            lam2 = np.maximum(1.1 * margin * L, jumps / (_JUMP_FRACTION * T))
+            lam2 = np.maximum(lam2, 1e-3)
+            lam1 = 1.5 * np.sqrt(lam2 / 1.1)  # Levant's proportion, lambda1^2 / lambda2
+            if kind == "super_twisting":
+                values[f"{key}.mu"] = [_round(4.0 / T)] * law.n
+                values[f"{key}.lambda1"] = [_round(x) for x in lam1]
+                values[f"{key}.lambda2"] = [_round(x) for x in lam2]
+                what = f"super_twisting on {', '.join(law.joint_names)}"
+                extra = "mu = 4/T"
+            else:
+                w = _CRITICAL_SETTLING / T
+                values[f"{key}.gamma"] = _round(w * w / law_spec.k)
+                values[f"{key}.mu"] = _round(2.0 * w)
+                values[f"{key}.lambda1"] = _round(float(lam1[0]))
+                values[f"{key}.lambda2"] = _round(float(lam2[0]))
+                what = f"super_twisting_force on {law_spec.joint}"
+                extra = "critically damped: w = 5.83/T, gamma = w^2/k, mu = 2 w"
+            notes.append(f"law {i} ({what}): L = {[_round(x) for x in L]}, friction jump "
+                         f"|W^-1| 2B = {[_round(x) for x in jumps]}; lambda2 = "
+                         f"max({1.1 * margin:.3g} L, jump / ({_JUMP_FRACTION:g} T)), "
+                         f"lambda1 = 1.5 sqrt(lambda2 / 1.1); {extra}")
         else:
             notes.append(f"law {i} ({kind}): no formula here, its gains are left as given")
     try:
