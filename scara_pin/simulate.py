@@ -394,6 +394,13 @@ def simulate(
         )
 
 
+def _built(module: Any, args: tuple) -> bool:
+    """Whether the loop runs without compiling: compiled or loaded in this process already
+    (then not asked again: typing the arguments costs 2 ms a run, a sweep's samples), or
+    in numba's on-disk cache (:func:`~scara_pin.engines.warm.loop_ready`)."""
+    return bool(module.run_loop.overloads) or loop_ready(module, args)
+
+
 def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarray,
                        t0: float, t_final: float, dt: float, period: float, ratio: int,
                        n_steps: int, every: int, N: int, lo_far: np.ndarray,
@@ -419,7 +426,7 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
                    np.full((N, size), np.nan))
     tau = np.zeros(nv)
     args = (pa, ca, ra, q, v, tau)
-    if not loop_ready(module, args):
+    if not _built(module, args):
         meanwhile = compile_in_background(module, args) if background else None
         if meanwhile is not None:
             said = ("the compiled loop of this kind of run is not built yet: this run is "

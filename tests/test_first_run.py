@@ -149,7 +149,7 @@ def test_compilation_now_is_told_once(monkeypatch):
     assert not warm.background_allowed()  # the tests' setting (conftest.py)
     r = run(engine="auto", compile="background", notify=said.append)
     assert r.metadata.engine == "compiled" and said == []  # built: nothing to tell
-    monkeypatch.setattr(sim, "loop_ready", lambda module, args: False)  # as if not built
+    monkeypatch.setattr(sim, "_built", lambda module, args: False)  # as if not built
     r = run(engine="auto", compile="background", notify=said.append)
     assert r.metadata.engine == "compiled"
     assert len(said) == 1 and said[0].startswith("compiling the closed loop"), said

@@ -10,6 +10,9 @@ with 130 and SIGTERM with 143, both after the same clean-up (no temporary folder
 from __future__ import annotations
 
 import argparse
+import atexit
+import contextlib
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -447,6 +450,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, previous)
 
 
+def run() -> NoReturn:
+    """The ``scara-pin`` console script: :func:`main`, then exit at once.
+
+    A finished command has written and closed its files and stopped its processes; the
+    interpreter's teardown after it (freeing the compiled loop, Pinocchio's and numpy's
+    objects, module by module) does nothing it needs and takes about 0.4 s.  The exit
+    handlers still run, the standard streams are flushed, and then the process exits
+    with :func:`main`'s status (``os._exit``).
+
+    Raises
+    ------
+    SystemExit
+        Never returns; exits with :func:`main`'s status.
+    """
+    code = main()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing to say
+            stream.flush()
+    os._exit(code)
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread like Ctrl-C, so that the same clean-up runs."""
 
@@ -460,4 +485,4 @@ def _one_line_error(text: str) -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    run()
