@@ -220,3 +220,25 @@ def test_urdf_text_is_cached_without_overrides(tmp_path):
 
     xml, _ = read_urdf(scara_urdf_path())
     assert files[0].read_text(encoding="utf-8") == _through_yourdfpy(xml, {}, "scara")
+
+
+@pytest.mark.parametrize(("argv", "status"), [(["--version"], 0), (["paper", "--bogus"], 2),
+                                              (["check-gains", "no-such"], 2)])
+def test_the_console_script_exits_with_mains_status_and_its_output(argv, status):
+    """run(): main's exit status, its output flushed, the exit handlers run."""
+    script = textwrap.dedent(f"""
+        import atexit, sys
+        atexit.register(lambda: print("exit handler ran", flush=True))
+        sys.argv = ["scara-pin", *{argv!r}]
+        from scara_pin.app.cli import run
+        print("before", end="")  # unflushed: run() flushes it
+        run()
+        print("never")
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == status, out.stderr
+    assert out.stdout.startswith("before") and "never" not in out.stdout
+    assert out.stdout.rstrip().endswith("exit handler ran")
+    if status == 2:
+        assert out.stderr.count("\n") == 1  # one line

@@ -98,7 +98,7 @@ def test_wheel_declares_the_console_script(wheel, names):
     entry_points = configparser.ConfigParser()
     entry_points.optionxform = str  # keep names as written
     entry_points.read_string(text)
-    assert entry_points["console_scripts"]["scara-pin"].strip() == "scara_pin.app.cli:main"
+    assert entry_points["console_scripts"]["scara-pin"].strip() == "scara_pin.app.cli:run"
 
 
 def _readme_example() -> str:
