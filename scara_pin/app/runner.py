@@ -11,6 +11,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -448,11 +449,14 @@ def _figure_pool(figures: bool) -> cf.ProcessPoolExecutor | None:
 
     They are forked before the run and import matplotlib while it runs, so that this
     process never imports it.  None (the figures are drawn here, one after the other)
-    without figures, on one core, or where processes cannot be forked.
+    without figures, on one core, where processes cannot be forked, or when this process
+    runs other threads.
     """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
         os.cpu_count() or 1)
-    if not figures or cores < 2 or "fork" not in mp.get_all_start_methods():
+    # forking a process that runs other threads can copy a lock one of them holds
+    if (not figures or cores < 2 or "fork" not in mp.get_all_start_methods()
+            or threading.active_count() > 1):
         return None
     pool = cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
                                   initializer=_prepare_figures)

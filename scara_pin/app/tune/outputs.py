@@ -151,7 +151,9 @@ def _trials_csv(study: Any, params: Sequence[Any]) -> str:
             "number": t.number, "state": t.state.name,
             "value": "" if t.value is None else repr(t.value),
             "held": a.get("held", ""), "samples": a.get("samples", ""),
-            "held_fraction": a["held"] / a["samples"] if "held" in a else "",
+            # a trial killed while its results were stored may have some and not others
+            "held_fraction": (a["held"] / a["samples"] if "held" in a and "samples" in a
+                              else ""),
             **{k: a.get(k, "") for k in ("cost", "tracking", "force", "variation",
                                           "seconds")},
             "given": bool(a.get("given", False)),
