@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import gc
 import json
 import math
+import multiprocessing as mp
 import os
 import platform
 import statistics
@@ -200,3 +202,26 @@ def verdict(value: float, limit: float, *, at_most: bool = True) -> str:
     """``ok`` when the target is met, ``MISS`` otherwise."""
     good = value <= limit if at_most else value >= limit
     return "ok" if good else "MISS"
+
+
+def _spin(n: int) -> float:
+    """A pure-Python CPU load."""
+    acc = 0.0
+    for i in range(n):
+        acc += (i % 7) * 0.5
+    return acc
+
+
+def python_scaling(n: int = 40_000_000, tasks: int = 8, repeats: int = 3) -> float:
+    """How much faster 2 processes run a pure-Python load than 1 (best of ``repeats``)."""
+    walls = []
+    for w in (1, 2):
+        with cf.ProcessPoolExecutor(w, mp_context=mp.get_context("spawn")) as ex:
+            list(ex.map(_spin, [1000] * w))
+            best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                list(ex.map(_spin, [n // tasks] * tasks))
+                best = min(best, time.perf_counter() - t0)
+            walls.append(best)
+    return walls[0] / walls[1]

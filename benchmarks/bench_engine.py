@@ -26,9 +26,7 @@ The figures go to ``runs/benchmarks/engine.json``.
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import math
-import multiprocessing as mp
 import os
 import subprocess
 import sys
@@ -42,7 +40,16 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks._common import fmt, machine_info, machine_lines, no_gc, status, table, write_json
+from benchmarks._common import (
+    fmt,
+    machine_info,
+    machine_lines,
+    no_gc,
+    python_scaling,
+    status,
+    table,
+    write_json,
+)
 from scara_pin import simulate
 from scara_pin.app.build import build
 from scara_pin.app.runner import simulate_scenario
@@ -176,29 +183,6 @@ def approach(n: int = 2000) -> dict[str, Any]:
     out["compiled_aba_us"] = _best(lambda: kernel_loop(*cm.arrays, q, v, tau, acc, ws),
                                    5) / n * 1e6
     return out
-
-
-def _spin(n: int) -> float:
-    """A pure-Python CPU load."""
-    acc = 0.0
-    for i in range(n):
-        acc += (i % 7) * 0.5
-    return acc
-
-
-def python_scaling(n: int = 40_000_000, tasks: int = 8, repeats: int = 3) -> float:
-    """How much faster 2 processes run a pure-Python load than 1 (best of ``repeats``)."""
-    walls = []
-    for w in (1, 2):
-        with cf.ProcessPoolExecutor(w, mp_context=mp.get_context("spawn")) as ex:
-            list(ex.map(_spin, [1000] * w))
-            best = math.inf
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                list(ex.map(_spin, [n // tasks] * tasks))
-                best = min(best, time.perf_counter() - t0)
-            walls.append(best)
-    return walls[0] / walls[1]
 
 
 def sweep(samples: int = 1000, scaling_samples: int = 100) -> dict[str, Any]:

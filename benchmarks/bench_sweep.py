@@ -108,7 +108,7 @@ def batch(threads: int, samples: int, duration: float) -> dict[str, Any]:
 
 def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200) -> dict[str, Any]:
     """Every figure of the module docstring, in one run."""
-    from benchmarks.bench_engine import python_scaling
+    from benchmarks._common import python_scaling
 
     out: dict[str, Any] = {"machine": machine_info(), "cases": [], "batch": []}
     status(f"sweep: set-up of {setup_samples} one-step samples, full route vs worker")
