@@ -124,6 +124,26 @@ class JointLaw(Law):
     force_objective: tuple[str, float] | None = None
     path_plane: Any = None
 
+    def _follow(self, trajectory: Any) -> None:
+        """Check and keep the desired trajectory of this law's joints.
+
+        Raises
+        ------
+        ModelError
+            Not a :class:`~scara_pin.controllers.Trajectory`, or not one value per joint.
+        """
+        from .trajectory import Trajectory
+
+        if not isinstance(trajectory, Trajectory):
+            raise ModelError(
+                f"trajectory: expected a scara_pin.controllers.Trajectory, got {trajectory!r}")
+        if trajectory.size != self.n:
+            raise ModelError(
+                f"trajectory has {trajectory.size} joints; expected {self.n} "
+                f"(the tracked joints {list(self.joint_names)})")
+        self.trajectory = trajectory
+        self.tracked_joints = self.joint_names
+
     def __init__(self, model: RobotModel, joints: Sequence[str] | None) -> None:
         if not isinstance(model, RobotModel):
             raise ModelError(f"model: expected a scara_pin.RobotModel, got {model!r}")

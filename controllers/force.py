@@ -23,7 +23,7 @@ from .sliding import (
     seen_inertia_kernel,
 )
 
-__all__ = ["IntegralSlidingModeForce", "force_kernel"]
+__all__ = ["ForceAxis", "IntegralSlidingModeForce", "force_kernel"]
 
 
 @law_kernel
@@ -78,7 +78,73 @@ def force_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work, 
     return 0
 
 
-class IntegralSlidingModeForce(SlidingLaw):
+class ForceAxis:
+    """The paper's force axis (eqs. 16-18), shared by the force laws on a joint.
+
+    The joint presses a unilateral spring ``f = k max(d - d0, 0)``; the sliding variable is
+    ``s = mu d + d_dot + gamma * integral of (f_c - f_d)`` (rectangle rule, eq. 17).  A
+    law mixes this class in before its algorithm's base class.
+    """
+
+    def _press(self, model: RobotModel, joint: str, mu: Any, gamma: Any, k: Any, d0: Any,
+               f_desired: Any, s0: Any, algorithm_shapes: dict[str, tuple[int, ...]]
+               ) -> None:
+        """Check and keep the force axis's numbers; declare its state and log."""
+        self.mu = gains(mu, 1, "mu")
+        self.gamma = float(gains(gamma, 1, "gamma")[0])
+        self.k = float(gains(k, 1, "k")[0])
+        self.d0 = float(gains(d0, 1, "d0", positive=False)[0])
+        self.f_desired = float(gains(f_desired, 1, "f_desired")[0])
+        self.s0 = None if s0 is None else float(gains(s0, 1, "s0", positive=False)[0])
+        kind = model.joint_kinds[joint]
+        if kind == "continuous":
+            raise ModelError(
+                f"joint {joint!r} of the force law is {kind}; expected a prismatic or "
+                "revolute joint (the spring acts on its position, which a continuous joint "
+                "does not bound)"
+            )
+        self.joint = joint
+        jid = model.pin_model.getJointId(joint)
+        self._iq = int(model.pin_model.joints[jid].idx_q)
+        self._iv = int(self.joint_idx[0])
+        self.d_desired = self.d0 + self.f_desired / self.k
+        self.force_objective = (joint, self.f_desired)
+        self.log_shapes = {**self.log_shapes, "f_des": (1,)}
+        # the integral of (17) and the rectangle rule's last sample (NaN: not started),
+        # then the algorithm's memory
+        self.state_shapes = {"integral": (), "t_prev": (), "ftilde_prev": (),
+                             **algorithm_shapes}
+
+    def initial_state(self, period: float) -> LawState:
+        """Fresh memory: the integral not started yet (NaN), plus the algorithm's.
+
+        Parameters
+        ----------
+        period : float
+
+        Returns
+        -------
+        LawState
+        """
+        state = super().initial_state(period)  # type: ignore[misc]
+        state["integral"][()] = np.nan
+        return state
+
+    def spring_force(self, d: float) -> float:
+        """The controller's model of the spring, eq. (16).
+
+        Parameters
+        ----------
+        d : float
+
+        Returns
+        -------
+        float
+        """
+        return 0.5 * self.k * (d - self.d0 + abs(d - self.d0))
+
+
+class IntegralSlidingModeForce(ForceAxis, SlidingLaw):
     r"""Integral sliding-mode force regulation of one joint on a spring, eqs. (16)–(18).
 
     .. math::
@@ -137,58 +203,7 @@ class IntegralSlidingModeForce(SlidingLaw):
             boundary_layer=boundary_layer, discretization=discretization,
             sample_time=sample_time, disturbance_estimation=disturbance_estimation,
         )
-        self.mu = gains(mu, 1, "mu")
-        self.gamma = float(gains(gamma, 1, "gamma")[0])
-        self.k = float(gains(k, 1, "k")[0])
-        self.d0 = float(gains(d0, 1, "d0", positive=False)[0])
-        self.f_desired = float(gains(f_desired, 1, "f_desired")[0])
-        self.s0 = None if s0 is None else float(gains(s0, 1, "s0", positive=False)[0])
-        kind = model.joint_kinds[joint]
-        if kind == "continuous":
-            raise ModelError(
-                f"joint {joint!r} of the force law is {kind}; expected a prismatic or "
-                "revolute joint (the spring acts on its position, which a continuous joint "
-                "does not bound)"
-            )
-        self.joint = joint
-        jid = model.pin_model.getJointId(joint)
-        self._iq = int(model.pin_model.joints[jid].idx_q)
-        self._iv = int(self.joint_idx[0])
-        self.d_desired = self.d0 + self.f_desired / self.k
-        self.force_objective = (joint, self.f_desired)
-        self.log_shapes = {**self.log_shapes, "f_des": (1,)}
-        # the integral of (17) and the rectangle rule's last sample (NaN: not started),
-        # then the implicit discretisation's memory
-        self.state_shapes = {"integral": (), "t_prev": (), "ftilde_prev": (),
-                             **self.implicit_shapes}
-
-    def initial_state(self, period: float) -> LawState:
-        """Fresh memory: the integral not started yet (NaN), plus the sliding law's.
-
-        Parameters
-        ----------
-        period : float
-
-        Returns
-        -------
-        LawState
-        """
-        state = super().initial_state(period)
-        state["integral"][()] = np.nan
-        return state
-
-    def spring_force(self, d: float) -> float:
-        """The controller's model of the spring, eq. (16).
-
-        Parameters
-        ----------
-        d : float
-
-        Returns
-        -------
-        float
-        """
-        return 0.5 * self.k * (d - self.d0 + abs(d - self.d0))
+        self._press(model, joint, mu, gamma, k, d0, f_desired, s0, self.implicit_shapes)
 
     def lower_law(self, deferred: bool = False) -> LoweredLaw:
         """The force law's kernel (:func:`force_kernel`) and numbers.

@@ -9,7 +9,6 @@ import numpy as np
 
 from scara_pin.control import LoweredLaw
 from scara_pin.engines.registry import law_kernel
-from scara_pin.errors import ModelError
 from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 
@@ -69,13 +68,7 @@ class ComputedTorquePD(JointLaw):
         super().__init__(model, joints)
         self.kp = gains(kp, self.n, "kp")
         self.kd = gains(kd, self.n, "kd")
-        if not isinstance(trajectory, Trajectory):
-            raise ModelError(
-                f"trajectory: expected a scara_pin.controllers.Trajectory, got {trajectory!r}")
-        if trajectory.size != self.n:
-            raise ModelError(f"trajectory has {trajectory.size} joints; expected {self.n}")
-        self.trajectory = trajectory
-        self.tracked_joints = self.joint_names
+        self._follow(trajectory)
         self.log_shapes = {"q_des": (self.nv,)}
 
     def lower_law(self) -> LoweredLaw:

@@ -82,6 +82,7 @@ from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 
 from .base import JointLaw, gains
+from .force import ForceAxis
 from .sliding import (
     integral_sliding_kernel,
     joint_error_kernel,
@@ -400,15 +401,7 @@ class SuperTwistingTracker(SuperTwistingLaw):
                          discretization=discretization, sample_time=sample_time,
                          disturbance_estimation=disturbance_estimation)
         self.mu = gains(mu, self.n, "mu")
-        if not isinstance(trajectory, Trajectory):
-            raise ModelError(
-                f"trajectory: expected a scara_pin.controllers.Trajectory, got {trajectory!r}")
-        if trajectory.size != self.n:
-            raise ModelError(
-                f"trajectory has {trajectory.size} joints; expected {self.n} "
-                f"(the tracked joints {list(self.joint_names)})")
-        self.trajectory = trajectory
-        self.tracked_joints = self.joint_names
+        self._follow(trajectory)
 
     def sliding_variable(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``s = mu e + edot`` at a state.
@@ -450,7 +443,7 @@ class SuperTwistingTracker(SuperTwistingLaw):
                 "trajectory": self.trajectory.description}
 
 
-class SuperTwistingForce(SuperTwistingLaw):
+class SuperTwistingForce(ForceAxis, SuperTwistingLaw):
     r"""Super-twisting force regulation of one joint on a spring, on the paper's eq. (17).
 
     On the integral sliding variable of the paper's force law,
@@ -502,55 +495,7 @@ class SuperTwistingForce(SuperTwistingLaw):
         super().__init__(model, [joint], lambda1=lambda1, lambda2=lambda2,
                          discretization=discretization, sample_time=sample_time,
                          disturbance_estimation=disturbance_estimation)
-        self.mu = gains(mu, 1, "mu")
-        self.gamma = float(gains(gamma, 1, "gamma")[0])
-        self.k = float(gains(k, 1, "k")[0])
-        self.d0 = float(gains(d0, 1, "d0", positive=False)[0])
-        self.f_desired = float(gains(f_desired, 1, "f_desired")[0])
-        self.s0 = None if s0 is None else float(gains(s0, 1, "s0", positive=False)[0])
-        kind = model.joint_kinds[joint]
-        if kind == "continuous":
-            raise ModelError(
-                f"joint {joint!r} of the force law is {kind}; expected a prismatic or "
-                "revolute joint (the spring acts on its position, which a continuous joint "
-                "does not bound)")
-        self.joint = joint
-        jid = model.pin_model.getJointId(joint)
-        self._iq = int(model.pin_model.joints[jid].idx_q)
-        self._iv = int(self.joint_idx[0])
-        self.d_desired = self.d0 + self.f_desired / self.k
-        self.force_objective = (joint, self.f_desired)
-        self.log_shapes = {**self.log_shapes, "f_des": (1,)}
-        self.state_shapes = {"integral": (), "t_prev": (), "ftilde_prev": (),
-                             **self.twisting_shapes}
-
-    def initial_state(self, period: float) -> LawState:
-        """Fresh memory: the integral not started yet (NaN), plus the algorithm's.
-
-        Parameters
-        ----------
-        period : float
-
-        Returns
-        -------
-        LawState
-        """
-        state = super().initial_state(period)
-        state["integral"][()] = np.nan
-        return state
-
-    def spring_force(self, d: float) -> float:
-        """The controller's model of the spring, eq. (16).
-
-        Parameters
-        ----------
-        d : float
-
-        Returns
-        -------
-        float
-        """
-        return 0.5 * self.k * (d - self.d0 + abs(d - self.d0))
+        self._press(model, joint, mu, gamma, k, d0, f_desired, s0, self.twisting_shapes)
 
     def lower_law(self) -> LoweredLaw:
         """The force law's kernel (:func:`super_twisting_force_kernel`) and numbers.

@@ -9,7 +9,6 @@ import numpy as np
 
 from scara_pin.control import LoweredLaw
 from scara_pin.engines.registry import law_kernel
-from scara_pin.errors import ModelError
 from scara_pin.jit import inline_jit
 from scara_pin.model import RobotModel
 from scara_pin.solvers.setvalued import implicit_switch_kernel, solve_sgn_1d
@@ -166,16 +165,7 @@ class SlidingModeTracker(SlidingLaw):
             sample_time=sample_time, disturbance_estimation=disturbance_estimation,
         )
         self.mu = gains(mu, self.n, "mu")
-        if not isinstance(trajectory, Trajectory):
-            raise ModelError(
-                f"trajectory: expected a scara_pin.controllers.Trajectory, got {trajectory!r}")
-        if trajectory.size != self.n:
-            raise ModelError(
-                f"trajectory has {trajectory.size} joints; expected {self.n} "
-                f"(the tracked joints {list(self.joint_names)})"
-            )
-        self.trajectory = trajectory
-        self.tracked_joints = self.joint_names
+        self._follow(trajectory)
 
     def sliding_variable(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``s = mu e + edot`` at a state.

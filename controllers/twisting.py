@@ -222,14 +222,7 @@ class TwistingTracker(JointLaw):
             disturbance_estimation = implicit
         elif disturbance_estimation and not implicit:
             raise ModelError("disturbance_estimation needs discretization='implicit'")
-        if not isinstance(trajectory, Trajectory):
-            raise ModelError(
-                f"trajectory: expected a scara_pin.controllers.Trajectory, got {trajectory!r}")
-        if trajectory.size != self.n:
-            raise ModelError(f"trajectory has {trajectory.size} joints; expected {self.n} "
-                             f"(the tracked joints {list(self.joint_names)})")
-        self.trajectory = trajectory
-        self.tracked_joints = self.joint_names
+        self._follow(trajectory)
         self.discretization = discretization
         self.disturbance_estimation = bool(disturbance_estimation)
         self.period = None if sample_time is None else float(sample_time)
