@@ -18,6 +18,7 @@ now, as ``"now"`` does).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import subprocess
@@ -267,10 +268,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 when compiled, 1 on an error (printed to the log).
     """
     spec, lock = (Path(a) for a in (sys.argv[1:] if argv is None else argv))
-    try:
-        os.nice(10)  # behind the user's own work
-    except OSError:
-        pass
+    nice = getattr(os, "nice", None)  # POSIX
+    if nice is not None:
+        with contextlib.suppress(OSError):
+            nice(10)  # behind the user's own work
     start = time.perf_counter()
     try:
         compile_spec(spec)
