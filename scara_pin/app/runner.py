@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import contextlib
 import json
 import math
-import multiprocessing as mp
 import os
 import shutil
-import signal
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -30,6 +26,7 @@ from scara_pin.results import SimResult
 from scara_pin.simulate import default_memory_limit, result_bytes, simulate
 
 from .build import Built, build
+from .figure_processes import start_drawers
 from .metrics import summarize
 from .recording import keep_every
 from .schema import Scenario
@@ -430,40 +427,6 @@ def json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def _prepare_figures() -> None:
-    """A figure process's start: the plotting modules, while the run goes on.
-
-    Ctrl-C and SIGTERM are this process's parent's to handle (it stops the pool).
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    import scara_pin.viz.figures  # noqa: F401  (matplotlib)
-
-
-def _no_op() -> None:
-    return None
-
-
-def _figure_pool(figures: bool) -> cf.ProcessPoolExecutor | None:
-    """Two processes that draw the figures side by side, started now, or None.
-
-    They are forked before the run and import matplotlib while it runs, so that this
-    process never imports it.  None (the figures are drawn here, one after the other)
-    without figures, on one core, where processes cannot be forked, or when this process
-    runs other threads.
-    """
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-        os.cpu_count() or 1)
-    # forking a process that runs other threads can copy a lock one of them holds
-    if (not figures or cores < 2 or "fork" not in mp.get_all_start_methods()
-            or threading.active_count() > 1):
-        return None
-    pool = cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"),
-                                  initializer=_prepare_figures)
-    pool.submit(_no_op)  # with fork, the first task starts every process
-    return pool
-
-
 def _write_figures(result: SimResult, folder: Path, names: Any, compare: SimResult | None,
                    part: tuple[int, int] | None) -> list[Path]:
     from scara_pin.viz import figures
@@ -545,7 +508,7 @@ def run_scenario(
         server = MeshcatServer().launch()
     else:
         server = None
-    pool = _figure_pool(figures)
+    drawers = start_drawers(figures)
     try:
         os.chmod(tmp, default_mode(directory=True))
         result, summary, built = simulate_scenario(
@@ -574,8 +537,8 @@ def run_scenario(
         failed: dict[str, str] = {}
         names = (PAPER_FIGURES if set(result.joint_names) == {"q1", "q2", "q3", "d1"}
                  else None)
-        parts = [] if not figures or pool is None else [
-            pool.submit(_write_figures, result, tmp, names, other, (k, 2)) for k in range(2)]
+        if figures and drawers is not None:
+            drawers.draw(result, tmp, names, other)
         if replay:  # meanwhile
             from scara_pin.viz import replay as make_replay
 
@@ -586,12 +549,8 @@ def run_scenario(
                 failed["replay.html"] = _one_line(exc)
         if figures:
             try:
-                if pool is None:
-                    drawn = _write_figures(result, tmp, names, other, None)
-                else:  # the parts' files interleaved: the order of one process's list
-                    lists = [p.result() for p in parts]
-                    drawn = [f for i in range(max(map(len, lists)))
-                             for f in (lst[i] for lst in lists if i < len(lst))]
+                drawn = (_write_figures(result, tmp, names, other, None) if drawers is None
+                         else drawers.files())
                 files += [Path(p).name for p in drawn]
             except Exception as exc:
                 failed["figures"] = _one_line(exc)
@@ -606,15 +565,15 @@ def run_scenario(
         os.rename(tmp, folder)  # onto the empty folder just reserved: atomic
         if server is not None:
             server.close()
-        if pool is not None:
-            pool.shutdown(wait=True)
+        if drawers is not None:
+            drawers.close()
     except BaseException as exc:
         with contextlib.suppress(OSError):
             shutil.rmtree(tmp)
         if server is not None:
             server.close()
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        if drawers is not None:
+            drawers.close(stop=True)
         if isinstance(exc, OSError):
             where = f" '{exc.filename}'" if exc.filename else ""
             raise ScaraPinError(f"cannot write the result{where}: "

@@ -1,0 +1,61 @@
+"""The two figure-drawing processes of a run (scara_pin.app.figure_processes)."""
+
+from __future__ import annotations
+
+import pytest
+
+from scara_pin import simulate
+from scara_pin.app.build import build
+from scara_pin.app.figure_processes import Drawers, start_drawers
+from scara_pin.app.scenario import load_scenario
+from scara_pin.viz import figures
+
+pytestmark = pytest.mark.skipif(start_drawers(True) is None,
+                                reason="needs fork and two processors")
+
+
+@pytest.fixture(scope="module")
+def short_result():
+    scenario, path = load_scenario("paper", ["duration=0.3"])
+    b = build(scenario, path.parent)
+    return simulate(b.plant, b.controller, b.q0, b.v0, 0.3, dt=scenario.dt,
+                    control_period=b.control_period, engine="reference")
+
+
+def test_two_processes_write_the_files_one_would(short_result, tmp_path):
+    alone, shared = tmp_path / "alone", tmp_path / "shared"
+    alone.mkdir()
+    shared.mkdir()
+    expected = figures.write_figures(short_result, alone)
+    drawers = Drawers()
+    drawers.draw(short_result, shared, None, None)
+    got = drawers.files()
+    assert [p.name for p in got] == [p.name for p in expected] and len(got) == 5
+    for a, b in zip(expected, got, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_a_figure_failing_in_the_second_process_is_said(short_result, tmp_path,
+                                                        monkeypatch):
+    real = figures.write_figures
+
+    def second_breaks(*args, part=None, **kwargs):
+        if part == (1, 2):
+            raise ValueError("the second drawer broke")
+        return real(*args, part=part, **kwargs)
+
+    monkeypatch.setattr(figures, "write_figures", second_breaks)  # before the fork
+    drawers = Drawers()
+    drawers.draw(short_result, tmp_path, None, None)
+    with pytest.raises(RuntimeError, match="the second drawer broke"):
+        drawers.files()
+    assert not drawers._proc.is_alive()
+
+
+def test_drawers_of_a_run_that_failed_exit():
+    drawers = Drawers()  # waiting for a job that never comes
+    drawers.close()
+    assert not drawers._proc.is_alive()
+    stopped = Drawers()
+    stopped.close(stop=True)
+    assert not stopped._proc.is_alive()
