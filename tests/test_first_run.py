@@ -113,6 +113,15 @@ def test_background_compilation_then_a_compiled_run(tmp_path):
     assert summary["engine"] == "interpreted"
     assert "background" in summary["engine_reason"]
     loops = tmp_path / "loops" / "loops"
+    # the lock names the compiling process (alive after the run's own has exited), so a
+    # run meanwhile neither compiles again nor waits: it runs interpreted too
+    (lock,) = loops.glob(".loop_*.compiling")
+    pid = int(lock.read_text().split()[0])
+    os.kill(pid, 0)  # alive
+    meanwhile = subprocess.run([*cmd, "--out", str(tmp_path / "m")], capture_output=True,
+                               text=True, env=env, timeout=300)
+    assert meanwhile.returncode == 0, meanwhile.stderr
+    assert "another process is compiling it" in meanwhile.stderr
     deadline = time.monotonic() + 600
     while list(loops.glob(".loop_*.compiling")) and time.monotonic() < deadline:
         time.sleep(1.0)

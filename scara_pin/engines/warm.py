@@ -218,10 +218,12 @@ def compile_in_background(module: ModuleType, args: Sequence[Any]) -> str | None
         tmp.write_bytes(pickle.dumps((recipe, tuple(_pack(a) for a in small))))
         os.replace(tmp, spec)
         with open(log, "wb") as out:
-            subprocess.Popen(
+            proc = subprocess.Popen(
                 [sys.executable, "-m", "scara_pin.engines.warm", str(spec), str(lock)],
                 stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
                 start_new_session=True, close_fds=True)
+        # the lock names the compiling process, which outlives this one
+        lock.write_text(f"{proc.pid}\n")
     except OSError:
         _remove(lock)
         return None
