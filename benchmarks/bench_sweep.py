@@ -11,7 +11,7 @@ link-3 mass) reduced to its summary, as ``scara-pin sweep`` does.  Measured in o
   Pinocchio and load the compiled kernels once before the clock starts): runs per second,
   the scaling between them, and the same machine's scaling of a pure-Python load in 1
   and 2 processes (target: the sweep's at least 0.9 of the machine's);
-* **batch API**: :func:`scara_pin.batch.rollout` of the same samples on 1 and 2 threads,
+* **batch API**: :func:`scara_pin.app.batch.rollout` of the same samples on 1 and 2 threads,
   against the process sweep on 2 workers.
 """
 
@@ -92,8 +92,8 @@ def throughput(workers: int, samples: int, duration: float) -> dict[str, Any]:
 
 
 def batch(threads: int, samples: int, duration: float) -> dict[str, Any]:
-    """Time :func:`scara_pin.batch.rollout` of the sweep's samples on ``threads``."""
-    from scara_pin.batch import rollout
+    """Time :func:`scara_pin.app.batch.rollout` of the sweep's samples on ``threads``."""
+    from scara_pin.app.batch import rollout
 
     plan = _plan(samples, duration)
     params = [{**s["values"], "seed": s["seed"]} for s in plan.samples]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from scara_pin.app.batch import TRAJECTORY_NAMES, BatchResult, rollout
 from scara_pin.app.runner import simulate_scenario
 from scara_pin.app.scenario import load_scenario
 from scara_pin.app.sweep.run import run_sample
-from scara_pin.batch import TRAJECTORY_NAMES, BatchResult, rollout
 from scara_pin.errors import ScenarioError
 
 N = 6

@@ -244,7 +244,7 @@ class InertialVariants:
             model.inertias[j] = total
         base = self._base
         check_moved_inertia(model, f"URDF of '{base.name}'")
-        return base._variant(model, dict(overrides), lambda: self._text(links))
+        return _with_model(base, model, dict(overrides), lambda: self._text(links))
 
     def _blocks(self) -> dict[str, tuple[int, int, str]]:
         """Where each link's ``<inertial>`` element is in the base's text, and its indent."""
@@ -300,3 +300,16 @@ class InertialVariants:
         return etree.tostring(xml, pretty_print=True, xml_declaration=True,
                               encoding="utf-8").decode()
 
+
+def _with_model(base: RobotModel, model: pin.Model, overrides: dict[str, Any],
+                urdf_text: Any) -> RobotModel:
+    """``base`` with another ``pinocchio.Model`` of the same joint tree (link inertials
+    changed); ``urdf_text()`` writes its URDF text when it is first asked for."""
+    new = object.__new__(type(base))
+    new.__dict__.update(base.__dict__)
+    new._model = model
+    new._data = model.createData()
+    new._urdf_xml = None
+    new._urdf_text = urdf_text
+    new.overrides = overrides
+    return new

@@ -622,20 +622,6 @@ class RobotModel:
             self._urdf_xml = self._urdf_text()
         return self._urdf_xml
 
-    def _variant(self, model: pin.Model, overrides: dict[str, Any],
-                 urdf_text: Any) -> RobotModel:
-        """This model with another ``pinocchio.Model`` of the same joint tree (link
-        inertials changed, :mod:`scara_pin.model.inertial_update`); ``urdf_text()`` writes
-        its URDF text when it is first asked for."""
-        new = object.__new__(RobotModel)
-        new.__dict__.update(self.__dict__)
-        new._model = model
-        new._data = model.createData()
-        new._urdf_xml = None
-        new._urdf_text = urdf_text
-        new.overrides = overrides
-        return new
-
     def with_overrides(self, overrides: Mapping[str, Any]) -> RobotModel:
         """A new model with further overrides applied on top of this one's URDF.
 

@@ -4,7 +4,7 @@
 ``scara-pin sweep`` runs it (the same row, bit for bit), and returns the sweep table's
 columns as arrays, the per-sample errors and, on request, the trajectories::
 
-    from scara_pin.batch import rollout
+    from scara_pin.app.batch import rollout
 
     out = rollout("paper", {"plant.friction.q3": np.linspace(0.05, 0.2, 64),
                             "seed": np.arange(64)}, threads=2, trajectories=True)
