@@ -135,7 +135,9 @@ class Drawers:
         with contextlib.suppress(OSError):
             self._conn.close()  # a drawer still waiting for its job exits
         if stop and self._proc.is_alive():
-            self._proc.terminate()
+            # SIGKILL, not SIGTERM: a drawer just forked may still have the run's SIGTERM
+            # handler, which would print a traceback into the run's one-line error
+            self._proc.kill()
         if self._proc.is_alive():
             self._proc.join(timeout=30.0)
         if self._proc.is_alive():  # pragma: no cover - a stuck drawer
