@@ -16,10 +16,10 @@ from scara_pin.engines.compiled import (
     ENGINES,
     EngineUnsupported,
     RunArrays,
-    compiled_support,
     controller_arrays,
     decode_failure,
     plant_arrays,
+    support,
 )
 from scara_pin.engines.compiled_model import compiled_of
 from scara_pin.engines.reference import log_offsets
@@ -268,16 +268,16 @@ def simulate(
         raise ScaraPinError(f"engine={engine!r}; expected one of {list(ENGINES)}")
     if compile not in ("now", "background"):
         raise ScaraPinError(f"compile={compile!r}; expected 'now' or 'background'")
-    reason = not_built = None
+    reason = not_built = lowered = None
     if engine in ("auto", "compiled"):
-        reason = ("a callback is called every step" if callback is not None
-                  else compiled_support(plant, controller))
+        reason, lowered = (("a callback is called every step", None) if callback is not None
+                           else support(plant, controller))
         if reason is None:
             done = _simulate_compiled(plant, controller, q, v, t0, t_final, dt, period,
                                       ratio, n_steps, every, N, lo_far, hi_far,
                                       background=engine == "auto" and compile == "background"
                                       and n_steps <= INTERPRET_MAX_STEPS,
-                                      notify=notify)
+                                      notify=notify, lowered=lowered)
             if isinstance(done, SimResult):
                 return done
             reason = not_built = done
@@ -405,15 +405,17 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
                        t0: float, t_final: float, dt: float, period: float, ratio: int,
                        n_steps: int, every: int, N: int, lo_far: np.ndarray,
                        hi_far: np.ndarray, *, background: bool = False,
-                       notify: Callable[[str], None] | None = None) -> SimResult | str:
+                       notify: Callable[[str], None] | None = None,
+                       lowered: Any = None) -> SimResult | str:
     """:func:`simulate` on the compiled engine (same arguments, already checked).
 
     With ``background``, a loop that is not built yet is compiled in a background
     process and the reason to run interpreted meanwhile is returned instead of a result.
+    ``lowered``: ``controller.lower()``, when the caller has it.
     """
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
-    lowered = controller.lower()
+    lowered = controller.lower() if lowered is None else lowered
     state = controller.initial_state(period)
     children = getattr(state, "children", None) or (state,)
     pa = plant_arrays(plant, t_final)

@@ -61,6 +61,16 @@ def test_mass_matrix_and_minverse(robot):
         assert_rel(Minv, np.linalg.inv(full(pin.crba(pm, ref, q))))
 
 
+def test_mass_matrices_are_mass_matrix_row_by_row(robot):
+    pm, pd = robot.pin_model, robot.create_data()
+    qs = np.array([q for q, *_ in states(robot, seed=2)])
+    Ms = dynamics.mass_matrices(pm, pd, qs)
+    assert Ms.shape == (len(qs), pm.nv, pm.nv)
+    for q, M in zip(qs, Ms, strict=True):
+        assert np.array_equal(M, dynamics.mass_matrix(pm, pm.createData(), q))
+    assert dynamics.mass_matrices(pm, pd, qs[:0]).shape == (0, pm.nv, pm.nv)
+
+
 def test_vectors_match_pinocchio(robot):
     pm, pd = robot.pin_model, robot.create_data()
     ref = pm.createData()

@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 
 from scara_pin.app.build import _robot
-from scara_pin.app.metrics import sampling_band
+from scara_pin.app.metrics import _steady, sampling_band
 from scara_pin.app.scenario import load_scenario
-from scara_pin.app.setlang import apply_set
+from scara_pin.app.setlang import apply_set, apply_sets
 from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 from scara_pin.app.sweep.cache import ModelCache, SampleRunner
 from scara_pin.app.sweep.run import _batches, _row, run_batch, run_sample, sample_runner
-from scara_pin.engines.compiled_model import compile_model
+from scara_pin.engines.compiled_model import compile_model, compiled_of
 from scara_pin.errors import ScaraPinError
 from scara_pin.model import RobotModel
 from scara_pin.model.inertial_update import InertialVariants, split_overrides
@@ -64,6 +64,14 @@ def test_inertial_variant_is_the_urdf_routes_model():
         for a, b in zip(compile_model(fast.pin_model).arrays,
                         compile_model(full.pin_model).arrays, strict=True):
             assert np.array_equal(a, b)
+        # the engines read a variant's joints from its base: the same compiled model
+        kept, read = compiled_of(fast), compile_model(fast.pin_model)
+        for name in kept.__dataclass_fields__:
+            x, y = getattr(kept, name), getattr(read, name)
+            if isinstance(x, np.ndarray):
+                assert np.array_equal(x, y) and x.dtype == y.dtype and not x.flags.writeable
+            else:
+                assert x == y, name
         assert fast.overrides == full.overrides
         assert fast.to_urdf() == full.to_urdf()
 
@@ -85,6 +93,8 @@ def test_rotated_inertial_frame_takes_the_full_route():
 @pytest.mark.parametrize("overrides", [
     {"link3.mass": -0.1},            # a negative mass
     {"link3.mass": 0.0},             # then d1 moves no mass
+    {"link3.mass": float("nan")},    # not a number
+    {"link3.mass": float("inf")},
     {"link2.inertia.ixx": 1.0},      # breaks the triangle inequality
     {"link3.mass": "*x"},            # not a scale
     {"link9.mass": 0.3},             # no such link
@@ -135,6 +145,17 @@ def test_worker_rows_are_the_full_routes_rows(plan):
     runner = sample_runner(plan.scenario_path, plan.sets)
     assert runner.models.variants > 0  # the arrays route ran
     assert runner.sliding.computed < len(plan.samples)  # and the report was reused
+
+
+def test_samples_that_vary_the_plant_alone_share_one_controller():
+    plan = plan_sweep("paper", [parse_vary(v) for v in VARY[:3]], samples=8, seed=5,
+                      sets=["duration=0.2"])
+    runner = SampleRunner(plan.scenario_path, plan.sets)
+    rows = [_row(s, lambda s=s: runner.simulate(s["seed"], s["values"]))
+            for s in plan.samples]
+    full = [run_sample(plan.scenario_path, plan.sets, s) for s in plan.samples]
+    assert json.dumps(rows) == json.dumps(full)
+    assert runner.controllers.built == 1 and runner.models.variants > 0
 
 
 def test_a_row_does_not_depend_on_the_samples_run_before(plan):
@@ -192,6 +213,29 @@ def test_apply_set_copies_and_leaves_its_input():
     out2 = apply_set(data, "plant.overrides.link3.mass=0.3")
     assert data["plant"]["overrides"] == {} and out2["plant"]["overrides"] == {
         "link3.mass": 0.3}
+
+
+def test_apply_sets_is_apply_set_in_turn_on_one_copy():
+    data = {"a": {"b": [1, {"c": 2}]}, "plant": {"overrides": {"x.mass": 1.0}}}
+    sets = ["a.b.1.c=3", "plant.overrides.link3.mass=0.3", "a.b.0=[4, 5]", "a.d=true",
+            "a.b.0=6"]
+    expected = data
+    for a in sets:
+        expected = apply_set(expected, a)
+    out = apply_sets(data, sets)
+    assert out == expected and out is not data
+    assert data == {"a": {"b": [1, {"c": 2}]}, "plant": {"overrides": {"x.mass": 1.0}}}
+    with pytest.raises(ScaraPinError, match="not an index"):
+        apply_sets(data, ["a.b.9=1"])
+
+
+@pytest.mark.parametrize("t", [
+    np.array([0.0]), np.array([0.0, 1e-3]), 1e-3 * np.arange(20001), 0.1 + 1e-3 * np.arange(7),
+    np.array([0.0, 0.5, 0.5, 0.5, 1.0]), np.array([2.0, 2.0]), 0.1 * np.arange(11)])
+def test_steady_window_is_the_rows_of_its_mask(t):
+    mask = t >= t[0] + float(t[-1] - t[0]) / 2  # the window's definition
+    rows = np.arange(len(t))
+    assert np.array_equal(rows[_steady(t)], rows[mask])
 
 
 @pytest.mark.parametrize("n, workers", [(1, 2), (7, 1), (100, 2), (1000, 2), (1000, 8)])

@@ -142,6 +142,7 @@ def build(
     *,
     discretization: str | None = None,
     models: Callable[[RobotSpec, Mapping[str, Any], Path | None], RobotModel] | None = None,
+    controllers: Callable[[tuple, RobotModel, Callable[[], tuple]], tuple] | None = None,
 ) -> Built:
     """Build the plant, the controller and the initial state of a scenario.
 
@@ -156,6 +157,11 @@ def build(
         ``models(robot_spec, overrides, base_dir)`` makes the plant's and the controller's
         models (default: from the URDF each time); a sweep's worker passes its cache
         (:class:`scara_pin.app.sweep.cache.ModelCache`), which gives the same models.
+    controllers : callable, optional
+        ``controllers(key, model, make)`` gives the controller and its laws: ``make()``'s,
+        or those it made for the same ``key`` (everything the laws are built from) on the
+        same controller ``model`` object (a sweep's worker passes its cache,
+        :class:`scara_pin.app.sweep.cache.ControllerCache`).  Default: built each time.
 
     Returns
     -------
@@ -169,11 +175,12 @@ def build(
     interpreted engine) does not start numba for them (about half a second).
     """
     with interpreting():
-        return _build(scenario, base_dir, discretization, models)
+        return _build(scenario, base_dir, discretization, models, controllers)
 
 
 def _build(scenario: Scenario, base_dir: Path | None, discretization: str | None,
-           models: Callable[..., RobotModel] | None) -> Built:
+           models: Callable[..., RobotModel] | None,
+           controllers: Callable[..., tuple] | None) -> Built:
     robot = models or _robot
     plant_model = robot(scenario.robot, scenario.plant.overrides, base_dir)
     ctrl_model = robot(scenario.robot, scenario.controller.overrides, base_dir)
@@ -223,6 +230,25 @@ def _build(scenario: Scenario, base_dir: Path | None, discretization: str | None
     q0 = plant_model.configuration(pos0)
     v0 = _joint_vector(plant_model, scenario.initial.v, "initial.v", [0.0] * plant_model.nv)
     warnings.extend(start_warnings(plant, q0, v0))  # in contact at t = 0, outside limits
+    frame_contacts = {c.frame: c for c in contacts if isinstance(c, FrameContact)}
+
+    def make() -> tuple:
+        return _controller(scenario, ctrl_model, frame_contacts, pos0, q0, disc, common)
+
+    if controllers is None:
+        controller, laws = make()
+    else:
+        key = (scenario.controller.model_dump_json(), disc,
+               tuple(c.model_dump_json() for c in ps.contacts), pos0.tobytes(), q0.tobytes())
+        controller, laws = controllers(key, ctrl_model, make)
+    return Built(scenario, plant_model, ctrl_model, plant, controller, list(laws), q0, v0,
+                 period, warnings)
+
+
+def _controller(scenario: Scenario, ctrl_model: RobotModel,
+                frame_contacts: Mapping[str, FrameContact], pos0: np.ndarray, q0: np.ndarray,
+                disc: str, common: Mapping[str, Any]) -> tuple[Any, tuple]:
+    """The controller of a scenario and its laws, in the scenario's order."""
     claimed: set[str] = set()
     for law in scenario.controller.laws:
         if law.type in ("sliding_mode", "pd", "super_twisting", "twisting"):
@@ -238,7 +264,6 @@ def _build(scenario: Scenario, base_dir: Path | None, discretization: str | None
     for law in scenario.controller.laws:
         if law.type == "task_force" and not law.joints:
             claimed.update(free)
-    frame_contacts = {c.frame: c for c in contacts if isinstance(c, FrameContact)}
     laws = []
     for i, law in enumerate(scenario.controller.laws):
         try:
@@ -274,9 +299,7 @@ def _build(scenario: Scenario, base_dir: Path | None, discretization: str | None
                     kd=law.kd))
         except (ScaraPinError, ValueError) as exc:
             raise ScenarioError(f"controller.laws.{i} ({law.type}): {exc}") from None
-    controller = laws[0] if len(laws) == 1 else Stack(laws)
-    return Built(scenario, plant_model, ctrl_model, plant, controller, laws, q0, v0, period,
-                 warnings)
+    return (laws[0] if len(laws) == 1 else Stack(laws)), tuple(laws)
 
 
 def _super_twisting(law: Any, model: RobotModel, disc: str, estimation: bool | None) -> Any:

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.model.dynamics import mass_matrices
 from scara_pin.results import SimResult
 
 from .schema import ObjectivesSpec
@@ -64,9 +65,18 @@ def _first(mask: np.ndarray, t: np.ndarray) -> float | None:
     return float(t[idx[0]]) if idx.size else None
 
 
-def _steady(t: np.ndarray) -> np.ndarray:
-    """The steady window of a run, ``t >= t0 + duration / 2``."""
-    return t >= t[0] + float(t[-1] - t[0]) / 2
+def _steady(t: np.ndarray) -> slice:
+    """The steady window of a run, ``t >= t0 + duration / 2``, as the slice of its rows.
+
+    A result's times never decrease, so the window is the rows from the first one in it
+    on: a slice (a view), the same rows as the mask ``t >= t0 + duration / 2`` without
+    copying them.
+    """
+    return slice(int(np.searchsorted(t, t[0] + float(t[-1] - t[0]) / 2, side="left")), None)
+
+
+def _nonempty(window: slice, n: int) -> bool:
+    return window.start < n
 
 
 def _tracking_errors(result: SimResult, laws) -> tuple[list[int], np.ndarray | None]:
@@ -175,18 +185,24 @@ def judge_objectives(result: SimResult, laws, objectives: ObjectivesSpec) -> dic
         measured, ``joint`` where the worst error is); ``contact`` is ``{"holds", "lost"}``
         with the joints of the force laws that lost it.
     """
+    return _judge(result, laws, objectives, *_tracking_errors(result, laws))
+
+
+def _judge(result: SimResult, laws, objectives: ObjectivesSpec, tracked: list[int],
+           e: np.ndarray | None) -> dict[str, Any]:
+    """:func:`judge_objectives` with the tracking errors ``e`` on joints ``tracked``."""
     steady = _steady(result.t)
+    some = _nonempty(steady, len(result))
     names = list(result.joint_names)
-    tracked, e = _tracking_errors(result, laws)
     tracking: dict[str, Any] = {"tolerance": float(objectives.tracking), "worst": None,
                                 "joint": None, "holds": True}
-    if e is not None and steady.any():
+    if e is not None and some:
         worst = np.max(np.abs(e[steady]), axis=0)
         j = int(np.argmax(np.where(np.isfinite(worst), worst, np.inf)))
         tracking.update(worst=_number(worst[j]), joint=names[tracked[j]],
                         holds=bool(worst[j] <= objectives.tracking))
     for frame, err in path_errors(result, laws):
-        if not steady.any():
+        if not some:
             continue
         w = float(np.max(err[steady]))
         if tracking["worst"] is None or not w <= tracking["worst"]:
@@ -290,11 +306,11 @@ def sampling_band(result: SimResult, model, laws, bounds_a, bounds_b, period: fl
     worst = np.zeros(nv)
     step = max(1, len(result) // 200)
     rows = result.q[::step]
-    # one call inverts them all (LAPACK's solve of each matrix, as one call each would)
-    inverses = np.linalg.inv(np.stack([model.mass_matrix(q) for q in rows])) if len(
-        rows) else ()
-    for Minv in inverses:
-        worst = np.maximum(worst, np.abs(Minv) @ drive)
+    if len(rows):
+        # one call inverts them all (LAPACK's solve of each matrix, as one call each would)
+        inverses = np.linalg.inv(mass_matrices(model.pin_model, model.create_data(),
+                                                np.ascontiguousarray(rows)))
+        worst = np.max(np.abs(inverses) @ drive, axis=0)
     band = period * worst
     band[~has] = np.nan
     return band
@@ -420,12 +436,13 @@ def summarize(
                    force_settling_time=None, steady_max_force_error=None, contact_losses=None)
     dtau = np.abs(np.diff(result.tau, axis=0))
     out["control_total_variation_per_s"] = (np.sum(dtau, axis=0) / duration).tolist()
-    half = t[1:] >= t[0] + duration / 2
+    half = _steady(t)
+    half = slice(max(half.start - 1, 0), None)  # the differences ending in the window
     out["steady_control_total_variation_per_s"] = (
         np.sum(dtau[half], axis=0) / (duration / 2)).tolist()
     out["sliding_conditions"] = sliding_conditions
-    out["objectives"] = judge_objectives(
-        result, laws, objectives if objectives is not None else ObjectivesSpec())
+    out["objectives"] = _judge(
+        result, laws, objectives if objectives is not None else ObjectivesSpec(), tracked, e)
     out["versions"] = versions()
     out["seed"] = int(seed)
     return out

@@ -165,6 +165,7 @@ def simulate_scenario(
     notify: Callable[[str], None] | None = None,
     models: Callable[..., Any] | None = None,
     sliding: Callable[[Built, np.ndarray, np.ndarray], Any] | None = None,
+    controllers: Callable[..., tuple] | None = None,
 ) -> tuple[SimResult, dict[str, Any], Built]:
     """Build and simulate a scenario; return the result, its summary and what was built.
 
@@ -190,8 +191,8 @@ def simulate_scenario(
     compile, notify
         As :func:`scara_pin.simulate`'s: what ``"auto"`` does when the compiled loop is
         not built yet, and who is told when a compilation starts.
-    models : callable, optional
-        Makes the robot models (:func:`scara_pin.app.build.build`'s ``models``).
+    models, controllers : callable, optional
+        Make the robot models and the controller (:func:`scara_pin.app.build.build`'s).
     sliding : callable, optional
         ``sliding(built, A, B)`` gives the sliding conditions' report (default
         :func:`sliding_report`; a sweep's worker passes its cache of it).
@@ -202,7 +203,8 @@ def simulate_scenario(
     summary : dict
     built : Built
     """
-    built = build(scenario, base_dir, discretization=discretization, models=models)
+    built = build(scenario, base_dir, discretization=discretization, models=models,
+                  controllers=controllers)
     check_memory(built, memory_limit)
     for text in built.warnings if warn is not None else ():
         warn(text)  # before the run, which may be long

@@ -2,18 +2,19 @@
 
 Values are read as TOML values (:func:`parse_value`, also used by ``--vary``);
 :func:`apply_set` applies one assignment to the data read from a scenario file, before
-validation.
+validation (:func:`apply_sets` several, on one copy).
 """
 
 from __future__ import annotations
 
 import copy
 import tomllib
+from collections.abc import Sequence
 from typing import Any
 
 from scara_pin.errors import ScenarioError
 
-__all__ = ["apply_set", "engine_sets", "parse_value"]
+__all__ = ["apply_set", "apply_sets", "engine_sets", "parse_value"]
 
 
 def parse_value(text: str) -> Any:
@@ -62,6 +63,29 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     -------
     dict
     """
+    return _assign(_copy_tree(data), assignment)
+
+
+def apply_sets(data: dict[str, Any], assignments: Sequence[str]) -> dict[str, Any]:
+    """Apply assignments in order, as :func:`apply_set` one after the other, on one copy.
+
+    Parameters
+    ----------
+    data : dict
+    assignments : sequence of str
+
+    Returns
+    -------
+    dict
+    """
+    out = _copy_tree(data)
+    for assignment in assignments:
+        out = _assign(out, assignment)
+    return out
+
+
+def _assign(out: dict[str, Any], assignment: str) -> dict[str, Any]:
+    """:func:`apply_set` on ``out`` itself (no copy)."""
     if "=" not in assignment:
         raise ScenarioError(f"--set {assignment!r}: expected KEY=VALUE, e.g. dt=1e-4")
     key, _, text = assignment.partition("=")
@@ -69,7 +93,6 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     if not key:
         raise ScenarioError(f"--set {assignment!r}: empty key")
     value = parse_value(text.strip())
-    out = _copy_tree(data)
     parts = key.split(".")
     node: Any = out
     i = 0

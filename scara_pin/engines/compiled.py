@@ -54,6 +54,7 @@ __all__ = [
     "controller_arrays",
     "decode_failure",
     "plant_arrays",
+    "support",
 ]
 
 _F64 = np.dtype(np.float64)
@@ -227,7 +228,8 @@ def _model_reason(model: Any) -> str | None:
     kept = getattr(model, "_unsupported_reason", None)
     if kept is not None and kept[0] is pm:
         return kept[1]
-    reason = unsupported_reason(pm)
+    base = getattr(model, "_inertia_variant_of", None)  # a fact of the joints alone
+    reason = _model_reason(base) if base is not None else unsupported_reason(pm)
     try:
         model._unsupported_reason = (pm, reason)
     except AttributeError:  # a model that keeps no attributes: ask each time
@@ -248,26 +250,34 @@ def compiled_support(plant: Plant, controller: Any) -> str | None:
     str or None
         One line naming the part that is not supported.
     """
+    return support(plant, controller)[0]
+
+
+def support(plant: Plant, controller: Any) -> tuple[str | None, Any]:
+    """:func:`compiled_support`'s reason (same parameters), and the controller's lowering
+    it looked at (``controller.lower()``, None when it did not get that far): a run uses
+    the same one rather than lowering the controller again.
+    """
     reason = _model_reason(plant.model)
     if reason is not None:
-        return f"the plant's robot: {reason}"
+        return f"the plant's robot: {reason}", None
     if any(not isinstance(c, UnilateralSpring | FrameContact) for c in plant.contacts):
-        return "a contact that is neither a joint spring nor a frame contact"
+        return "a contact that is neither a joint spring nor a frame contact", None
     if plant.disturbance_function is not None:
-        return "the disturbance is a Python callable w(t)"
+        return "the disturbance is a Python callable w(t)", None
     for _, sig in plant.disturbance_signals:
         if not hasattr(sig, "lowered") or sig.lowered(0.0) is None:
-            return f"the disturbance signal {type(sig).__name__} has no kernel"
+            return f"the disturbance signal {type(sig).__name__} has no kernel", None
     lower = getattr(controller, "lower", None)
     if lower is None:
-        return f"the controller {type(controller).__name__} is a Python callable"
+        return f"the controller {type(controller).__name__} is a Python callable", None
     lowered = lower()
     reason = _controller_reason(lowered)
     if reason is not None:
-        return reason
+        return reason, lowered
     if lowered.model.nv != plant.model.nv:
-        return "the controller's model and the plant's have different sizes"
-    return None
+        return "the controller's model and the plant's have different sizes", lowered
+    return None, lowered
 
 
 def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:

@@ -10,7 +10,7 @@ and the workspace) are described here, where they are written.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ __all__ = [
     "compile_model",
     "compiled_of",
     "unsupported_reason",
+    "with_inertias",
     "workspace_shape",
 ]
 
@@ -265,7 +266,8 @@ def compiled_of(model: Any) -> CompiledModel:
     kept = getattr(model, "_compiled_model", None)
     if kept is not None and kept[0] is pm:
         return kept[1]
-    cm = compile_model(pm)
+    base = getattr(model, "_inertia_variant_of", None)  # same joints, other inertias
+    cm = with_inertias(compiled_of(base), pm) if base is not None else compile_model(pm)
     try:
         model._compiled_model = (pm, cm)
     except AttributeError:  # a model that keeps no attributes: read it each time
@@ -305,9 +307,6 @@ def compile_model(pin_model: pin.Model) -> CompiledModel:
     rots = np.zeros((nj, 3, 3))
     rots[0] = np.eye(3)
     trans = np.zeros((nj, 3))
-    masses = np.zeros(nj)
-    coms = np.zeros((nj, 3))
-    inertias = np.zeros((nj, 3, 3))
     shorts = ["universe"]
     for i in range(1, nj):
         kind, axis = _joint_kind(pin_model, i)  # type: ignore[misc]  # checked above
@@ -320,20 +319,7 @@ def compile_model(pin_model: pin.Model) -> CompiledModel:
         placement = pin_model.jointPlacements[i]
         rots[i] = placement.rotation
         trans[i] = placement.translation
-        inertia = pin_model.inertias[i]
-        masses[i] = inertia.mass
-        coms[i] = inertia.lever
-        inertias[i] = inertia.inertia
         shorts.append(jm.shortname())
-    # Io = Ic - m [c]x^2: off the diagonal -m c_r c_c, on it m times the sum of the squares
-    # of the two other coordinates (not m (|c|^2 - c_k^2), which would cancel)
-    outer = coms[:, :, None] * coms[:, None, :]
-    sq = coms**2
-    others = np.stack([sq[:, 1] + sq[:, 2], sq[:, 0] + sq[:, 2], sq[:, 0] + sq[:, 1]], axis=1)
-    parallel = -outer
-    for k in range(3):
-        parallel[:, k, k] = others[:, k]
-    inertia_o = inertias + masses[:, None, None] * parallel
     jint = np.zeros((nj, JINT_COLS), dtype=np.int64)
     jint[:, _J_PARENT] = parents
     jint[:, _J_KIND] = kinds
@@ -343,9 +329,7 @@ def compile_model(pin_model: pin.Model) -> CompiledModel:
     jreal[:, _R_AXIS:_R_AXIS + 3] = axes
     jreal[:, _R_ROT:_R_ROT + 9] = rots.reshape(nj, 9)
     jreal[:, _R_TRANS:_R_TRANS + 3] = trans
-    jreal[:, _R_MASS] = masses
-    jreal[:, _R_H:_R_H + 3] = masses[:, None] * coms
-    jreal[:, _R_IO:_R_IO + 9] = inertia_o.reshape(nj, 9)
+    masses, coms, inertias = _inertial_into(pin_model, jreal)
     g = pin_model.gravity
     return CompiledModel(
         name=str(pin_model.name),
@@ -370,3 +354,52 @@ def compile_model(pin_model: pin.Model) -> CompiledModel:
         jint=_frozen(jint),
         jreal=_frozen(jreal),
     )
+
+
+def _inertial_into(pin_model: pin.Model, jreal: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The bodies' masses, centres of mass and inertias, written into ``jreal`` too."""
+    nj = pin_model.njoints
+    masses = np.zeros(nj)
+    coms = np.zeros((nj, 3))
+    inertias = np.zeros((nj, 3, 3))
+    for i in range(1, nj):
+        inertia = pin_model.inertias[i]
+        masses[i] = inertia.mass
+        coms[i] = inertia.lever
+        inertias[i] = inertia.inertia
+    # Io = Ic - m [c]x^2: off the diagonal -m c_r c_c, on it m times the sum of the squares
+    # of the two other coordinates (not m (|c|^2 - c_k^2), which would cancel)
+    outer = coms[:, :, None] * coms[:, None, :]
+    sq = coms**2
+    others = np.stack([sq[:, 1] + sq[:, 2], sq[:, 0] + sq[:, 2], sq[:, 0] + sq[:, 1]], axis=1)
+    parallel = -outer
+    for k in range(3):
+        parallel[:, k, k] = others[:, k]
+    inertia_o = inertias + masses[:, None, None] * parallel
+    jreal[:, _R_MASS] = masses
+    jreal[:, _R_H:_R_H + 3] = masses[:, None] * coms
+    jreal[:, _R_IO:_R_IO + 9] = inertia_o.reshape(nj, 9)
+    return masses, coms, inertias
+
+
+def with_inertias(base: CompiledModel, pin_model: pin.Model) -> CompiledModel:
+    """``compile_model(pin_model)`` for a model that differs from ``base``'s in its bodies'
+    inertias only (a sweep's link-mass variant): the same arrays, the joints not read
+    again.
+
+    Parameters
+    ----------
+    base : CompiledModel
+        The compiled model of the same joint tree.
+    pin_model : pinocchio.Model
+        The variant (same joints, placements, armature and gravity as ``base``'s).
+
+    Returns
+    -------
+    CompiledModel
+    """
+    jreal = base.jreal.copy()
+    masses, coms, inertias = _inertial_into(pin_model, jreal)
+    return replace(base, masses=_frozen(masses), coms=_frozen(coms),
+                   inertias=_frozen(inertias), jreal=_frozen(jreal))

@@ -22,6 +22,7 @@ import pinocchio as pin
 __all__ = [
     "aba",
     "gravity",
+    "mass_matrices",
     "mass_matrix",
     "minverse",
     "nonlinear_effects",
@@ -108,6 +109,31 @@ def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """
     M = pin.crba(model, data, q)
     return symmetrize_upper(M) if _facts(model).crba_upper_only else M.copy()
+
+
+def mass_matrices(model: pin.Model, data: pin.Data, qs: np.ndarray) -> np.ndarray:
+    """:func:`mass_matrix` at each of several configurations, in one call.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+    data : pinocchio.Data
+        A workspace of ``model``.
+    qs : numpy.ndarray, shape (N, nq)
+        Configurations, one per row.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, nv, nv)
+        ``M(qs[k])`` in row ``k``, the same numbers as :func:`mass_matrix` gives.
+    """
+    out = np.empty((qs.shape[0], model.nv, model.nv))
+    for k in range(qs.shape[0]):
+        out[k] = pin.crba(model, data, qs[k])
+    if _facts(model).crba_upper_only:  # copy the upper triangle onto the lower
+        lower = np.tril_indices(model.nv, -1)
+        out[:, lower[0], lower[1]] = out[:, lower[1], lower[0]]
+    return out
 
 
 def minverse(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:

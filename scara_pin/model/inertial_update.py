@@ -22,6 +22,7 @@ base inertia the sum does not give exactly (checked once, on the base's own numb
 from __future__ import annotations
 
 import io
+import math
 import threading
 from collections.abc import Mapping
 from types import SimpleNamespace
@@ -229,7 +230,11 @@ class InertialVariants:
             apply_override(fake, key, value)  # type: ignore[arg-type]  # the maps suffice
         moved = [n for n, link in links.items() if not _same(link.inertial, self._inertials[n])]
         for name in moved:  # the others are the base's, which passed
-            inertial = links[name].inertial
+            inertial, was = links[name].inertial, self._inertials[name]
+            if (inertial.mass is not None and inertial.mass > 0.0 and math.isfinite(
+                    inertial.mass) and was is not None and _arrays_equal(inertial.inertia,
+                                                                         was.inertia)):
+                continue  # a new positive mass, the base's inertia (which passed): valid
             check_inertial(name, inertial.mass, inertial.inertia)
         if any(n not in self._link_joint for n in moved):
             return None  # a link Pinocchio merged elsewhere (not a body frame): full route
@@ -312,4 +317,5 @@ def _with_model(base: RobotModel, model: pin.Model, overrides: dict[str, Any],
     new._urdf_xml = None
     new._urdf_text = urdf_text
     new.overrides = overrides
+    new._inertia_variant_of = base  # its joints are base's (the engines read them once)
     return new

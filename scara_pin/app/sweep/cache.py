@@ -11,6 +11,9 @@ A sample differs from the others only in the numbers it varies, so a worker
   gets its model from that one through the model's arrays
   (:class:`scara_pin.model.inertial_update.InertialVariants`), bit for bit the model the
   URDF route builds;
+* the controller and its laws (:class:`ControllerCache`), keyed by everything they are
+  built from, on the same controller model: a sample that varies the plant alone (its
+  friction, a link's mass) runs the laws the previous one built;
 * the sliding conditions' report (:class:`SlidingCache`), keyed by everything it is
   computed from (the robot, the controller's overrides and laws, the contacts, the initial
   state, the bounds).
@@ -36,10 +39,10 @@ from ..build import Built, _robot
 from ..runner import simulate_scenario, sliding_report
 from ..scenario import load_scenario, validate_scenario
 from ..schema import RobotSpec
-from ..setlang import apply_set
+from ..setlang import apply_sets
 from .plan import _base_data, toml_value
 
-__all__ = ["ModelCache", "SampleRunner", "SlidingCache"]
+__all__ = ["ControllerCache", "ModelCache", "SampleRunner", "SlidingCache"]
 
 #: Models (and sliding reports) a worker keeps by their exact key, the latest used.
 _KEEP = 16
@@ -164,6 +167,49 @@ class ModelCache:
         return model
 
 
+class ControllerCache:
+    """The controllers of one worker's samples, built once per key and controller model.
+
+    Call it as :func:`scara_pin.app.build.build`'s ``controllers``.  A law holds its
+    parameters only (a run's state is made fresh by ``initial_state``), so a controller
+    built for the same key on the same model object runs a sample as a new one would.
+
+    Attributes
+    ----------
+    built : int
+        Controllers built (the others were found).
+    """
+
+    def __init__(self) -> None:
+        self._recent = _Recent()
+        self.built = 0
+
+    def __call__(self, key: tuple, model: RobotModel, make: Any) -> tuple:
+        """``make()``'s controller and laws, or those made for ``key`` on ``model``.
+
+        Parameters
+        ----------
+        key : tuple
+            Everything the laws are built from but the model.
+        model : RobotModel
+            The controller's model (the same object: the model cache's).
+        make : callable
+            Builds ``(controller, laws)``.
+
+        Returns
+        -------
+        tuple
+            ``(controller, laws)``.
+        """
+        hit = self._recent.get_recent(key)
+        if hit is not None and hit[0] is model:
+            return hit[1]
+        made = make()
+        self.built += 1
+        self._recent.put(key, (model, made))
+        return made
+
+
 class SlidingCache:
     """The sliding conditions' report of one worker's samples, computed once per key.
 
@@ -222,6 +268,7 @@ class SampleRunner:
     Attributes
     ----------
     models : ModelCache
+    controllers : ControllerCache
     sliding : SlidingCache
     """
 
@@ -229,6 +276,7 @@ class SampleRunner:
         self.scenario_path = scenario_path
         self.sets = tuple(sets)
         self.models = ModelCache()
+        self.controllers = ControllerCache()
         self.sliding = SlidingCache()
         try:
             _, self._path = load_scenario(scenario_path, self.sets)
@@ -258,10 +306,8 @@ class SampleRunner:
         assigns = [f"seed={seed}", *(f"{k}={toml_value(v)}" for k, v in values.items())]
         if self._data is None:
             return load_scenario(self.scenario_path, [*self.sets, *assigns])
-        data = self._data
-        for a in assigns:
-            data = apply_set(data, a)
-        return validate_scenario(data, f"'{self._path.name}'"), self._path
+        return validate_scenario(apply_sets(self._data, assigns),
+                                 f"'{self._path.name}'"), self._path
 
     def simulate(self, seed: int, values: Mapping[str, Any],
                  memory_limit: float | None = None, **kwargs: Any) -> tuple[Any, dict, Built]:
@@ -284,4 +330,5 @@ class SampleRunner:
         scenario, path = self.scenario(seed, values)
         return simulate_scenario(scenario, path.parent, progress=False,
                                  memory_limit=memory_limit, models=self.models,
-                                 sliding=self.sliding, **kwargs)
+                                 controllers=self.controllers, sliding=self.sliding,
+                                 **kwargs)
