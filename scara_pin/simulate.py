@@ -24,7 +24,7 @@ from scara_pin.engines.compiled import (
 from scara_pin.engines.compiled_model import compiled_of
 from scara_pin.engines.reference import log_offsets
 from scara_pin.engines.registry import cache_dir
-from scara_pin.engines.warm import compile_in_background, loop_ready
+from scara_pin.engines.warm import compile_in_background, loop_indexed, loop_ready
 from scara_pin.errors import (
     ResourceError,
     ScaraPinError,
@@ -41,6 +41,7 @@ from scara_pin.run_checks import check_declarations, check_law_model, initial_ve
 __all__ = [
     "INTERPRET_MAX_STEPS",
     "ZeroController",
+    "build_loop",
     "control_ratio",
     "default_memory_limit",
     "result_bytes",
@@ -401,6 +402,75 @@ def _built(module: Any, args: tuple) -> bool:
     return bool(module.run_loop.overloads) or loop_ready(module, args)
 
 
+def _loop_args(plant: Plant, controller: Any, lowered: Any, q: np.ndarray, v: np.ndarray,
+               t0: float, t_final: float, dt: float, period: float, ratio: int, n_steps: int,
+               every: int, N: int, lo_far: np.ndarray, hi_far: np.ndarray
+               ) -> tuple[Any, tuple, dict]:
+    """The generated loop of a run, its arguments ``(plant, controller, run arrays, q, v,
+    tau)`` and the layout of its logs."""
+    model = plant.model
+    nq, nv, nc = model.nq, model.nv, plant.n_contacts
+    state = controller.initial_state(period)
+    children = getattr(state, "children", None) or (state,)
+    pa = plant_arrays(plant, t_final)
+    ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
+                                   compiled_of(model))
+    layout, size, _ = log_offsets(lowered)
+    ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
+                   np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),
+                   np.zeros((N, nc)), np.empty((N, nv)), np.empty((N, nv)),
+                   np.full((N, size), np.nan))
+    return module, (pa, ca, ra, q, v, np.zeros(nv)), layout
+
+
+def build_loop(plant: Plant, controller: Any, q0: Any, v0: Any, *, dt: float,
+               control_period: float | None = None,
+               notify: Callable[[str], None] | None = None) -> str:
+    """Make sure the compiled loop of this kind of run is built, without running it.
+
+    What a sweep's process does before its workers start, so that the loop is compiled
+    once rather than by every worker at the same time: when numba's cache holds the loop
+    it is not even loaded here (the workers load it); else it is compiled now (on a run
+    of one step), and ``notify`` is told first.
+
+    Parameters
+    ----------
+    plant : Plant
+    controller : Law
+    q0, v0 : array_like
+        An initial state of the runs (its shapes and types are what matter).
+    dt : float
+        The plant step.
+    control_period : float, optional
+        The control period (default: the law's, else ``dt``).
+    notify : callable, optional
+        Called with one line when the compilation starts.
+
+    Returns
+    -------
+    str
+        ``"built"`` (compiled or loaded in this process already, or in numba's cache),
+        ``"compiled"`` (compiled now), or why the compiled engine cannot run it (the
+        runs then run on the reference engine: nothing to build).
+    """
+    q, v = initial_vectors(q0, v0, plant.model.nq, plant.model.nv)
+    period = resolve_period(controller, control_period, dt)
+    ratio = control_ratio(dt, period)
+    reason, lowered = support(plant, controller)
+    if reason is not None:
+        return reason
+    far = np.full(plant.model.nq, np.inf)
+    module, args, _ = _loop_args(plant, controller, lowered, q, v, 0.0, dt, dt, period,
+                                 ratio, 1, 1, 2, -far, far)
+    if loop_indexed(module, args):
+        return "built"
+    if notify is not None:
+        notify("compiling the closed loop of this kind of run once for all the workers "
+               f"(about a minute; cached in {cache_dir() / 'loops'})")
+    module.run_loop(*args)
+    return "compiled"
+
+
 def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarray,
                        t0: float, t_final: float, dt: float, period: float, ratio: int,
                        n_steps: int, every: int, N: int, lo_far: np.ndarray,
@@ -414,20 +484,10 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
     ``lowered``: ``controller.lower()``, when the caller has it.
     """
     model = plant.model
-    nq, nv, nc = model.nq, model.nv, plant.n_contacts
     lowered = controller.lower() if lowered is None else lowered
-    state = controller.initial_state(period)
-    children = getattr(state, "children", None) or (state,)
-    pa = plant_arrays(plant, t_final)
-    ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
-                                   compiled_of(model))
-    layout, size, _ = log_offsets(lowered)
-    ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
-                   np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),
-                   np.zeros((N, nc)), np.empty((N, nv)), np.empty((N, nv)),
-                   np.full((N, size), np.nan))
-    tau = np.zeros(nv)
-    args = (pa, ca, ra, q, v, tau)
+    module, args, layout = _loop_args(plant, controller, lowered, q, v, t0, t_final, dt,
+                                      period, ratio, n_steps, every, N, lo_far, hi_far)
+    pa, _, ra, _, _, tau = args
     if not _built(module, args):
         meanwhile = compile_in_background(module, args) if background else None
         if meanwhile is not None:

@@ -173,6 +173,47 @@ def test_compilation_now_is_told_once(monkeypatch):
         run(engine="auto", compile="later")
 
 
+def test_a_sweep_compiles_its_loop_once_before_its_workers_and_says_so(monkeypatch, tmp_path):
+    """A loop not built yet is compiled by the sweep's process (told once) before the
+    workers get samples; a built one is not even loaded there."""
+    import importlib
+
+    from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
+    from scara_pin.app.sweep.run import build_sweep_loop, run_batch
+
+    sim = importlib.import_module("scara_pin.simulate")
+    plan = plan_sweep("paper", [parse_vary("plant.friction.q3=uniform(0.05,0.3)")],
+                      samples=4, seed=2, sets=["duration=0.01"])
+    said: list[str] = []
+    assert build_sweep_loop(plan, plan.samples, said.append) in ("built", "compiled")
+    said.clear()
+    assert build_sweep_loop(plan, plan.samples, said.append) == "built" and said == []
+    # in a fresh process, a loop in numba's cache is found without being loaded
+    script = textwrap.dedent("""
+        import sys
+        from scara_pin.app.sweep import parse_vary, plan_sweep
+        from scara_pin.app.sweep.run import build_sweep_loop
+        plan = plan_sweep("paper", [parse_vary("plant.friction.q3=uniform(0.05,0.3)")],
+                          samples=4, seed=2, sets=["duration=0.01"])
+        print(build_sweep_loop(plan, plan.samples, print),
+              "numba.np.arraymath" in sys.modules)
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300, check=True)
+    assert out.stdout.split() == ["built", "False"], out.stdout + out.stderr
+    # not built: compiled here, said once, before the workers run the samples
+    monkeypatch.setattr(sim, "loop_indexed", lambda module, args: False)
+    rows = run_sweep(plan, tmp_path / "sweep", workers=2, progress=False,
+                     notify=said.append)
+    assert len(said) == 1 and said[0].startswith("compiling the closed loop"), said
+    assert "once for all the workers" in said[0]
+    assert json.dumps(rows) == json.dumps(run_batch(plan.scenario_path, plan.sets,
+                                                    plan.samples))
+    reference = plan_sweep("paper", [parse_vary("plant.friction.q3=uniform(0.05,0.3)")],
+                           samples=2, seed=2, sets=["duration=0.01", 'engine="reference"'])
+    assert build_sweep_loop(reference, reference.samples) == "engine 'reference'"
+
+
 @pytest.mark.parametrize("argv", [["--version"], ["--help"], ["paper", "--help"],
                                   ["sweep", "--help"], ["run", "--help"]])
 def test_version_and_help_import_nothing_heavy(argv):

@@ -33,7 +33,8 @@ import numpy as np
 
 from scara_pin.engines.registry import LoopRecipe, cache_dir, loop_module
 
-__all__ = ["STALE_AFTER", "background_allowed", "compile_in_background", "loop_ready"]
+__all__ = ["STALE_AFTER", "background_allowed", "compile_in_background", "loop_indexed",
+           "loop_ready"]
 
 #: Age [s] after which a background compilation's lock is taken to be abandoned.
 STALE_AFTER = 600.0
@@ -42,6 +43,41 @@ STALE_AFTER = 600.0
 def _signature(module: ModuleType, args: Sequence[Any]) -> tuple[Any, ...]:
     disp = module.run_loop
     return tuple(disp.typeof_pyval(a) for a in args)
+
+
+def loop_indexed(module: ModuleType, args: Sequence[Any]) -> bool:
+    """Whether ``module.run_loop`` for these arguments is compiled in this process or
+    listed in numba's on-disk cache, without loading it (a few milliseconds).
+
+    Parameters
+    ----------
+    module : module
+        A generated loop (:func:`scara_pin.engines.registry.loop_module`).
+    args : sequence
+        The arguments of ``run_loop``.
+
+    Returns
+    -------
+    bool
+        False also when the cache's index cannot be read (numba would compile).
+    """
+    disp = module.run_loop
+    sig = _signature(module, args)
+    if sig in disp.overloads:
+        return True
+    return _listed(module, sig) is True  # unknown: not cached (numba compiles: safe)
+
+
+def _listed(module: ModuleType, sig: tuple) -> bool | None:
+    """Whether numba's on-disk index of ``module.run_loop`` lists ``sig`` (None: the index
+    cannot be read, numba's private layout changed)."""
+    recipe = getattr(module, "LOOP_RECIPE", None)
+    if recipe is None or not recipe.cacheable:
+        return False
+    try:
+        return any(key[0] == sig for key in module.run_loop._cache._cache_file._load_index())
+    except Exception:
+        return None
 
 
 def loop_ready(module: ModuleType, args: Sequence[Any]) -> bool:
@@ -67,15 +103,10 @@ def loop_ready(module: ModuleType, args: Sequence[Any]) -> bool:
     sig = _signature(module, args)
     if sig in disp.overloads:
         return True
-    recipe = getattr(module, "LOOP_RECIPE", None)
-    if recipe is None or not recipe.cacheable:
+    # the index first: a miss then costs no start of numba's code generator (unreadable:
+    # ask load_overload below)
+    if _listed(module, sig) is False:
         return False
-    try:  # the index first: a miss then costs no start of numba's code generator
-        index = disp._cache._cache_file._load_index()
-        if not any(key[0] == sig for key in index):
-            return False
-    except Exception:  # numba's private layout changed: ask load_overload below
-        pass
     with global_compiler_lock:  # as numba's Dispatcher.compile loads a cached version
         try:
             cres = disp._cache.load_overload(sig, disp.targetctx)

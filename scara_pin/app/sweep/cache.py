@@ -34,8 +34,9 @@ import numpy as np
 from scara_pin.errors import ScaraPinError
 from scara_pin.model import RobotModel
 from scara_pin.model.inertial_update import InertialVariants, split_overrides
+from scara_pin.simulate import build_loop
 
-from ..build import Built, _robot
+from ..build import Built, _robot, build
 from ..runner import simulate_scenario, sliding_report
 from ..scenario import load_scenario, validate_scenario
 from ..schema import RobotSpec
@@ -308,6 +309,36 @@ class SampleRunner:
             return load_scenario(self.scenario_path, [*self.sets, *assigns])
         return validate_scenario(apply_sets(self._data, assigns),
                                  f"'{self._path.name}'"), self._path
+
+    def build_loop(self, seed: int, values: Mapping[str, Any],
+                   notify: Any = None) -> str:
+        """Build the compiled loop one sample's runs need (:func:`scara_pin.simulate`'s
+        :func:`~scara_pin.simulate.build_loop`), unless the scenario runs on another engine.
+
+        Parameters
+        ----------
+        seed : int
+        values : mapping
+        notify : callable, optional
+            Told in one line when a compilation starts.
+
+        Returns
+        -------
+        str
+            As :func:`~scara_pin.simulate.build_loop`, or ``"engine '...'"`` when the
+            scenario's engine compiles nothing.
+
+        Raises
+        ------
+        ScaraPinError
+            The sample cannot be built (its row will say so).
+        """
+        scenario, path = self.scenario(seed, values)
+        if scenario.engine not in ("auto", "compiled"):
+            return f"engine '{scenario.engine}'"
+        built = build(scenario, path.parent, models=self.models, controllers=self.controllers)
+        return build_loop(built.plant, built.controller, built.q0, built.v0, dt=scenario.dt,
+                          control_period=built.control_period, notify=notify)
 
     def simulate(self, seed: int, values: Mapping[str, Any],
                  memory_limit: float | None = None, **kwargs: Any) -> tuple[Any, dict, Built]:

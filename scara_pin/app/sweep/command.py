@@ -95,7 +95,9 @@ def sweep_main(args: Any) -> int:
         sys.stderr.write(f"scara-pin: resuming the sweep in {out}\n")
     rows = run_sweep(plan, out, workers=args.workers, scheduler=args.scheduler,
                      progress=False if args.quiet else None,
-                     memory_limit=args.max_memory, force=getattr(args, "force", False))
+                     memory_limit=args.max_memory, force=getattr(args, "force", False),
+                     notify=lambda text: print(f"scara-pin: {text}", file=sys.stderr,
+                                               flush=True))
     print(f"wrote {out}/: table.csv, sweep.png, report.txt ({len(rows)} samples)")
     print(sweep_report(plan, rows))
     return 0

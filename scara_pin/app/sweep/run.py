@@ -34,7 +34,8 @@ from .cache import SampleRunner
 from .folder import check_sweep_folder, remove_if_unused, sweep_lock
 from .plan import SweepPlan, check_sweep_memory, toml_value
 
-__all__ = ["run_batch", "run_sample", "run_sweep", "sample_runner"]
+__all__ = ["build_sweep_loop", "run_batch", "run_sample", "run_sweep", "sample_runner",
+           "worker_started"]
 
 #: How often a worker checks that its sweep process is still alive [s].
 _PARENT_POLL = 0.5
@@ -164,6 +165,49 @@ def sample_runner(scenario_path: str, sets: Sequence[str]) -> SampleRunner:
                 del _RUNNERS[next(iter(_RUNNERS))]
             runner = _RUNNERS[key] = SampleRunner(scenario_path, sets)
     return runner
+
+
+def build_sweep_loop(plan: SweepPlan, samples: Sequence[Mapping[str, Any]],
+                     notify: Callable[[str], None] | None = None) -> str | None:
+    """Compile, in this process, the loop the sweep's samples run, if it is not built yet.
+
+    Called before the local workers get their samples, so that an empty cache costs one
+    compilation (said once through ``notify``), not one per worker at the same time; when
+    numba's cache holds the loop it is not loaded here.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+    samples : sequence of mapping
+        The samples to run; the first that builds decides (a sample that cannot be built
+        is a failed row later, as it would be anyway).
+    notify : callable, optional
+
+    Returns
+    -------
+    str or None
+        What :meth:`SampleRunner.build_loop` said, None when no sample builds.
+    """
+    runner = sample_runner(plan.scenario_path, plan.sets)
+    for sample in samples[:3]:
+        try:
+            return runner.build_loop(sample["seed"], sample["values"], notify)
+        except ScaraPinError:
+            continue
+    return None
+
+
+def worker_started() -> int:
+    """A worker's first task: unpickling it imports this module (Pinocchio, numba, the
+    app), so that a pool's processes start and import while the sweep's process does
+    something else (:func:`build_sweep_loop`).
+
+    Returns
+    -------
+    int
+        The worker's process id.
+    """
+    return os.getpid()
 
 
 def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping[str, Any]],
@@ -310,6 +354,7 @@ def run_sweep(
     progress: bool | None = None,
     memory_limit: float | None = None,
     force: bool = False,
+    notify: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a sweep into folder ``out``; return the rows in sample order.
 
@@ -343,6 +388,9 @@ def run_sweep(
         sample (default: half the memory available to its worker).
     force : bool, optional
         Write into a folder that holds files of its own (not a sweep).
+    notify : callable, optional
+        Told in one line when the compiled loop is compiled (on local workers, this
+        process compiles it once while the workers start: :func:`build_sweep_loop`).
 
     Returns
     -------
@@ -370,7 +418,7 @@ def run_sweep(
             check_sweep_folder(out, plan_json, force=force)  # another sweep may have begun
             return _run_locked(plan, out, log, plan_file, plan_json, workers=workers,
                                scheduler=scheduler, executor=executor, progress=progress,
-                               memory_limit=memory_limit)
+                               memory_limit=memory_limit, notify=notify)
     except BaseException:
         if created:  # refused before a sample ran (memory): leave no empty folder behind
             remove_if_unused(out)
@@ -379,7 +427,8 @@ def run_sweep(
 
 def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_json: str, *,
                 workers: int | None, scheduler: str | None, executor: cf.Executor | None,
-                progress: bool | None, memory_limit: float | None) -> list[dict[str, Any]]:
+                progress: bool | None, memory_limit: float | None,
+                notify: Callable[[str], None] | None) -> list[dict[str, Any]]:
     """:func:`run_sweep` once the folder is checked and locked."""
     done = _read_samples(log, plan)
     todo = [s for s in plan.samples if s["index"] not in done]
@@ -397,6 +446,10 @@ def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_jso
         before = set(mp.active_children())
         if own:
             executor, client = _executor(workers, scheduler)
+            if client is None:  # the workers start (and import) while the loop is built
+                for _ in range(_local_workers(workers)):
+                    executor.submit(worker_started)
+                build_sweep_loop(plan, todo, notify)
         bar = None
         if progress or (progress is None and sys.stderr.isatty()):
             bar = tqdm(total=len(plan.samples), initial=len(done), unit="run", file=sys.stderr)

@@ -15,14 +15,14 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.simulate import default_memory_limit
 
 from ..sweep.plan import SweepPlan
-from ..sweep.run import run_batch
+from ..sweep.run import build_sweep_loop, run_batch, worker_started
 
 __all__ = ["Evaluator"]
 
@@ -60,11 +60,16 @@ class Evaluator:
     memory_limit : float, optional
         Bytes the samples running at once may hold (local workers; default: half the
         available memory).
+    notify : callable, optional
+        Told in one line when the compiled loop is compiled (once, by this process,
+        before local workers run samples: :func:`~scara_pin.app.sweep.run.build_sweep_loop`).
     """
 
     def __init__(self, plan: SweepPlan, *, workers: int | None = None,
-                 scheduler: str | None = None, memory_limit: float | None = None) -> None:
+                 scheduler: str | None = None, memory_limit: float | None = None,
+                 notify: Callable[[str], None] | None = None) -> None:
         self.plan = plan
+        self.notify = notify
         self.scheduler = scheduler
         n = (os.cpu_count() or 1) if workers is None else workers
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
@@ -94,6 +99,9 @@ class Evaluator:
             self._executor = cf.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=mp.get_context("spawn"),
                 initializer=_worker_init, initargs=(os.getpid(),))
+            for _ in range(self.workers):  # they start (and import) while the loop is built
+                self._executor.submit(worker_started)
+            build_sweep_loop(self.plan, self.plan.samples, self.notify)
         return self
 
     def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:

@@ -327,7 +327,9 @@ def tune(
     folder = (Path(out) if out is not None else
               Path("runs") / f"tune-{Path(plan.scenario_path).stem}-{setup_key(setup)}")
     _check_folder(folder, setup_json)
-    ev = Evaluator(plan, workers=workers, scheduler=scheduler, memory_limit=memory_limit)
+    ev = Evaluator(plan, workers=workers, scheduler=scheduler, memory_limit=memory_limit,
+                   notify=lambda text: print(f"scara-pin: {text}", file=sys.stderr,
+                                             flush=True))
     if not scheduler:
         check_sweep_memory(plan, min(ev.workers, len(plan.samples)), memory_limit)
     folder.mkdir(parents=True, exist_ok=True)
