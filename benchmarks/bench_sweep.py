@@ -12,7 +12,14 @@ link-3 mass) reduced to its summary, as ``scara-pin sweep`` does.  Measured in o
   the scaling between them, and the same machine's scaling of a pure-Python load in 1
   and 2 processes (target: the sweep's at least 0.9 of the machine's);
 * **batch API**: :func:`scara_pin.app.batch.rollout` of the same samples on 1 and 2 threads,
-  against the process sweep on 2 workers.
+  against the process sweep on 2 workers;
+* **the command** (``--cli-samples``, default 1000): ``scara-pin sweep paper --samples N
+  --workers 2`` (20 s each, the two parameters above varied), start-up included, timed
+  as a user waits for it, against what its compiled loops alone take: the loop
+  (``run_loop``) timed in this process on ``--loop-samples`` of the same samples, times
+  ``N`` over the machine's own two-process scaling.  The issue's target (28 s for
+  simulations that took 22 s, 44 ms each) is this ratio at most 28 / 22 = 1.27, and 28 s
+  when the loop takes 44 ms.
 """
 
 from __future__ import annotations
@@ -34,6 +41,8 @@ from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 
 TARGET_SETUP_MS = 2.0
 TARGET_FRACTION = 0.9
+#: 28 s for 1000 runs whose loops took 22 s on 2 workers (the issue's figures).
+TARGET_LOOP_RATIO = 28.0 / 22.0
 VARY = ("plant.friction.q3=uniform(0.05,0.3)", "plant.overrides.link3.mass=uniform(0.2,0.3)")
 
 
@@ -106,7 +115,69 @@ def batch(threads: int, samples: int, duration: float) -> dict[str, Any]:
             "tracking_rmse_q1": out.metrics["tracking_rmse.q1"].tolist()}
 
 
-def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200) -> dict[str, Any]:
+def loop_time(samples: int, duration: float) -> float:
+    """Mean seconds of the compiled loop alone (``run_loop``) per sample of the sweep."""
+    import importlib
+
+    from scara_pin.app.sweep.run import run_batch
+
+    sim = importlib.import_module("scara_pin.simulate")
+    plan = _plan(samples, duration, seed=0)
+    run_batch(plan.scenario_path, plan.sets, plan.samples[:1])  # loaded
+    spent = [0.0]
+    original = sim._loop_args
+
+    def timed_args(*a: Any) -> Any:
+        module, args, layout = original(*a)
+        run = module.run_loop
+        if not isinstance(run, _Timed):
+            module.run_loop = _Timed(run, spent)
+        return module, args, layout
+
+    sim._loop_args = timed_args
+    try:
+        run_batch(plan.scenario_path, plan.sets, plan.samples)
+    finally:
+        sim._loop_args = original
+        for mod in list(sys.modules.values()):
+            if isinstance(getattr(mod, "run_loop", None), _Timed):
+                mod.run_loop = mod.run_loop.dispatcher
+    return spent[0] / samples
+
+
+class _Timed:
+    """A compiled loop's dispatcher that adds the time of each call to ``spent[0]``."""
+
+    def __init__(self, dispatcher: Any, spent: list[float]) -> None:
+        self.dispatcher, self.spent = dispatcher, spent
+        self.overloads = dispatcher.overloads
+
+    def __call__(self, *args: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return self.dispatcher(*args)
+        finally:
+            self.spent[0] += time.perf_counter() - t0
+
+
+def cli_sweep(samples: int, duration: float) -> dict[str, Any]:
+    """Wall time of ``scara-pin sweep paper --samples N --workers 2``, start-up included."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("scara-pin") or "scara-pin"
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [exe, "sweep", "paper", "--samples", str(samples), "--workers", "2",
+               "--set", f"duration={duration!r}", "--quiet", "--out", str(Path(tmp) / "s"),
+               *(a for v in VARY for a in ("--vary", v))]
+        start = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+    return {"samples": samples, "duration_s": duration, "wall_s": wall}
+
+
+def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200,
+        cli_samples: int = 1000, loop_samples: int = 40) -> dict[str, Any]:
     """Every figure of the module docstring, in one run."""
     from benchmarks._common import python_scaling
 
@@ -127,6 +198,14 @@ def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200) -> 
         out["batch"].append(batch(t, samples, duration))
     b1, b2 = out["batch"]
     out["identical_1_vs_2_threads"] = b1["tracking_rmse_q1"] == b2["tracking_rmse_q1"]
+    if cli_samples:
+        status(f"sweep command: {cli_samples} runs of {duration:g} s on 2 workers")
+        out["cli"] = cli_sweep(cli_samples, duration)
+        status(f"the compiled loop alone: {loop_samples} runs of {duration:g} s")
+        out["cli"]["loop_s"] = loop_time(loop_samples, duration)
+        out["cli"]["loops_alone_s"] = cli_samples * out["cli"]["loop_s"] / out[
+            "python_scaling"]
+        out["cli"]["ratio"] = out["cli"]["wall_s"] / out["cli"]["loops_alone_s"]
     return out
 
 
@@ -153,6 +232,15 @@ def summary_lines(res: dict[str, Any]) -> list[str]:
                    title="SWEEP THROUGHPUT (paper scenario, warmed process pool / threads)")
     lines.append(f"rows identical on 1 and 2 workers: {res['identical_1_vs_2_workers']}; "
                  f"on 1 and 2 threads: {res['identical_1_vs_2_threads']}")
+    cli = res.get("cli")
+    if cli:
+        ok = cli["ratio"] <= TARGET_LOOP_RATIO
+        lines += table(["sweep command", "wall [s]", "loops alone [s]", "ratio", "target"], [
+            [f"{cli['samples']} x {cli['duration_s']:g} s, 2 workers", fmt(cli["wall_s"]),
+             fmt(cli["loops_alone_s"]), fmt(cli["ratio"]),
+             f"<= {TARGET_LOOP_RATIO:.2f}  {'ok' if ok else 'MISS'}"]],
+            title=f"SCARA-PIN SWEEP (start-up included; the loop {cli['loop_s'] * 1e3:.1f} ms "
+                  "a run here, 44 ms when the 28 s target was set)")
     return lines
 
 
@@ -161,9 +249,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--samples", type=int, default=40)
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--setup-samples", type=int, default=200)
+    parser.add_argument("--cli-samples", type=int, default=1000,
+                        help="samples of the timed scara-pin sweep command (0: skip it)")
+    parser.add_argument("--loop-samples", type=int, default=40)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
-    res = run(args.samples, args.duration, args.setup_samples)
+    res = run(args.samples, args.duration, args.setup_samples, args.cli_samples,
+              args.loop_samples)
     print("\n".join(machine_lines(res["machine"])))
     print("\n".join(summary_lines(res)))
     print(f"written: {write_json('sweep.json', res, args.out)}")

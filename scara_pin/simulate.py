@@ -425,13 +425,14 @@ def _loop_args(plant: Plant, controller: Any, lowered: Any, q: np.ndarray, v: np
 
 def build_loop(plant: Plant, controller: Any, q0: Any, v0: Any, *, dt: float,
                control_period: float | None = None,
-               notify: Callable[[str], None] | None = None) -> str:
+               notify: Callable[[str], None] | None = None, load: bool = False) -> str:
     """Make sure the compiled loop of this kind of run is built, without running it.
 
     What a sweep's process does before its workers start, so that the loop is compiled
     once rather than by every worker at the same time: when numba's cache holds the loop
-    it is not even loaded here (the workers load it); else it is compiled now (on a run
-    of one step), and ``notify`` is told first.
+    it is only looked up (or, with ``load``, loaded: for workers forked from this
+    process); else it is compiled now (on a run of one step), and ``notify`` is told
+    first.
 
     Parameters
     ----------
@@ -445,6 +446,8 @@ def build_loop(plant: Plant, controller: Any, q0: Any, v0: Any, *, dt: float,
         The control period (default: the law's, else ``dt``).
     notify : callable, optional
         Called with one line when the compilation starts.
+    load : bool, optional
+        Load a loop found in numba's cache into this process.
 
     Returns
     -------
@@ -462,7 +465,7 @@ def build_loop(plant: Plant, controller: Any, q0: Any, v0: Any, *, dt: float,
     far = np.full(plant.model.nq, np.inf)
     module, args, _ = _loop_args(plant, controller, lowered, q, v, 0.0, dt, dt, period,
                                  ratio, 1, 1, 2, -far, far)
-    if loop_indexed(module, args):
+    if loop_ready(module, args) if load else loop_indexed(module, args):
         return "built"
     if notify is not None:
         notify("compiling the closed loop of this kind of run once for all the workers "

@@ -173,12 +173,16 @@ def test_compilation_now_is_told_once(monkeypatch):
         run(engine="auto", compile="later")
 
 
-def test_a_sweep_compiles_its_loop_once_before_its_workers_and_says_so(monkeypatch, tmp_path):
+@pytest.mark.parametrize("fork", [True, False])
+def test_a_sweep_compiles_its_loop_once_before_its_workers_and_says_so(monkeypatch, tmp_path,
+                                                                        fork):
     """A loop not built yet is compiled by the sweep's process (told once) before the
-    workers get samples; a built one is not even loaded there."""
+    workers get samples, forked or spawned; a built one is not even loaded there when
+    the workers are spawned (they load it)."""
     import importlib
 
     from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
+    from scara_pin.app.sweep import run as sweep_run
     from scara_pin.app.sweep.run import build_sweep_loop, run_batch
 
     sim = importlib.import_module("scara_pin.simulate")
@@ -202,7 +206,9 @@ def test_a_sweep_compiles_its_loop_once_before_its_workers_and_says_so(monkeypat
                          timeout=300, check=True)
     assert out.stdout.split() == ["built", "False"], out.stdout + out.stderr
     # not built: compiled here, said once, before the workers run the samples
+    monkeypatch.setattr(sweep_run, "forks", lambda: fork)
     monkeypatch.setattr(sim, "loop_indexed", lambda module, args: False)
+    monkeypatch.setattr(sim, "loop_ready", lambda module, args: False)
     rows = run_sweep(plan, tmp_path / "sweep", workers=2, progress=False,
                      notify=said.append)
     assert len(said) == 1 and said[0].startswith("compiling the closed loop"), said

@@ -245,3 +245,25 @@ def test_batches_cover_the_samples_in_order_and_shrink(n, workers):
     assert [s for b in batches for s in b] == todo
     sizes = [len(b) for b in batches]
     assert max(sizes) <= 16 and sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+
+
+def test_workers_are_forked_only_while_no_other_thread_runs():
+    import multiprocessing as mp
+    import threading
+
+    from scara_pin.app.sweep.run import forks, local_pool
+
+    if threading.active_count() > 1:
+        pytest.skip("another thread runs in this test process")
+    assert forks() == ("fork" in mp.get_all_start_methods())
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not forks()
+        pool = local_pool(1)
+        assert pool._mp_context.get_start_method() == "spawn"
+        pool.shutdown()
+    finally:
+        stop.set()
+        other.join()

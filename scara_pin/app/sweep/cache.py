@@ -311,7 +311,7 @@ class SampleRunner:
                                  f"'{self._path.name}'"), self._path
 
     def build_loop(self, seed: int, values: Mapping[str, Any],
-                   notify: Any = None) -> str:
+                   notify: Any = None, load: bool = False) -> str:
         """Build the compiled loop one sample's runs need (:func:`scara_pin.simulate`'s
         :func:`~scara_pin.simulate.build_loop`), unless the scenario runs on another engine.
 
@@ -321,6 +321,8 @@ class SampleRunner:
         values : mapping
         notify : callable, optional
             Told in one line when a compilation starts.
+        load : bool, optional
+            Load a loop found in numba's cache (for workers forked from this process).
 
         Returns
         -------
@@ -338,7 +340,7 @@ class SampleRunner:
             return f"engine '{scenario.engine}'"
         built = build(scenario, path.parent, models=self.models, controllers=self.controllers)
         return build_loop(built.plant, built.controller, built.q0, built.v0, dt=scenario.dt,
-                          control_period=built.control_period, notify=notify)
+                          control_period=built.control_period, notify=notify, load=load)
 
     def simulate(self, seed: int, values: Mapping[str, Any],
                  memory_limit: float | None = None, **kwargs: Any) -> tuple[Any, dict, Built]:

@@ -34,8 +34,8 @@ from .cache import SampleRunner
 from .folder import check_sweep_folder, remove_if_unused, sweep_lock
 from .plan import SweepPlan, check_sweep_memory, toml_value
 
-__all__ = ["build_sweep_loop", "run_batch", "run_sample", "run_sweep", "sample_runner",
-           "worker_started"]
+__all__ = ["build_sweep_loop", "forks", "local_pool", "run_batch", "run_sample", "run_sweep",
+           "sample_runner", "worker_started"]
 
 #: How often a worker checks that its sweep process is still alive [s].
 _PARENT_POLL = 0.5
@@ -168,12 +168,15 @@ def sample_runner(scenario_path: str, sets: Sequence[str]) -> SampleRunner:
 
 
 def build_sweep_loop(plan: SweepPlan, samples: Sequence[Mapping[str, Any]],
-                     notify: Callable[[str], None] | None = None) -> str | None:
+                     notify: Callable[[str], None] | None = None,
+                     load: bool = False) -> str | None:
     """Compile, in this process, the loop the sweep's samples run, if it is not built yet.
 
     Called before the local workers get their samples, so that an empty cache costs one
     compilation (said once through ``notify``), not one per worker at the same time; when
-    numba's cache holds the loop it is not loaded here.
+    numba's cache holds the loop it is only looked up here, or loaded with ``load`` (the
+    workers forked from this process then have it, and this process's
+    :class:`SampleRunner`).
 
     Parameters
     ----------
@@ -182,6 +185,7 @@ def build_sweep_loop(plan: SweepPlan, samples: Sequence[Mapping[str, Any]],
         The samples to run; the first that builds decides (a sample that cannot be built
         is a failed row later, as it would be anyway).
     notify : callable, optional
+    load : bool, optional
 
     Returns
     -------
@@ -191,7 +195,7 @@ def build_sweep_loop(plan: SweepPlan, samples: Sequence[Mapping[str, Any]],
     runner = sample_runner(plan.scenario_path, plan.sets)
     for sample in samples[:3]:
         try:
-            return runner.build_loop(sample["seed"], sample["values"], notify)
+            return runner.build_loop(sample["seed"], sample["values"], notify, load)
         except ScaraPinError:
             continue
     return None
@@ -264,9 +268,10 @@ def _exit_with_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int) -> None:
-    """Start a local worker: the sweep process handles Ctrl-C (and stops the workers),
-    and the worker does not outlive it."""
+    """Start a local worker: the sweep process handles Ctrl-C and SIGTERM (and stops the
+    workers), and the worker does not outlive it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked one has the CLI's handler
     threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True,
                      name="exit-with-parent").start()
 
@@ -325,7 +330,8 @@ def _local_workers(workers: int | None) -> int:
     return n
 
 
-def _executor(workers: int | None, scheduler: str | None) -> tuple[cf.Executor, Any]:
+def _executor(workers: int | None, scheduler: str | None,
+              fork: bool = False) -> tuple[cf.Executor, Any]:
     if scheduler:
         try:
             from distributed import Client  # optional: the dask extra
@@ -339,9 +345,41 @@ def _executor(workers: int | None, scheduler: str | None) -> tuple[cf.Executor, 
             raise ScaraPinError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         return client.get_executor(), client
 
-    n = _local_workers(workers)
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                                  initializer=_worker_init, initargs=(os.getpid(),)), None
+    return local_pool(_local_workers(workers), fork), None
+
+
+def forks() -> bool:
+    """Whether local workers are forked from this process (POSIX, no other thread running
+    here), rather than spawned.
+
+    A forked worker starts with what this process has imported, loaded and built: the
+    modules, the compiled loop, the sweep's :class:`SampleRunner` (about 3 s of imports
+    and loading saved per worker).  A process that runs other threads spawns them (a fork
+    copies a lock another thread may hold).
+
+    Returns
+    -------
+    bool
+    """
+    return "fork" in mp.get_all_start_methods() and threading.active_count() == 1
+
+
+def local_pool(n: int, fork: bool | None = None) -> cf.ProcessPoolExecutor:
+    """A pool of ``n`` local worker processes, forked or spawned.
+
+    Parameters
+    ----------
+    n : int
+    fork : bool, optional
+        Fork them (default: when :func:`forks`); else spawn them.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor
+    """
+    context = mp.get_context("fork" if (forks() if fork is None else fork) else "spawn")
+    return cf.ProcessPoolExecutor(max_workers=n, mp_context=context,
+                                  initializer=_worker_init, initargs=(os.getpid(),))
 
 
 def run_sweep(
@@ -445,8 +483,11 @@ def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_jso
         client = None
         before = set(mp.active_children())
         if own:
-            executor, client = _executor(workers, scheduler)
-            if client is None:  # the workers start (and import) while the loop is built
+            fork = not scheduler and forks()
+            if fork:  # the loop built and loaded, the runner made: the workers inherit them
+                build_sweep_loop(plan, todo, notify, load=True)
+            executor, client = _executor(workers, scheduler, fork)
+            if client is None and not fork:  # spawned: they import while the loop builds
                 for _ in range(_local_workers(workers)):
                     executor.submit(worker_started)
                 build_sweep_loop(plan, todo, notify)

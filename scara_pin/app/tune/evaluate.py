@@ -12,9 +12,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
-import signal
-import threading
-import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -22,26 +19,9 @@ from scara_pin.errors import ScaraPinError
 from scara_pin.simulate import default_memory_limit
 
 from ..sweep.plan import SweepPlan
-from ..sweep.run import build_sweep_loop, run_batch, worker_started
+from ..sweep.run import build_sweep_loop, forks, local_pool, run_batch, worker_started
 
 __all__ = ["Evaluator"]
-
-#: How often a worker checks that its tuning process is still alive [s].
-_PARENT_POLL = 0.5
-
-
-def _exit_with_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(_PARENT_POLL)
-    os._exit(1)
-
-
-def _worker_init(parent: int) -> None:
-    """A local worker: the tuning process handles Ctrl-C (and stops the workers), and the
-    worker does not outlive it (killed)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
-
 
 class Evaluator:
     """The samples of a plan, run with given gains on a pool that lives across trials.
@@ -96,12 +76,14 @@ class Evaluator:
             self._executor = self._client.get_executor()
         else:
             self._before = set(mp.active_children())
-            self._executor = cf.ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                initializer=_worker_init, initargs=(os.getpid(),))
-            for _ in range(self.workers):  # they start (and import) while the loop is built
-                self._executor.submit(worker_started)
-            build_sweep_loop(self.plan, self.plan.samples, self.notify)
+            fork = forks()
+            if fork:  # the loop built and loaded, the runner made: the workers inherit them
+                build_sweep_loop(self.plan, self.plan.samples, self.notify, load=True)
+            self._executor = local_pool(self.workers, fork)
+            if not fork:  # spawned: they start (and import) while the loop is built
+                for _ in range(self.workers):
+                    self._executor.submit(worker_started)
+                build_sweep_loop(self.plan, self.plan.samples, self.notify)
         return self
 
     def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
