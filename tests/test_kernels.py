@@ -354,3 +354,39 @@ def test_a_noise_seed_that_is_not_a_whole_number_is_named(seed):
 
     with pytest.raises(ModelError, match=r"BoundedNoise seed=.*expected a whole number >= 0"):
         BoundedNoise(0.1, seed=seed)
+
+
+def test_code_digest_follows_every_source_file(tmp_path):
+    """The loop's file name hashes the package's files: numba checks only the loop's own
+    file before it loads a cached loop, which holds the code of all it calls."""
+    from scara_pin.engines import registry
+
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    before = registry.code_digest([pkg])
+    registry._CODE_DIGESTS.clear()
+    (pkg / "sub" / "b.py").write_text("y = 3\n")  # a solver deep in the package changed
+    changed = registry.code_digest([pkg])
+    registry._CODE_DIGESTS.clear()
+    (pkg / "sub" / "c.py").write_text("")
+    added = registry.code_digest([pkg])
+    registry._CODE_DIGESTS.clear()
+    assert len({before, changed, added}) == 3
+
+
+def test_the_loop_is_another_when_the_package_code_is(monkeypatch, scara):
+    from scara_pin.engines import registry
+    from scara_pin.engines.compiled import ControllerArrays, PlantArrays
+
+    law = SlidingModeTracker(scara, Trajectory.constant([0.1, 0.2, 0.3, 0.4]), mu=5.0,
+                             lam=40.0, beta=0.6)
+    kernels = [law.lower_law().kernel]
+    fields = {"C": ControllerArrays._fields, "P": PlantArrays._fields}
+    first = registry.loop_module(kernels, [], fields)
+    assert registry.loop_module(kernels, [], fields) is first
+    monkeypatch.setattr(registry, "_BY_KERNELS", {})
+    monkeypatch.setattr(registry, "code_digest", lambda folders: "another version")
+    other = registry.loop_module(kernels, [], fields)
+    assert other.__file__ != first.__file__

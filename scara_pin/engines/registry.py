@@ -17,7 +17,11 @@ a number; :func:`loop_module` writes the loop's source with that dispatch for th
 kernels the run uses (one line per kind) into a cache folder and compiles it, cached on
 disk by numba: a run compiles only what it uses, and a kernel defined in a user's own
 file joins the loop without editing the package.  The file's name is a hash of the
-loop's source and of the kernels' sources, so a changed kernel is compiled anew.
+loop's source, of the kernels' files and of every source file of the package (and of
+numba's version): numba checks only the loop's own file before it loads a cached loop,
+and the loop has the code of everything it calls compiled into it, so a changed kernel,
+solver or dynamics function anywhere (an upgrade of scara-pin) is compiled anew rather
+than run as the old machine code.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from typing import Any, NamedTuple
 from scara_pin.errors import ModelError
 from scara_pin.io import cache_dir
 
-__all__ = ["cache_dir", "law_kernel", "loop_module", "reference_kernel"]
+__all__ = ["cache_dir", "code_digest", "law_kernel", "loop_module", "reference_kernel"]
 
 _LAW_KERNELS: set[Any] = set()
 _REFERENCE_KERNELS: set[Any] = set()
@@ -111,6 +115,54 @@ def is_reference_kernel(fn: Any) -> bool:
     bool
     """
     return fn in _REFERENCE_KERNELS
+
+
+_CODE_DIGESTS: dict[tuple[str, ...], str] = {}
+
+
+def code_digest(folders: Sequence[str | os.PathLike[str]]) -> str:
+    """A hash of every Python source file under ``folders`` (names and contents).
+
+    Kept for the process (a package's files do not change under a running process that
+    has imported them).
+
+    Parameters
+    ----------
+    folders : sequence of path
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
+    key = tuple(str(Path(f).resolve()) for f in folders)
+    kept = _CODE_DIGESTS.get(key)
+    if kept is None:
+        digest = hashlib.sha256()
+        for folder in key:
+            for path in sorted(Path(folder).rglob("*.py")):
+                digest.update(str(path.relative_to(folder)).encode())
+                digest.update(path.read_bytes())
+        kept = _CODE_DIGESTS[key] = digest.hexdigest()
+    return kept
+
+
+def _package_folders() -> list[Path]:
+    """The folders of the package's code: ``scara_pin`` and its ``controllers``."""
+    import scara_pin
+    import scara_pin.controllers
+
+    return [Path(scara_pin.__file__).parent, Path(scara_pin.controllers.__file__).parent]
+
+
+def _module_file(fn: Any) -> bytes:
+    """The whole file a kernel is defined in (the helpers it calls there), if any."""
+    name = getattr(fn.py_func, "__module__", None)
+    path = getattr(sys.modules.get(name or ""), "__file__", None)
+    try:
+        return Path(path).read_bytes() if path else b""
+    except OSError:
+        return b""
 
 
 def _source(fn: Any) -> str:
@@ -203,9 +255,13 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
         if not is_reference_kernel(fn):
             raise ModelError(f"{fn!r} is not a registered reference kernel")
     template = Path(__file__).with_name("loop.py").read_text(encoding="utf-8")
+    import numba
+
     digest = hashlib.sha256(template.encode())
+    digest.update(f"numba {numba.__version__} {code_digest(_package_folders())}".encode())
     for fn in (*laws, *references):
         digest.update(_source(fn).encode())
+        digest.update(_module_file(fn))
     # numba's on-disk cache of the loop names the modules of the kernels it calls and
     # imports them when it loads: a kernel defined where no import finds it (a script's
     # __main__, a file loaded by path) makes a loop that is compiled for this process only
