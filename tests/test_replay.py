@@ -814,9 +814,13 @@ def test_server_that_stops_answering_is_a_clear_error():
 
 
 def test_replay_with_failing_server(monkeypatch, scara, scara_result, tmp_path):
+    """A live viewer whose server fails says so; the HTML file needs no server at all."""
     monkeypatch.setattr(meshcat_server, "SERVER_CODE", "import sys; sys.exit(4)")
     with pytest.raises(MeshcatServerError, match="exited with code 4"):
-        replay(scara_result, scara, html=tmp_path / "x.html")
+        replay(scara_result, scara, serve=True)
+    info = replay(scara_result, scara, html=tmp_path / "x.html")
+    assert info.html == tmp_path / "x.html" and info.server_pid is None and info.url is None
+    assert is_replay_html(info.html)
 
 
 def test_serve_prints_url_and_stops_on_ctrl_c(monkeypatch, capsys, scara, scara_result):

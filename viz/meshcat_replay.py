@@ -3,28 +3,30 @@
 :func:`replay` reads a :class:`scara_pin.SimResult` and the :class:`scara_pin.RobotModel`
 it was computed with; it never simulates.  It plans the frames
 (:mod:`scara_pin.viz.replay_plan`: robot visuals, contact surfaces and force arrows, tool
-paths, camera), starts a meshcat server on 127.0.0.1
-(:mod:`scara_pin.viz.meshcat_server`), draws the scene and its animation into it
-(:mod:`scara_pin.viz.replay_scene`), and writes meshcat's static export
-(:mod:`scara_pin.viz.replay_html`: with an overlay that shows the time, the contact
-forces and the legend of the scene's colours) and/or serves it live until Ctrl-C or
-SIGTERM.
+paths, camera), makes the scene and its animation as meshcat commands
+(:mod:`scara_pin.viz.replay_scene`), and writes them as meshcat's static export
+(:mod:`scara_pin.viz.replay_commands`; :mod:`scara_pin.viz.replay_html` adds an overlay
+that shows the time, the contact forces and the legend of the scene's colours) -- with no
+server process -- and/or sends them to a meshcat server on 127.0.0.1
+(:mod:`scara_pin.viz.meshcat_server`) and serves them live until Ctrl-C or SIGTERM.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from scara_pin.model import RobotModel
 from scara_pin.results import RunMetadata, SimResult
 
 from .captions import run_caption
-from .meshcat_server import MeshcatServer, MeshcatServerError
+from .replay_errors import MeshcatServerError
 from .replay_html import Overlay, OverlayForce, write_html
 from .replay_plan import (
     MissingMeshWarning,
@@ -33,7 +35,10 @@ from .replay_plan import (
     ReplayPlan,
     plan_replay,
 )
-from .replay_scene import draw, legend, visual_shapes
+from .replay_scene import legend, scene, visual_shapes
+
+if TYPE_CHECKING:
+    from .meshcat_server import MeshcatServer
 
 __all__ = ["MeshcatServerError", "MissingMeshWarning", "ReplayError", "ReplayInfo", "replay"]
 
@@ -69,7 +74,8 @@ class ReplayInfo:
         The point the HTML viewer's camera orbits (world coordinates); the live viewer
         of meshcat 0.3.2 always orbits the world origin.
     server_pid : int or None
-        Process id of the meshcat server used (already terminated on return).
+        Process id of the meshcat server of the live viewer (``serve=True``; already
+        terminated on return), else None.
     """
 
     html: Path | None
@@ -160,9 +166,10 @@ def replay(
         minimum while there is contact (see
         :func:`~scara_pin.viz.replay_plan.arrow_lengths`).
     server : MeshcatServer, optional
-        A server of the caller's, launched (:meth:`MeshcatServer.launch`) or started, to
-        draw into instead of a new one; the caller closes it.  Launched early, it is
-        ready by the time the replay is drawn.
+        With ``serve=True``: a server of the caller's, launched
+        (:meth:`MeshcatServer.launch`) or started, to draw into instead of a new one; the
+        caller closes it.  The HTML file needs no server (deprecated without ``serve``:
+        a ``DeprecationWarning``, and the server is not used).
 
     Returns
     -------
@@ -173,6 +180,8 @@ def replay(
     -----
     MissingMeshWarning
         A mesh file that cannot be found or read: the robot is drawn without it.
+    DeprecationWarning
+        ``server`` given without ``serve=True``.
 
     Raises
     ------
@@ -191,31 +200,38 @@ def replay(
                   else list(contacts)),
         tool_frame=tool_frame, arrow_length=arrow_length,
     )
-    shapes = visual_shapes(plan)  # a visual that cannot be drawn fails before the server
+    shapes = visual_shapes(plan)  # a visual that cannot be drawn fails before any file
+    commands = scene(plan, shapes)
     html_path: Path | None = None
+    if html is not None:  # the static page needs no server: written from the commands
+        html_path = write_html(html, commands.static_html(), plan.camera_target,
+                               _overlay(plan, result))
+    info = ReplayInfo(
+        html=html_path,
+        url=None,
+        n_frames=plan.n_frames,
+        fps=plan.fps,
+        speed=plan.speed,
+        duration=plan.duration,
+        tool_frame=plan.tool_frame,
+        contacts=tuple(c.describe() for c in plan.contacts),
+        camera_position=tuple(float(x) for x in plan.camera_position),
+        camera_target=tuple(float(x) for x in plan.camera_target),
+    )
+    if not serve:
+        if server is not None:
+            warnings.warn("replay(server=...) without serve=True: the HTML page is written "
+                          "without a meshcat server; the server is not "
+                          "used (pass serve=True for a live viewer)",
+                          DeprecationWarning, stacklevel=2)
+        return info
+    from .meshcat_server import MeshcatServer
+
     owned = server is None
-    with MeshcatServer() if owned else contextlib.nullcontext(server.start()) as server:
-        with server.answering():
-            vis = server.visualizer()
-            draw(vis, plan, shapes)
-            if html is not None:
-                html_path = write_html(html, vis.static_html(), plan.camera_target,
-                                       _overlay(plan, result))
-        info = ReplayInfo(
-            html=html_path,
-            url=server.web_url if serve else None,
-            n_frames=plan.n_frames,
-            fps=plan.fps,
-            speed=plan.speed,
-            duration=plan.duration,
-            tool_frame=plan.tool_frame,
-            contacts=tuple(c.describe() for c in plan.contacts),
-            camera_position=tuple(float(x) for x in plan.camera_position),
-            camera_target=tuple(float(x) for x in plan.camera_target),
-            server_pid=server.pid,
-        )
-        if serve:
-            print(f"meshcat replay at {server.web_url} (Ctrl-C or SIGTERM to stop)",
-                  flush=True)
-            server.wait_for_interrupt()
+    with MeshcatServer() if owned else contextlib.nullcontext(server.start()) as live:
+        with live.answering():
+            commands.send(live.visualizer())
+        info = dataclasses.replace(info, url=live.web_url, server_pid=live.pid)
+        print(f"meshcat replay at {live.web_url} (Ctrl-C or SIGTERM to stop)", flush=True)
+        live.wait_for_interrupt()
     return info

@@ -33,7 +33,7 @@ import meshcat
 import zmq
 from meshcat.visualizer import ViewerWindow
 
-from scara_pin.errors import ScaraPinError
+from .replay_errors import MeshcatServerError
 
 __all__ = ["SERVER_CODE", "MeshcatServer", "MeshcatServerError"]
 
@@ -75,10 +75,6 @@ from meshcat.servers.zmqserver import main
 sys.argv = ["scara-pin-meshcat-server"]
 main()
 """
-
-
-class MeshcatServerError(ScaraPinError, RuntimeError):
-    """The meshcat server could not start, or stopped answering."""
 
 
 class MeshcatServer:

@@ -6,8 +6,10 @@ Boxes, cylinders and spheres of the URDF become meshcat primitives, mesh files (
 red arrows beside the tool (a frame contact's beside its contact point, a small yellow
 sphere that follows the frame), the desired tool path a dashed green line and the actual one a
 solid orange line (WebGL draws every line one pixel wide, so dashes and colours tell them
-apart; :func:`legend` names them for the page's overlay); the motion is one
-``meshcat.animation.Animation`` (:func:`draw`).
+apart; :func:`legend` names them for the page's overlay); the motion is one meshcat
+animation, its keyframes built from the plan's arrays (:func:`scene`: the commands, which
+:mod:`~scara_pin.viz.replay_commands` writes as the static page or :func:`draw` sends to a
+live viewer).
 
 meshcat 0.3.2 (the newest release) notes, each guarded by a test in
 ``tests/test_replay.py``:
@@ -32,8 +34,8 @@ import coal
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
-from meshcat.animation import Animation
 
+from .replay_commands import SceneCommands, transform_tracks, vector_track
 from .replay_errors import ReplayError
 from .replay_plan import ReplayPlan
 
@@ -53,6 +55,7 @@ __all__ = [
     "draw",
     "legend",
     "material",
+    "scene",
     "visual_shape",
     "visual_shapes",
 ]
@@ -305,8 +308,117 @@ def arrow_parts(length: float, head: float) -> tuple[list[float], list[float], l
     return [1.0, 1.0, shaft], [0.0, 0.0, max(length - s * head, 0.0)], [max(s, TINY)] * 3
 
 
+def _arrow_tracks(lengths: np.ndarray, head: float) -> tuple[np.ndarray, ...]:
+    """:func:`arrow_parts` of every frame: shaft scales, head positions, head scales."""
+    parts = [arrow_parts(float(x), head) for x in np.asarray(lengths, dtype=float)]
+    return tuple(np.array([p[i] for p in parts], dtype=float).reshape(-1, 3)
+                 for i in range(3))
+
+
+def scene(plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -> SceneCommands:
+    """The scene and its animation as meshcat commands (:class:`SceneCommands`).
+
+    Parameters
+    ----------
+    plan : ReplayPlan
+        What to draw.
+    shapes : sequence of (geometry, intrinsic)
+        :func:`visual_shapes` of the plan.
+
+    Returns
+    -------
+    SceneCommands
+        Its static page is the replay's HTML (:meth:`SceneCommands.static_html`); the
+        live viewer gets the same commands (:meth:`SceneCommands.send`).
+    """
+    out = SceneCommands()
+    out.set_property(CAMERA_PATH, "position", camera_local(plan.camera_position))
+
+    robot = f"{ROOT}/robot"
+    for v, (geometry, intrinsic) in zip(plan.visuals, shapes, strict=True):
+        node = f"{robot}/{v.name}"
+        out.set_object(f"{node}/shape", geometry, material(v.rgba))
+        out.set_transform(f"{node}/shape", intrinsic)
+        out.set_transform(node, v.poses[0])
+
+    head = plan.arrow_head
+    for c in plan.contacts:
+        node = f"{ROOT}/contacts/{c.name}"
+        plate = f"{node}/surface"
+        out.set_object(plate, mg.Box([*c.surface_size, _PLATE_THICKNESS]),
+                       material(SURFACE_COLOR))
+        # the plate lies beyond the surface (on the side the joint moves into)
+        out.set_transform(plate, c.surface_pose @ _translate(0.0, 0.0, _PLATE_THICKNESS / 2.0))
+        arrow = f"{node}/force"
+        out.set_object(f"{arrow}/shaft/body", mg.Cylinder(1.0, plan.arrow_radius),
+                       material(ARROW_COLOR))
+        out.set_transform(f"{arrow}/shaft/body", _translate(0.0, 0.0, 0.5) @ _rot_x90())
+        out.set_object(
+            f"{arrow}/head/cone",
+            mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.0 * plan.arrow_radius),
+            material(ARROW_COLOR),
+        )
+        out.set_transform(f"{arrow}/head/cone",
+                          _translate(0.0, 0.0, head / 2.0) @ _rot_x90())
+        out.set_transform(arrow, c.arrow_poses[0])
+        shaft, head_pos, head_scale = arrow_parts(float(c.arrow_lengths[0]), head)
+        out.set_property(f"{arrow}/shaft", "scale", shaft)
+        out.set_property(f"{arrow}/head", "position", head_pos)
+        out.set_property(f"{arrow}/head", "scale", head_scale)
+        if c.point_positions is not None:  # a frame contact: its contact point
+            # drawn over the robot (no depth test; transparent objects come after opaque
+            # ones): the point sits inside the tool's visual
+            out.set_object(f"{node}/point", mg.Sphere(c.point_radius), _over(POINT_COLOR))
+            out.set_transform(f"{node}/point", _translate(*c.point_positions[0]))
+
+    # The paths run inside the translucent contact plate (the tool presses into the spring
+    # surface), which would veil them.  three.js (r132 in meshcat 0.3.2) draws transparent
+    # objects after opaque ones, far to near by their origin: the lines are transparent
+    # (at full opacity), drawn without depth test, and their origin is put halfway to the
+    # camera (their points relative to it), so that they are drawn over the plate.
+    anchor = (np.asarray(plan.camera_target) + np.asarray(plan.camera_position)) / 2.0
+    lines = [("actual", mg.Line, plan.actual_path, ACTUAL_COLOR)]
+    if plan.desired_path is not None:
+        segments = dashes(plan.desired_path, 1.5 * plan.arrow_radius)
+        lines.append(("desired", mg.LineSegments, segments, DESIRED_COLOR))
+    for name, kind, points, color in lines:
+        path = f"{ROOT}/tool_path/{name}"
+        out.set_object(path, kind(
+            mg.PointsGeometry((points - anchor).T.astype(np.float32)),
+            mg.LineBasicMaterial(color=color, transparent=True, opacity=1.0,
+                                 depthTest=False),
+        ))
+        out.set_transform(path, _translate(*anchor))
+
+    if plan.n_frames < 2:
+        return out
+    # the keyframes straight from the plan's arrays: frame k at time k, in the order
+    # meshcat's Animation would list the clips (nodes in the order first animated)
+    fps = plan.fps
+
+    def clip(tracks: list[dict[str, Any]]) -> dict[str, Any]:
+        return {"fps": fps, "name": "default", "tracks": tracks}
+
+    clips: list[tuple[str, dict[str, Any]]] = [
+        (f"{robot}/{v.name}", clip(transform_tracks(v.poses))) for v in plan.visuals
+    ]
+    for c in plan.contacts:
+        node = f"{ROOT}/contacts/{c.name}"
+        shaft, head_pos, head_scale = _arrow_tracks(c.arrow_lengths, head)
+        clips.append((f"{node}/force", clip(transform_tracks(c.arrow_poses))))
+        clips.append((f"{node}/force/shaft", clip([vector_track("scale", shaft)])))
+        clips.append((f"{node}/force/head", clip([vector_track("position", head_pos),
+                                                  vector_track("scale", head_scale)])))
+        if c.point_positions is not None:
+            moves = np.tile(np.eye(4), (plan.n_frames, 1, 1))
+            moves[:, :3, 3] = c.point_positions
+            clips.append((f"{node}/point", clip(transform_tracks(moves))))
+    out.set_animation(clips, play=True, repetitions=1)
+    return out
+
+
 def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -> None:
-    """Send the scene and its animation to a ``meshcat.Visualizer``.
+    """Send the scene and its animation (:func:`scene`) to a ``meshcat.Visualizer``.
 
     Parameters
     ----------
@@ -317,76 +429,4 @@ def draw(vis: Any, plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -
     shapes : sequence of (geometry, intrinsic)
         :func:`visual_shapes` of the plan.
     """
-    root = vis[ROOT]
-    vis[CAMERA_PATH].set_property("position", camera_local(plan.camera_position))
-
-    for v, (geometry, intrinsic) in zip(plan.visuals, shapes, strict=True):
-        node = root["robot"][v.name]
-        node["shape"].set_object(geometry, material(v.rgba))
-        node["shape"].set_transform(intrinsic)
-        node.set_transform(v.poses[0])
-
-    head = plan.arrow_head
-    for c in plan.contacts:
-        node = root["contacts"][c.name]
-        plate = node["surface"]
-        plate.set_object(mg.Box([*c.surface_size, _PLATE_THICKNESS]), material(SURFACE_COLOR))
-        # the plate lies beyond the surface (on the side the joint moves into)
-        plate.set_transform(c.surface_pose @ _translate(0.0, 0.0, _PLATE_THICKNESS / 2.0))
-        arrow = node["force"]
-        arrow["shaft"]["body"].set_object(mg.Cylinder(1.0, plan.arrow_radius),
-                                          material(ARROW_COLOR))
-        arrow["shaft"]["body"].set_transform(_translate(0.0, 0.0, 0.5) @ _rot_x90())
-        arrow["head"]["cone"].set_object(
-            mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.0 * plan.arrow_radius),
-            material(ARROW_COLOR),
-        )
-        arrow["head"]["cone"].set_transform(_translate(0.0, 0.0, head / 2.0) @ _rot_x90())
-        arrow.set_transform(c.arrow_poses[0])
-        shaft, head_pos, head_scale = arrow_parts(float(c.arrow_lengths[0]), head)
-        arrow["shaft"].set_property("scale", shaft)
-        arrow["head"].set_property("position", head_pos)
-        arrow["head"].set_property("scale", head_scale)
-        if c.point_positions is not None:  # a frame contact: its contact point
-            # drawn over the robot (no depth test; transparent objects come after opaque
-            # ones): the point sits inside the tool's visual
-            node["point"].set_object(mg.Sphere(c.point_radius), _over(POINT_COLOR))
-            node["point"].set_transform(_translate(*c.point_positions[0]))
-
-    # The paths run inside the translucent contact plate (the tool presses into the spring
-    # surface), which would veil them.  three.js (r132 in meshcat 0.3.2) draws transparent
-    # objects after opaque ones, far to near by their origin: the lines are transparent
-    # (at full opacity), drawn without depth test, and their origin is put halfway to the
-    # camera (their points relative to it), so that they are drawn over the plate.
-    paths = root["tool_path"]
-    anchor = (np.asarray(plan.camera_target) + np.asarray(plan.camera_position)) / 2.0
-    lines = [("actual", mg.Line, plan.actual_path, ACTUAL_COLOR)]
-    if plan.desired_path is not None:
-        segments = dashes(plan.desired_path, 1.5 * plan.arrow_radius)
-        lines.append(("desired", mg.LineSegments, segments, DESIRED_COLOR))
-    for name, kind, points, color in lines:
-        paths[name].set_object(kind(
-            mg.PointsGeometry((points - anchor).T.astype(np.float32)),
-            mg.LineBasicMaterial(color=color, transparent=True, opacity=1.0,
-                                 depthTest=False),
-        ))
-        paths[name].set_transform(_translate(*anchor))
-
-    if plan.n_frames < 2:
-        return
-    anim = Animation(default_framerate=plan.fps)
-    for k in range(plan.n_frames):
-        with anim.at_frame(root, k) as frame:
-            for v in plan.visuals:
-                frame["robot"][v.name].set_transform(v.poses[k])
-            for c in plan.contacts:
-                arrow = frame["contacts"][c.name]["force"]
-                arrow.set_transform(c.arrow_poses[k])
-                shaft, head_pos, head_scale = arrow_parts(float(c.arrow_lengths[k]), head)
-                arrow["shaft"].set_property("scale", "vector3", shaft)
-                arrow["head"].set_property("position", "vector3", head_pos)
-                arrow["head"].set_property("scale", "vector3", head_scale)
-                if c.point_positions is not None:
-                    frame["contacts"][c.name]["point"].set_transform(
-                        _translate(*c.point_positions[k]))
-    vis.set_animation(anim, play=True, repetitions=1)
+    scene(plan, shapes).send(vis)

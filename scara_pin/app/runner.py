@@ -500,14 +500,8 @@ def run_scenario(
     except OSError as exc:
         raise ScaraPinError(f"cannot write the result folder in '{folder.parent}': "
                             f"{exc.strerror or exc}") from None
-    # the replay's meshcat server starts while the run does (it takes a few tenths of a
-    # second to listen), and so do the two processes that will draw the figures
-    if replay:
-        from scara_pin.viz.meshcat_server import MeshcatServer
-
-        server = MeshcatServer().launch()
-    else:
-        server = None
+    # the two processes that will draw the figures start while the run does (the replay
+    # needs no server: its page is written from its commands)
     drawers = start_drawers(figures)
     try:
         os.chmod(tmp, default_mode(directory=True))
@@ -543,8 +537,7 @@ def run_scenario(
             from scara_pin.viz import replay as make_replay
 
             try:
-                make_replay(result, built.plant_model, html=tmp / "replay.html",
-                            server=server)
+                make_replay(result, built.plant_model, html=tmp / "replay.html")
             except Exception as exc:
                 failed["replay.html"] = _one_line(exc)
         if figures:
@@ -563,15 +556,11 @@ def run_scenario(
                           json.dumps(summary, indent=2, default=json_default) + "\n")
         folder = _reserve_folder(folder)
         os.rename(tmp, folder)  # onto the empty folder just reserved: atomic
-        if server is not None:
-            server.close()
         if drawers is not None:
             drawers.close()
     except BaseException as exc:
         with contextlib.suppress(OSError):
             shutil.rmtree(tmp)
-        if server is not None:
-            server.close()
         if drawers is not None:
             drawers.close(stop=True)
         if isinstance(exc, OSError):
