@@ -19,6 +19,7 @@ from scara_pin.model import RobotModel
 from scara_pin.results import RunMetadata, SimResult
 from scara_pin.viz import replay
 from scara_pin.viz import replay_commands as rc
+from scara_pin.viz import replay_shapes as rs
 from scara_pin.viz.meshcat_server import MeshcatServer
 from scara_pin.viz.replay_plan import plan_replay
 from scara_pin.viz.replay_scene import (
@@ -30,13 +31,11 @@ from scara_pin.viz.replay_scene import (
     POINT_COLOR,
     ROOT,
     SURFACE_COLOR,
-    _over,
     _rot_x90,
     _translate,
     arrow_parts,
     camera_local,
     dashes,
-    material,
     scene,
     visual_shapes,
 )
@@ -63,6 +62,14 @@ def scara() -> RobotModel:
     return RobotModel.scara()
 
 
+@pytest.fixture(scope="module")
+def ur5_stl() -> Any:
+    from pathlib import Path
+
+    share = Path(RobotModel.from_example_robot_data("ur5").package_dirs[0])
+    return share / "example-robot-data/robots/ur_description/meshes/ur5/collision/base.stl"
+
+
 def _result(model: RobotModel, point: bool) -> SimResult:
     t = np.arange(0.0, 1.0 + 1e-9, 0.002)
     s = t / t[-1]
@@ -86,9 +93,40 @@ def _plan(model: RobotModel, point: bool = False):
     return plan
 
 
+def _meshcat_geometry(g: rs.Geometry) -> Any:
+    """meshcat's own geometry for one of ours (as the replay made them before)."""
+    if isinstance(g, rs.Box):
+        return mg.Box(list(g.lengths))
+    if isinstance(g, rs.Sphere):
+        return mg.Sphere(g.radius)
+    if isinstance(g, rs.Cylinder):
+        return mg.Cylinder(g.height, radiusTop=g.radius_top, radiusBottom=g.radius_bottom)
+    if isinstance(g, rs.MeshFile):
+        if isinstance(g.contents, bytes):
+            return mg.MeshGeometry(umsgpack.Ext(0x12, g.contents), g.format)
+        return mg.MeshGeometry(g.contents, g.format)
+    if isinstance(g, rs.TriangleMesh):
+        return mg.TriangularMeshGeometry(g.vertices, g.faces)
+    raise AssertionError(type(g))
+
+
+def material(rgba: Any) -> Any:
+    r, g, b = (round(255 * float(c)) for c in rgba[:3])
+    alpha = float(rgba[3]) if len(rgba) > 3 else 1.0
+    return mg.MeshPhongMaterial(color=(r << 16) | (g << 8) | b, opacity=alpha,
+                                transparent=alpha < 1.0)
+
+
+def _over(rgba: Any) -> Any:
+    r, g, b = (round(255 * float(c)) for c in rgba[:3])
+    return mg.MeshPhongMaterial(color=(r << 16) | (g << 8) | b, opacity=1.0,
+                                transparent=True, depthTest=False)
+
+
 def _draw_with_meshcat(vis: Any, plan: Any, shapes: Any) -> None:
     """The replay as drawn into meshcat's server before the server-free page: meshcat's
     own objects, one call per command, the animation one ``set_transform`` per frame."""
+    shapes = [(_meshcat_geometry(g), intrinsic) for g, intrinsic in shapes]
     root = vis[ROOT]
     vis[CAMERA_PATH].set_property("position", camera_local(plan.camera_position))
     for v, (geometry, intrinsic) in zip(plan.visuals, shapes, strict=True):
@@ -186,13 +224,70 @@ def test_live_viewer_gets_the_same_commands(scara):
     assert _packed(exported) == commands.packed()
 
 
+def _umsgpack_ready(x: Any) -> Any:
+    """A command whose msgpack extension types are umsgpack's, for umsgpack.packb."""
+    if isinstance(x, dict):
+        return {k: _umsgpack_ready(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_umsgpack_ready(v) for v in x]
+    if isinstance(x, rc.msgpack.ExtType):
+        return umsgpack.Ext(x.code, x.data)
+    return x
+
+
 def test_packing_is_umsgpacks(scara):
     """msgpack (C) packs every command to the bytes meshcat's umsgpack client sends."""
     plan = _plan(scara, point=True)
     commands = scene(plan, visual_shapes(plan))
     assert len(commands.commands) > 10
     for cmd in commands.commands:
-        assert rc.pack(cmd) == umsgpack.packb(cmd), cmd["type"]
+        assert rc.pack(cmd) == umsgpack.packb(_umsgpack_ready(cmd)), cmd["type"]
+
+
+def _same_but_uuids(ours: Any, theirs: Any) -> None:
+    """Packed equal once each uuid is numbered in order of appearance."""
+    a, b = rc.pack(_umsgpack_ready(ours)), umsgpack.packb(theirs)
+    assert _numbered_uuids([a]) == _numbered_uuids([b])
+
+
+def test_shapes_lower_as_meshcats(tmp_path, ur5_stl):
+    """Every kind of geometry and material the replay draws, against meshcat's own."""
+    rng = np.random.default_rng(1)
+    vertices, faces = rng.random((7, 3)), rng.integers(0, 7, (4, 3))
+    stl = ur5_stl.read_bytes()
+    pairs = [
+        (rs.Box([0.1, 0.2, 0.3]), mg.Box([0.1, 0.2, 0.3])),
+        (rs.Sphere(0.25), mg.Sphere(0.25)),
+        (rs.Cylinder(0.4, 0.1, 0.1), mg.Cylinder(0.4, 0.1)),
+        (rs.Cylinder(0.4, 0.0, 0.2), mg.Cylinder(0.4, radiusTop=0.0, radiusBottom=0.2)),
+        (rs.MeshFile("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj"),
+         mg.MeshGeometry("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj")),
+        (rs.MeshFile(stl, "stl"), mg.StlMeshGeometry.from_file(str(ur5_stl))),
+        (rs.TriangleMesh(vertices, faces), mg.TriangularMeshGeometry(vertices, faces)),
+        (rs.Points(vertices.T), mg.PointsGeometry(vertices.T)),
+    ]
+    for ours, theirs in pairs:
+        _same_but_uuids(ours.lower({}), theirs.lower({}))
+    materials = [
+        (rs.Material("MeshPhongMaterial", 0x336699, opacity=0.5, transparent=True),
+         mg.MeshPhongMaterial(color=0x336699, opacity=0.5, transparent=True)),
+        (rs.Material("MeshPhongMaterial", 0x336699), mg.MeshPhongMaterial(color=0x336699)),
+        (rs.Material("LineBasicMaterial", 0x22CC44, transparent=True,
+                     extra={"depthTest": False}),
+         mg.LineBasicMaterial(color=0x22CC44, transparent=True, depthTest=False)),
+    ]
+    for ours, theirs in materials:
+        _same_but_uuids(ours.lower({}), theirs.lower({}))
+    g, m = rs.Points(vertices.T), rs.Material("LineBasicMaterial", 0xFF8800)
+    _same_but_uuids(rs.SceneObject(g, m, "Line").lower(),
+                    mg.Line(mg.PointsGeometry(vertices.T),
+                            mg.LineBasicMaterial(color=0xFF8800)).lower())
+    _same_but_uuids(rs.SceneObject(rs.Sphere(1.0), m).lower(),
+                    mg.Mesh(mg.Sphere(1.0), mg.LineBasicMaterial(color=0xFF8800)).lower())
+    with pytest.raises(ValueError, match="array of float16"):
+        rs.packed_array(np.zeros(3, np.float16))
+    with pytest.raises(ValueError, match="3-dimensional"):
+        rs.packed_array(np.zeros((2, 2, 2)))
 
 
 def test_quaternions_are_meshcats():
@@ -212,7 +307,7 @@ def test_scene_tree_keeps_what_meshcats_server_keeps():
     s = rc.SceneCommands()
     s.set_transform("/meshcat/a/b", np.eye(4))
     s.set_property("/meshcat/a", "visible", True)
-    s.set_object("/meshcat/a", mg.Box([1.0, 1.0, 1.0]), mg.MeshPhongMaterial())
+    s.set_object("/meshcat/a", rs.Box([1.0, 1.0, 1.0]), rs.Material())
     s.set_property("/meshcat/a", "scale", [1.0, 2.0, 3.0])
     s.set_transform("/meshcat/a/b", 2.0 * np.eye(4))
     s.set_transform("/Cameras/c", np.eye(4))
@@ -227,10 +322,10 @@ def test_scene_tree_keeps_what_meshcats_server_keeps():
 def test_errors_name_the_bad_item(monkeypatch):
     s = rc.SceneCommands()
     with pytest.raises(ValueError, match=r"set_object\('/meshcat/x'\): a geometry needs"):
-        s.set_object("/meshcat/x", mg.Box([1.0, 1.0, 1.0]))
+        s.set_object("/meshcat/x", rs.Box([1.0, 1.0, 1.0]))
     with pytest.raises(ValueError, match=r"'/meshcat/y'\): an object and a material"):
-        s.set_object("/meshcat/y", mg.Mesh(mg.Sphere(1.0), mg.MeshPhongMaterial()),
-                     mg.MeshPhongMaterial())
+        s.set_object("/meshcat/y", rs.SceneObject(rs.Sphere(1.0), rs.Material()),
+                     rs.Material())
     with pytest.raises(TypeError, match="cannot pack object into a meshcat command"):
         rc.pack({"value": object()})
     monkeypatch.setattr(rc.importlib.util, "find_spec", lambda name: None)
@@ -253,3 +348,28 @@ def test_html_replay_starts_no_server(monkeypatch, scara, tmp_path):
         warnings.simplefilter("error")
         with pytest.raises(DeprecationWarning, match="without serve=True"):
             replay(result, scara, html=tmp_path / "s.html", server=MeshcatServer())
+
+
+def test_html_replay_imports_no_meshcat(tmp_path):
+    """The page is written without importing meshcat (its client, IPython, PIL, ZeroMQ)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from scara_pin.model import RobotModel\n"
+        "from scara_pin.results import SimResult\n"
+        "from scara_pin.viz import replay\n"
+        "m = RobotModel.scara()\n"
+        "t = np.linspace(0.0, 1.0, 101); q = np.outer(t, [0.5, 0.5, 0.5, 0.1])\n"
+        "z = np.zeros_like(q)\n"
+        "r = SimResult(t=t, q=q, v=z, tau=z, contact_force=np.zeros((101, 0)), friction=z,\n"
+        "              disturbance=z, joint_names=m.joint_names)\n"
+        f"replay(r, m, html={str(tmp_path / 'r.html')!r})\n"
+        "print(sorted(n for n in sys.modules if n.split('.')[0] in "
+        "('meshcat', 'zmq', 'IPython', 'umsgpack')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert out.stdout.strip() == "[]"
+    assert (tmp_path / "r.html").stat().st_size > 500_000

@@ -8,9 +8,12 @@ module per kind (:mod:`~scara_pin.viz.joint_figures`, :mod:`~scara_pin.viz.force
 :mod:`~scara_pin.viz.replay_assets` (the robot's visuals),
 :mod:`~scara_pin.viz.replay_contacts` (the contacts' surfaces, points and arrows),
 :mod:`~scara_pin.viz.replay_plan` (what to show, frame by frame),
-:mod:`~scara_pin.viz.replay_scene` (drawing into meshcat),
-:mod:`~scara_pin.viz.replay_html` (the self-contained page) and
-:mod:`~scara_pin.viz.meshcat_server` (the server process on 127.0.0.1).
+:mod:`~scara_pin.viz.replay_scene` (the scene as meshcat commands),
+:mod:`~scara_pin.viz.replay_shapes` (its geometries and materials in meshcat's format),
+:mod:`~scara_pin.viz.replay_commands` (the commands packed, and meshcat's static page
+written from them without a server), :mod:`~scara_pin.viz.replay_html` (the page's
+overlay, marker and orbit target) and :mod:`~scara_pin.viz.meshcat_server` (the server
+process on 127.0.0.1, for the live viewer only).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ if __name__ != "scara_pin.viz":  # the folder is installed as scara_pin/viz
 
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # imported on first use (see __getattr__): matplotlib, meshcat
+if TYPE_CHECKING:  # imported on first use (see __getattr__): matplotlib
     from .captions import metric_title, run_caption
     from .figures import (
         PathData,

@@ -28,6 +28,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from .replay_shapes import Geometry, Material, SceneObject
+
 __all__ = [
     "SceneCommands",
     "pack",
@@ -40,7 +42,8 @@ __all__ = [
 
 
 def _ext(obj: Any) -> Any:
-    """msgpack's ``default``: a meshcat (umsgpack) ``Ext`` as a msgpack ``ExtType``."""
+    """msgpack's ``default``: numpy scalars as numbers, and an ``Ext`` of meshcat's own
+    geometries (umsgpack's: ``type``, ``data``) as a msgpack ``ExtType``."""
     code, data = getattr(obj, "type", None), getattr(obj, "data", None)  # umsgpack.Ext
     if isinstance(code, int) and isinstance(data, bytes | bytearray):
         return msgpack.ExtType(code, bytes(data))
@@ -185,18 +188,6 @@ class _Node:
         self.animation: bytes | None = None
 
 
-class _Lowered:
-    """A command already lowered, for ``meshcat.Visualizer.window.send``."""
-
-    __slots__ = ("data",)
-
-    def __init__(self, data: dict[str, Any]) -> None:
-        self.data = data
-
-    def lower(self) -> dict[str, Any]:
-        return self.data
-
-
 def viewer_script() -> Path:
     """meshcat's viewer (``viewer/dist/main.min.js`` of the installed package).
 
@@ -250,12 +241,18 @@ class SceneCommands:
 
     Paths are absolute meshcat paths (``"/meshcat/replay/robot/..."``).  Every command is
     lowered to its map when it is recorded (:attr:`commands`, in order) and packed
-    (:func:`pack`) into the scene tree the static page is made of.
+    (:func:`pack`; :attr:`sent`: type, path and bytes) into the scene tree the static page
+    is made of.
     """
 
     def __init__(self) -> None:
         self._root = _Node()
         self.commands: list[dict[str, Any]] = []
+        self.sent: list[tuple[str, str, bytes]] = []
+
+    def _record(self, cmd: dict[str, Any]) -> None:
+        self.commands.append(cmd)
+        self.sent.append((cmd["type"], cmd["path"], pack(cmd)))
 
     def _node(self, path: str) -> _Node:
         node = self._root
@@ -266,16 +263,18 @@ class SceneCommands:
             node = child
         return node
 
-    def set_object(self, path: str, obj: Any, material: Any = None) -> None:
-        """Set the object at ``path``: a meshcat ``Object``, or a geometry and material.
+    def set_object(self, path: str, obj: SceneObject | Geometry,
+                   material: Material | None = None) -> None:
+        """Set the object at ``path``: an object, or a geometry drawn as a ``Mesh``.
 
         Parameters
         ----------
         path : str
-        obj : meshcat.geometry.Object or meshcat.geometry.Geometry
-            An object (``Mesh``, ``Line``, ``LineSegments``...), or a geometry drawn as a
-            ``Mesh`` of ``material``.
-        material : meshcat.geometry.Material, optional
+        obj : SceneObject or Geometry
+            An object (:class:`~scara_pin.viz.replay_shapes.SceneObject`: a ``Mesh``,
+            ``Line`` or ``LineSegments``), or a geometry drawn as a ``Mesh`` of
+            ``material``.
+        material : Material, optional
             With a geometry: its material (required).
 
         Raises
@@ -283,21 +282,18 @@ class SceneCommands:
         ValueError
             A geometry without a material, or an object with one.
         """
-        import meshcat.geometry as mg
-
-        if isinstance(obj, mg.Object):
+        if isinstance(obj, SceneObject):
             if material is not None:
                 raise ValueError(f"set_object('{path}'): an object and a material; give "
                                  "an object, or a geometry and its material")
         elif material is None:
             raise ValueError(f"set_object('{path}'): a geometry needs a material")
         else:
-            obj = mg.Mesh(obj, material)
+            obj = SceneObject(obj, material)
         node = self._node(path)
-        entries = path_of(path)
-        cmd = {"type": "set_object", "object": obj.lower(), "path": _lowered_path(entries)}
-        self.commands.append(cmd)
-        node.object = pack(cmd)
+        cmd = {"type": "set_object", "object": obj.lower(), "path": _lowered_path(path_of(path))}
+        self._record(cmd)
+        node.object = self.sent[-1][2]
         node.properties = []
 
     def set_transform(self, path: str, matrix: np.ndarray) -> None:
@@ -312,8 +308,8 @@ class SceneCommands:
         m = np.asarray(matrix, dtype=np.float64)
         cmd = {"type": "set_transform", "path": _lowered_path(path_of(path)),
                "matrix": m.T.ravel().tolist()}
-        self.commands.append(cmd)
-        node.transform = pack(cmd)
+        self._record(cmd)
+        node.transform = self.sent[-1][2]
 
     def set_property(self, path: str, key: str, value: Any) -> None:
         """Set a property (e.g. ``"position"``, ``"scale"``) of the node at ``path``.
@@ -328,8 +324,8 @@ class SceneCommands:
         node = self._node(path)
         cmd = {"type": "set_property", "path": _lowered_path(path_of(path)),
                "property": key.lower(), "value": value}
-        self.commands.append(cmd)
-        node.properties.append(pack(cmd))
+        self._record(cmd)
+        node.properties.append(self.sent[-1][2])
 
     def set_animation(self, clips: Sequence[tuple[str, dict[str, Any]]], *,
                       play: bool = True, repetitions: int = 1) -> None:
@@ -352,8 +348,8 @@ class SceneCommands:
             "options": {"play": bool(play), "repetitions": int(repetitions)},
             "path": "",
         }
-        self.commands.append(cmd)
-        self._root.animation = pack(cmd)
+        self._record(cmd)
+        self._root.animation = self.sent[-1][2]
 
     def packed(self) -> list[bytes]:
         """The scene as meshcat's server exports it: packed commands, tree order.
@@ -394,9 +390,14 @@ class SceneCommands:
     def send(self, vis: Any) -> None:
         """Send every recorded command, in order, to a connected ``meshcat.Visualizer``.
 
+        Each goes as meshcat's client sends it over ZeroMQ: its type, its path and its
+        msgpack bytes, and waits for the server's answer.
+
         Parameters
         ----------
         vis : meshcat.Visualizer
         """
-        for cmd in self.commands:
-            vis.window.send(_Lowered(cmd))
+        socket = vis.window.zmq_socket
+        for kind, path, data in self.sent:
+            socket.send_multipart([kind.encode("utf-8"), path.encode("utf-8"), data])
+            socket.recv()

@@ -17,8 +17,9 @@ meshcat 0.3.2 (the newest release) notes, each guarded by a test in
 * the camera *target* cannot be set (it stays at the world origin) and image capture
   needs a connected browser; the camera is placed through the scene-tree property
   ``/Cameras/default/rotated/<object>`` ``position`` (three.js y-up axes);
-* ``ObjMeshGeometry(...)``/``DaeMeshGeometry(...)`` constructors are broken;
-  ``meshcat.geometry.MeshGeometry(contents, format)`` is used instead;
+* the geometries and materials are :mod:`~scara_pin.viz.replay_shapes`' (meshcat's
+  format, without importing meshcat; its ``ObjMeshGeometry(...)`` and
+  ``DaeMeshGeometry(...)`` constructors are broken anyway);
 * the animation track of a transform holds position and quaternion only (no scale):
   mesh scales and the cylinders' axis change sit on a static child node.
 """
@@ -31,13 +32,23 @@ from pathlib import Path
 from typing import Any
 
 import coal
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
 from .replay_commands import SceneCommands, transform_tracks, vector_track
 from .replay_errors import ReplayError
 from .replay_plan import ReplayPlan
+from .replay_shapes import (
+    Box,
+    Cylinder,
+    Geometry,
+    Material,
+    MeshFile,
+    Points,
+    SceneObject,
+    Sphere,
+    TriangleMesh,
+)
 
 __all__ = [
     "ACTUAL_COLOR",
@@ -176,8 +187,8 @@ def _translate(x: float, y: float, z: float) -> np.ndarray:
     return T
 
 
-def visual_shape(obj: pin.GeometryObject) -> tuple[Any, np.ndarray]:
-    """meshcat geometry and static intrinsic transform of one Pinocchio visual.
+def visual_shape(obj: pin.GeometryObject) -> tuple[Geometry, np.ndarray]:
+    """Geometry (meshcat's format) and static intrinsic transform of one Pinocchio visual.
 
     Parameters
     ----------
@@ -186,7 +197,7 @@ def visual_shape(obj: pin.GeometryObject) -> tuple[Any, np.ndarray]:
 
     Returns
     -------
-    geometry : meshcat.geometry.Geometry
+    geometry : scara_pin.viz.replay_shapes.Geometry
     intrinsic : numpy.ndarray, shape (4, 4)
         Transform of the shape in the visual's frame: the mesh scale, and for cylinders
         and cones the turn of three.js's y axis onto the URDF's z axis.
@@ -199,22 +210,23 @@ def visual_shape(obj: pin.GeometryObject) -> tuple[Any, np.ndarray]:
     geom = obj.geometry
     scale = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
     if isinstance(geom, coal.Box):
-        return mg.Box((2.0 * np.asarray(geom.halfSide)).tolist()), scale
+        return Box((2.0 * np.asarray(geom.halfSide)).tolist()), scale
     if isinstance(geom, coal.Sphere):
-        return mg.Sphere(float(geom.radius)), scale
+        return Sphere(float(geom.radius)), scale
     if isinstance(geom, coal.Cylinder | coal.Capsule):
-        return mg.Cylinder(2.0 * float(geom.halfLength), float(geom.radius)), scale @ _rot_x90()
+        r = float(geom.radius)
+        return Cylinder(2.0 * float(geom.halfLength), r, r), scale @ _rot_x90()
     if isinstance(geom, coal.Cone):
-        cone = mg.Cylinder(2.0 * float(geom.halfLength), radiusTop=0.0,
-                           radiusBottom=float(geom.radius))
+        cone = Cylinder(2.0 * float(geom.halfLength), radius_top=0.0,
+                        radius_bottom=float(geom.radius))
         return cone, scale @ _rot_x90()
     mesh_path = str(obj.meshPath)
     suffix = Path(mesh_path).suffix.lower()
     if suffix in (".dae", ".obj") and Path(mesh_path).is_file():
         text = Path(mesh_path).read_text(encoding="utf-8", errors="replace")
-        return mg.MeshGeometry(text, suffix[1:]), scale
+        return MeshFile(text, suffix[1:]), scale
     if suffix == ".stl" and Path(mesh_path).is_file():
-        return mg.StlMeshGeometry.from_file(mesh_path), scale
+        return MeshFile(Path(mesh_path).read_bytes(), "stl"), scale
     if isinstance(geom, coal.BVHModelBase) and geom.num_tris > 0:
         vertices = np.asarray(geom.vertices(), dtype=np.float32)
         faces = np.array(
@@ -222,14 +234,14 @@ def visual_shape(obj: pin.GeometryObject) -> tuple[Any, np.ndarray]:
             dtype=np.uint32,
         )
         # Pinocchio has already applied meshScale to the vertices it loaded
-        return mg.TriangularMeshGeometry(vertices, faces), np.eye(4)
+        return TriangleMesh(vertices, faces), np.eye(4)
     raise ReplayError(
         f"visual '{obj.name}': geometry {type(geom).__name__} ({mesh_path!r}) cannot be "
         "drawn; expected a box, cylinder, sphere or a .dae/.obj/.stl mesh"
     )
 
 
-def visual_shapes(plan: ReplayPlan) -> list[tuple[Any, np.ndarray]]:
+def visual_shapes(plan: ReplayPlan) -> list[tuple[Geometry, np.ndarray]]:
     """:func:`visual_shape` of every visual of the plan (before any server is started).
 
     Parameters
@@ -238,13 +250,13 @@ def visual_shapes(plan: ReplayPlan) -> list[tuple[Any, np.ndarray]]:
 
     Returns
     -------
-    list of (meshcat.geometry.Geometry, numpy.ndarray)
+    list of (scara_pin.viz.replay_shapes.Geometry, numpy.ndarray)
         In the order of ``plan.visuals``.
     """
     return [visual_shape(v.geometry) for v in plan.visuals]
 
 
-def material(rgba: Sequence[float]) -> Any:
+def material(rgba: Sequence[float]) -> Material:
     """A Phong material of the colour ``rgba`` (translucent when alpha < 1).
 
     Parameters
@@ -254,19 +266,20 @@ def material(rgba: Sequence[float]) -> Any:
 
     Returns
     -------
-    meshcat.geometry.MeshPhongMaterial
+    scara_pin.viz.replay_shapes.Material
+        A ``"MeshPhongMaterial"``.
     """
     r, g, b = (round(255 * float(c)) for c in rgba[:3])
     alpha = float(rgba[3]) if len(rgba) > 3 else 1.0
-    return mg.MeshPhongMaterial(color=(r << 16) | (g << 8) | b, opacity=alpha,
-                                transparent=alpha < 1.0)
+    return Material("MeshPhongMaterial", (r << 16) | (g << 8) | b, opacity=alpha,
+                    transparent=alpha < 1.0)
 
 
-def _over(rgba: Sequence[float]) -> Any:
+def _over(rgba: Sequence[float]) -> Material:
     """An opaque-looking material drawn over everything (``depthTest`` off)."""
     r, g, b = (round(255 * float(c)) for c in rgba[:3])
-    return mg.MeshPhongMaterial(color=(r << 16) | (g << 8) | b, opacity=1.0,
-                                transparent=True, depthTest=False)
+    return Material("MeshPhongMaterial", (r << 16) | (g << 8) | b, opacity=1.0,
+                    transparent=True, extra={"depthTest": False})
 
 
 def camera_local(position_world: Sequence[float]) -> list[float]:
@@ -345,17 +358,18 @@ def scene(plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -> SceneCo
     for c in plan.contacts:
         node = f"{ROOT}/contacts/{c.name}"
         plate = f"{node}/surface"
-        out.set_object(plate, mg.Box([*c.surface_size, _PLATE_THICKNESS]),
+        out.set_object(plate, Box([*c.surface_size, _PLATE_THICKNESS]),
                        material(SURFACE_COLOR))
         # the plate lies beyond the surface (on the side the joint moves into)
         out.set_transform(plate, c.surface_pose @ _translate(0.0, 0.0, _PLATE_THICKNESS / 2.0))
         arrow = f"{node}/force"
-        out.set_object(f"{arrow}/shaft/body", mg.Cylinder(1.0, plan.arrow_radius),
+        out.set_object(f"{arrow}/shaft/body",
+                       Cylinder(1.0, plan.arrow_radius, plan.arrow_radius),
                        material(ARROW_COLOR))
         out.set_transform(f"{arrow}/shaft/body", _translate(0.0, 0.0, 0.5) @ _rot_x90())
         out.set_object(
             f"{arrow}/head/cone",
-            mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.0 * plan.arrow_radius),
+            Cylinder(head, radius_top=0.0, radius_bottom=2.0 * plan.arrow_radius),
             material(ARROW_COLOR),
         )
         out.set_transform(f"{arrow}/head/cone",
@@ -368,7 +382,7 @@ def scene(plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -> SceneCo
         if c.point_positions is not None:  # a frame contact: its contact point
             # drawn over the robot (no depth test; transparent objects come after opaque
             # ones): the point sits inside the tool's visual
-            out.set_object(f"{node}/point", mg.Sphere(c.point_radius), _over(POINT_COLOR))
+            out.set_object(f"{node}/point", Sphere(c.point_radius), _over(POINT_COLOR))
             out.set_transform(f"{node}/point", _translate(*c.point_positions[0]))
 
     # The paths run inside the translucent contact plate (the tool presses into the spring
@@ -377,16 +391,17 @@ def scene(plan: ReplayPlan, shapes: Sequence[tuple[Any, np.ndarray]]) -> SceneCo
     # (at full opacity), drawn without depth test, and their origin is put halfway to the
     # camera (their points relative to it), so that they are drawn over the plate.
     anchor = (np.asarray(plan.camera_target) + np.asarray(plan.camera_position)) / 2.0
-    lines = [("actual", mg.Line, plan.actual_path, ACTUAL_COLOR)]
+    lines = [("actual", "Line", plan.actual_path, ACTUAL_COLOR)]
     if plan.desired_path is not None:
         segments = dashes(plan.desired_path, 1.5 * plan.arrow_radius)
-        lines.append(("desired", mg.LineSegments, segments, DESIRED_COLOR))
+        lines.append(("desired", "LineSegments", segments, DESIRED_COLOR))
     for name, kind, points, color in lines:
         path = f"{ROOT}/tool_path/{name}"
-        out.set_object(path, kind(
-            mg.PointsGeometry((points - anchor).T.astype(np.float32)),
-            mg.LineBasicMaterial(color=color, transparent=True, opacity=1.0,
-                                 depthTest=False),
+        out.set_object(path, SceneObject(
+            Points((points - anchor).T.astype(np.float32)),
+            Material("LineBasicMaterial", color, opacity=1.0, transparent=True,
+                     extra={"depthTest": False}),
+            kind,
         ))
         out.set_transform(path, _translate(*anchor))
 
