@@ -40,7 +40,7 @@ def test_a_figure_failing_in_the_second_process_is_said(short_result, tmp_path,
     real = figures.write_figures
 
     def second_breaks(*args, part=None, **kwargs):
-        if part == (1, 2):
+        if part is not None and part[0] == 1:
             raise ValueError("the second drawer broke")
         return real(*args, part=part, **kwargs)
 
@@ -59,3 +59,24 @@ def test_drawers_of_a_run_that_failed_exit():
     stopped = Drawers()
     stopped.close(stop=True)
     assert not stopped._proc.is_alive()
+
+
+@pytest.mark.parametrize("parts", [1, 2, 5, 7])
+def test_any_number_of_processes_writes_the_files_one_would(short_result, tmp_path, parts):
+    """Each process draws every parts-th figure; the list comes back in one process's order
+    (with more processes than figures, some draw none)."""
+    alone, shared = tmp_path / "alone", tmp_path / "shared"
+    alone.mkdir()
+    shared.mkdir()
+    expected = figures.write_figures(short_result, alone)
+    drawers = Drawers(parts=parts)
+    drawers.draw(short_result, shared, None, None)
+    got = drawers.files()
+    assert [p.name for p in got] == [p.name for p in expected]
+    for a, b in zip(expected, got, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_no_drawing_process_is_refused():
+    with pytest.raises(ValueError, match="parts=0"):
+        Drawers(parts=0)

@@ -1,12 +1,13 @@
-"""Two processes that draw a run's figures side by side, with one import of matplotlib.
+"""Processes that draw a run's figures side by side, with one import of matplotlib.
 
 A run's own process never imports matplotlib: :func:`start_drawers` forks a process as
 the run starts; it imports the plotting code while the run goes on, then waits for the
-finished result.  When it comes, that process forks a second one (which has the plotting
-code and the result already: no import, no copy), each draws every other figure
-(:func:`scara_pin.viz.figures.write_figures`'s ``part``) and writes it, and the file
-lists come back in the order one process would have written them.  Ctrl-C and SIGTERM are
-the run's process's to handle: it stops the drawers (:meth:`Drawers.close`).
+finished result.  When it comes, that process forks the others (:data:`PARTS` in all;
+they have the plotting code and the result already: no import, no copy), each draws every
+``PARTS``-th figure (:func:`scara_pin.viz.figures.write_figures`'s ``part``) and writes
+it, and the file lists come back in the order one process would have written them.
+Ctrl-C and SIGTERM are the run's process's to handle: it stops the drawers
+(:meth:`Drawers.close`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Drawers", "start_drawers"]
+__all__ = ["PARTS", "Drawers", "start_drawers"]
 
 
 def _write(job: tuple, part: tuple[int, int] | None) -> list[Path]:
@@ -46,8 +47,8 @@ def _read_all(fd: int) -> bytes:
         chunks.append(chunk)
 
 
-def _drawer(conn: Any) -> None:
-    """The first drawing process: import, wait for the job, fork the second, draw."""
+def _drawer(conn: Any, parts: int) -> None:
+    """The first drawing process: import, wait for the job, fork the others, draw."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     import scara_pin.viz.figures  # noqa: F401  (matplotlib, while the run goes on)
@@ -56,37 +57,58 @@ def _drawer(conn: Any) -> None:
         job = conn.recv()
     except (EOFError, OSError):  # the run failed or was stopped: nothing to draw
         return
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the second drawing process
+    others = []  # (pid, read end) of the processes drawing parts 1 .. parts - 1
+    for k in range(1, parts):
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # another drawing process
+            os.close(r)
+            for _, other in others:
+                os.close(other)
+            try:
+                data = pickle.dumps(_outcome(job, (k, parts)))
+                with os.fdopen(w, "wb") as out:
+                    out.write(data)
+            finally:
+                os._exit(0)
+        os.close(w)
+        others.append((pid, r))
+    outcomes = [_outcome(job, (0, parts))]
+    for pid, r in others:
+        outcomes.append(pickle.loads(
+            _read_all(r) or pickle.dumps(("error", "a drawing process died"))))
         os.close(r)
-        try:
-            data = pickle.dumps(_outcome(job, (1, 2)))
-            with os.fdopen(w, "wb") as out:
-                out.write(data)
-        finally:
-            os._exit(0)
-    os.close(w)
-    mine = _outcome(job, (0, 2))
-    theirs = pickle.loads(_read_all(r) or pickle.dumps(("error", "a drawing process died")))
-    os.close(r)
-    os.waitpid(pid, 0)
-    for kind, value in (mine, theirs):
+        os.waitpid(pid, 0)
+    for kind, value in outcomes:
         if kind == "error":
             conn.send(("error", value))
             return
-    lists = [mine[1], theirs[1]]
+    lists = [value for _, value in outcomes]  # part k: figures k, k + parts, ...
     conn.send(("ok", [f for i in range(max(map(len, lists)))
                       for f in (lst[i] for lst in lists if i < len(lst))]))
 
 
-class Drawers:
-    """The drawing processes of one run (:func:`start_drawers`)."""
+#: Processes that draw a run's figures: more than the two processors, so that the
+#: scheduler shares them out evenly (five figures in two processes are three in one of
+#: them: the last figure would be drawn while the other processor is idle).
+PARTS = 3
 
-    def __init__(self) -> None:
+
+class Drawers:
+    """The drawing processes of one run (:func:`start_drawers`).
+
+    Parameters
+    ----------
+    parts : int, optional
+        How many processes draw (each every ``parts``-th figure).
+    """
+
+    def __init__(self, parts: int = PARTS) -> None:
+        if parts < 1:
+            raise ValueError(f"parts={parts!r}; expected at least one drawing process")
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_drawer, args=(child,), daemon=True)
+        self._proc = ctx.Process(target=_drawer, args=(child, parts), daemon=True)
         self._proc.start()
         child.close()
 
