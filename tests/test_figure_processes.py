@@ -1,4 +1,4 @@
-"""The two figure-drawing processes of a run (scara_pin.app.figure_processes)."""
+"""The figure-drawing processes of a run (scara_pin.app.figure_processes)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,16 @@ from scara_pin.app.figure_processes import Drawers, start_drawers
 from scara_pin.app.scenario import load_scenario
 from scara_pin.viz import figures
 
-pytestmark = pytest.mark.skipif(start_drawers(True) is None,
+
+def _drawers_possible() -> bool:
+    drawers = start_drawers(True)
+    if drawers is None:
+        return False
+    drawers.close()  # no process left behind by the check itself
+    return True
+
+
+pytestmark = pytest.mark.skipif(not _drawers_possible(),
                                 reason="needs fork and two processors")
 
 
@@ -56,6 +65,9 @@ def test_drawers_of_a_run_that_failed_exit():
     drawers = Drawers()  # waiting for a job that never comes
     drawers.close()
     assert not drawers._proc.is_alive()
+    # it ended by itself when the run's end of the pipe closed, not killed after the
+    # 30 s close() waits for it
+    assert drawers._proc.exitcode == 0
     stopped = Drawers()
     stopped.close(stop=True)
     assert not stopped._proc.is_alive()

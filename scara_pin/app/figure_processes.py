@@ -47,8 +47,12 @@ def _read_all(fd: int) -> bytes:
         chunks.append(chunk)
 
 
-def _drawer(conn: Any, parts: int) -> None:
+def _drawer(conn: Any, parts: int, theirs: Any) -> None:
     """The first drawing process: import, wait for the job, fork the others, draw."""
+    # the run's end of the pipe, inherited by the fork: closed, so that the run closing
+    # its own end is an end of file here (else a drawer waiting for a job that never
+    # comes would wait until it is killed)
+    theirs.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     import scara_pin.viz.figures  # noqa: F401  (matplotlib, while the run goes on)
@@ -88,9 +92,10 @@ def _drawer(conn: Any, parts: int) -> None:
                       for f in (lst[i] for lst in lists if i < len(lst))]))
 
 
-#: Processes that draw a run's figures: more than the two processors, so that the
-#: scheduler shares them out evenly (five figures in two processes are three in one of
-#: them: the last figure would be drawn while the other processor is idle).
+#: Processes that draw a run's figures on two processors (:func:`start_drawers`: one more
+#: than the processors): more processes than processors, so that the scheduler shares them
+#: out evenly (five figures in two processes are three in one of them: its last figure
+#: would be drawn while the other processor is idle).
 PARTS = 3
 
 
@@ -108,7 +113,8 @@ class Drawers:
             raise ValueError(f"parts={parts!r}; expected at least one drawing process")
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_drawer, args=(child, parts), daemon=True)
+        self._proc = ctx.Process(target=_drawer, args=(child, parts, self._conn),
+                                 daemon=True)
         self._proc.start()
         child.close()
 
@@ -170,8 +176,9 @@ class Drawers:
 def start_drawers(figures: bool) -> Drawers | None:
     """The drawing processes, started now, or None (draw in this process).
 
-    None without figures, on one core, where processes cannot be forked, or when this
-    process runs other threads (forking it could copy a lock one of them holds).
+    One more drawing process than this process may use processors (:data:`PARTS` on
+    two); None without figures, on one core, where processes cannot be forked, or when
+    this process runs other threads (forking it could copy a lock one of them holds).
 
     Parameters
     ----------
@@ -187,4 +194,4 @@ def start_drawers(figures: bool) -> Drawers | None:
     if (not figures or cores < 2 or "fork" not in mp.get_all_start_methods()
             or threading.active_count() > 1):
         return None
-    return Drawers()
+    return Drawers(parts=cores + 1)
