@@ -20,6 +20,12 @@ first run, compiling now
     compilation in the run, as before background compilation.
 ``--version``, ``paper --help``
     The command line alone.
+what a later run does after its simulation
+    The CPU seconds, in one fresh process, of the figures (``write_figures``: the five
+    PNG files; matplotlib's import apart) and of the replay (``replay(html=...)``: the
+    page, written without a meshcat server; its imports apart) of the later run's
+    ``result.npz``, the best of a few: the run draws the figures in
+    :data:`scara_pin.app.figure_processes.PARTS` processes while it writes the replay.
 
 The results of the first (interpreted) and the later (compiled) run are compared: the
 largest relative difference of the summaries' metrics, and of ``q``.  The figures are
@@ -82,6 +88,51 @@ def _caches(root: Path, background: bool) -> dict[str, str]:
             "SCARA_PIN_BACKGROUND_COMPILE": "1" if background else "0"}
 
 
+_POSTPROCESSING = """
+import json, sys, time
+from scara_pin.results import SimResult
+from scara_pin.app.runner import PAPER_FIGURES
+run, out, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+result = SimResult.load(run + "/result.npz")
+model = result.metadata.robot.to_model()
+t = time.process_time()
+from scara_pin.viz import figures, replay
+imports = time.process_time() - t
+best = {"figures_cpu_s": float("inf"), "replay_cpu_s": float("inf")}
+for i in range(repeats):
+    t = time.process_time()
+    figures.write_figures(result, out, names=PAPER_FIGURES)
+    best["figures_cpu_s"] = min(best["figures_cpu_s"], time.process_time() - t)
+    t = time.process_time()
+    replay(result, model, html=out + "/replay.html")
+    best["replay_cpu_s"] = min(best["replay_cpu_s"], time.process_time() - t)
+best["viz_import_cpu_s"] = imports
+print(json.dumps(best))
+"""
+
+
+def postprocessing(run: Path, repeats: int = 3) -> dict[str, float]:
+    """CPU seconds of the figures and of the replay of a run folder, in a fresh process.
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        A run folder (its ``result.npz``).
+    repeats : int
+        Best of this many.
+
+    Returns
+    -------
+    dict
+        ``figures_cpu_s``, ``replay_cpu_s`` and ``viz_import_cpu_s`` (matplotlib's and
+        the replay's imports).
+    """
+    with tempfile.TemporaryDirectory() as out:
+        done = subprocess.run([sys.executable, "-c", _POSTPROCESSING, str(run), out,
+                               str(repeats)], check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def first_and_later(repeats: int, foreground: bool) -> dict[str, Any]:
     """The first run on empty caches, the background compilation, the later runs."""
     out: dict[str, Any] = {}
@@ -114,6 +165,8 @@ def first_and_later(repeats: int, foreground: bool) -> dict[str, Any]:
         a = np.load(root / "first" / "result.npz")
         b = np.load(root / "later0" / "result.npz")
         out["q_max_diff"] = float(np.max(np.abs(a["q"] - b["q"])))
+        status("everyday: figures and replay of a later run")
+        out["postprocessing"] = postprocessing(root / "later0")
     if foreground:
         with tempfile.TemporaryDirectory() as tmp:
             root = Path(tmp)
@@ -167,6 +220,11 @@ def lines(res: dict[str, Any]) -> list[str]:
                      fmt(res["first_run_foreground_s"] / base), ""])
     out = table(["command", "wall [s]", "x import cost", "target"], rows,
                 title="everyday speed (medians; import cost before and after averaged)")
+    post = res.get("postprocessing")
+    if post:
+        out.append(f"after the simulation (CPU, one process): figures "
+                   f"{post['figures_cpu_s']:.2f} s, replay {post['replay_cpu_s']:.2f} s, "
+                   f"their imports {post['viz_import_cpu_s']:.2f} s")
     out.append(f"background compilation: {'; '.join(res['background_compile_log'])}")
     out.append(f"first (interpreted) vs later (compiled): summary metrics within "
                f"{res['summary_max_rel_diff']:.2g} relative, max |dq| = "
