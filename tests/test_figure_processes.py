@@ -1,4 +1,4 @@
-"""The two figure-drawing processes of a run (scara_pin.app.figure_processes)."""
+"""The figure-drawing processes of a run (scara_pin.app.figure_processes)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,16 @@ from scara_pin.app.figure_processes import Drawers, start_drawers
 from scara_pin.app.scenario import load_scenario
 from scara_pin.viz import figures
 
-pytestmark = pytest.mark.skipif(start_drawers(True) is None,
+
+def _drawers_possible() -> bool:
+    drawers = start_drawers(True)
+    if drawers is None:
+        return False
+    drawers.close()  # no process left behind by the check itself
+    return True
+
+
+pytestmark = pytest.mark.skipif(not _drawers_possible(),
                                 reason="needs fork and two processors")
 
 
@@ -40,7 +49,7 @@ def test_a_figure_failing_in_the_second_process_is_said(short_result, tmp_path,
     real = figures.write_figures
 
     def second_breaks(*args, part=None, **kwargs):
-        if part == (1, 2):
+        if part is not None and part[0] == 1:
             raise ValueError("the second drawer broke")
         return real(*args, part=part, **kwargs)
 
@@ -56,6 +65,30 @@ def test_drawers_of_a_run_that_failed_exit():
     drawers = Drawers()  # waiting for a job that never comes
     drawers.close()
     assert not drawers._proc.is_alive()
+    # it ended by itself when the run's end of the pipe closed, not killed after the
+    # 30 s close() waits for it
+    assert drawers._proc.exitcode == 0
     stopped = Drawers()
     stopped.close(stop=True)
     assert not stopped._proc.is_alive()
+
+
+@pytest.mark.parametrize("parts", [1, 2, 5, 7])
+def test_any_number_of_processes_writes_the_files_one_would(short_result, tmp_path, parts):
+    """Each process draws every parts-th figure; the list comes back in one process's order
+    (with more processes than figures, some draw none)."""
+    alone, shared = tmp_path / "alone", tmp_path / "shared"
+    alone.mkdir()
+    shared.mkdir()
+    expected = figures.write_figures(short_result, alone)
+    drawers = Drawers(parts=parts)
+    drawers.draw(short_result, shared, None, None)
+    got = drawers.files()
+    assert [p.name for p in got] == [p.name for p in expected]
+    for a, b in zip(expected, got, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_no_drawing_process_is_refused():
+    with pytest.raises(ValueError, match="parts=0"):
+        Drawers(parts=0)
