@@ -10,7 +10,10 @@ link-3 mass) reduced to its summary, as ``scara-pin sweep`` does.  Measured in o
 * **workers**: a warmed local process pool of 1 and then 2 workers (workers import
   Pinocchio and load the compiled kernels once before the clock starts): runs per second,
   the scaling between them, and the same machine's scaling of a pure-Python load in 1
-  and 2 processes (target: the sweep's at least 0.9 of the machine's);
+  and 2 processes (target: the sweep's at least 0.9 of the machine's); the whole call,
+  and the rows alone (to the last row written, before the table, figure and report,
+  about a second in this process whatever the workers: with 40 samples it weighs on the
+  whole call's scaling);
 * **batch API**: :func:`scara_pin.app.batch.rollout` of the same samples on 1 and 2 threads,
   against the process sweep on 2 workers;
 * **the command** (``--cli-samples``, default 1000): ``scara-pin sweep paper --samples N
@@ -91,13 +94,15 @@ def throughput(workers: int, samples: int, duration: float) -> dict[str, Any]:
     with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
         pids = set(ex.map(_warm, [0.5] * workers))
         with tempfile.TemporaryDirectory() as tmp:
-            start = time.perf_counter()
+            start, clock = time.perf_counter(), time.time()
             rows = run_sweep(plan, Path(tmp) / "sweep", executor=ex, progress=False)
             wall = time.perf_counter() - start
+            # the last row written (samples.jsonl), before the table, figure and report
+            rows_wall = (Path(tmp) / "sweep" / "samples.jsonl").stat().st_mtime - clock
     ok = sum(bool(r["ok"]) for r in rows)
     return {"workers": workers, "distinct_worker_pids": len(pids), "samples": samples,
-            "duration_s": duration, "wall_s": wall, "runs_per_s": samples / wall, "ok": ok,
-            "rows": rows}
+            "duration_s": duration, "wall_s": wall, "runs_per_s": samples / wall,
+            "rows_wall_s": rows_wall, "ok": ok, "rows": rows}
 
 
 def batch(threads: int, samples: int, duration: float) -> dict[str, Any]:
@@ -190,9 +195,11 @@ def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200,
     one, two = out["cases"]
     out["identical_1_vs_2_workers"] = one.pop("rows") == two.pop("rows")
     out["scaling_2_vs_1"] = two["runs_per_s"] / one["runs_per_s"]
+    out["rows_scaling_2_vs_1"] = one["rows_wall_s"] / two["rows_wall_s"]
     status("sweep: a pure-Python load on 1 and 2 processes")
     out["python_scaling"] = python_scaling()
     out["scaling_fraction"] = out["scaling_2_vs_1"] / out["python_scaling"]
+    out["rows_scaling_fraction"] = out["rows_scaling_2_vs_1"] / out["python_scaling"]
     for t in (1, 2):
         status(f"batch: {samples} runs of {duration:g} s on {t} thread(s)")
         out["batch"].append(batch(t, samples, duration))
@@ -225,6 +232,9 @@ def summary_lines(res: dict[str, Any]) -> list[str]:
     rows.append(["pure Python 2 vs 1", "", "", fmt(py), ""])
     rows.append(["sweep / machine", "", "", fmt(frac),
                  f">= {TARGET_FRACTION}  {'ok' if frac >= TARGET_FRACTION else 'MISS'}"])
+    rfrac = res["rows_scaling_fraction"]
+    rows.append(["  the rows alone", "", "", fmt(rfrac),
+                 f">= {TARGET_FRACTION}  {'ok' if rfrac >= TARGET_FRACTION else 'MISS'}"])
     rows += [[f"rollout, {b['threads']} thread(s)", f"{b['samples']} x "
               f"{res['cases'][0]['duration_s']:g} s", fmt(b["wall_s"]), fmt(b["runs_per_s"]),
               ""] for b in res["batch"]]
