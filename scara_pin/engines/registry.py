@@ -147,12 +147,16 @@ def code_digest(folders: Sequence[str | os.PathLike[str]]) -> str:
     return kept
 
 
-def _package_folders() -> list[Path]:
-    """The folders of the package's code: ``scara_pin`` and its ``controllers``."""
-    import scara_pin
-    import scara_pin.controllers
-
-    return [Path(scara_pin.__file__).parent, Path(scara_pin.controllers.__file__).parent]
+def _package_folders(kernels: Sequence[Any]) -> list[Path]:
+    """The folders of the package's code: ``scara_pin``, and the folder of each of the
+    package's kernel modules (``scara_pin.controllers`` lives in a folder of its own)."""
+    folders = {Path(__file__).resolve().parents[1]}
+    for fn in kernels:
+        name = getattr(fn.py_func, "__module__", "") or ""
+        path = getattr(sys.modules.get(name), "__file__", None)
+        if name.startswith("scara_pin.") and path:
+            folders.add(Path(path).resolve().parent)
+    return sorted(folders)
 
 
 def _module_file(fn: Any) -> bytes:
@@ -258,7 +262,8 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
     import numba
 
     digest = hashlib.sha256(template.encode())
-    digest.update(f"numba {numba.__version__} {code_digest(_package_folders())}".encode())
+    code = code_digest(_package_folders((*laws, *references)))
+    digest.update(f"numba {numba.__version__} {code}".encode())
     for fn in (*laws, *references):
         digest.update(_source(fn).encode())
         digest.update(_module_file(fn))
