@@ -254,9 +254,21 @@ def compiled_support(plant: Plant, controller: Any) -> str | None:
 
 
 def support(plant: Plant, controller: Any) -> tuple[str | None, Any]:
-    """:func:`compiled_support`'s reason (same parameters), and the controller's lowering
-    it looked at (``controller.lower()``, None when it did not get that far): a run uses
-    the same one rather than lowering the controller again.
+    """:func:`compiled_support`, and the lowering it looked at (a run uses it).
+
+    Parameters
+    ----------
+    plant : Plant
+        The run's plant.
+    controller : Law or callable
+        The run's controller.
+
+    Returns
+    -------
+    reason : str or None
+        As :func:`compiled_support`.
+    lowered : LoweredController or None
+        ``controller.lower()``, None when the checks stopped before it.
     """
     reason = _model_reason(plant.model)
     if reason is not None:
