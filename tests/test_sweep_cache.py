@@ -247,23 +247,20 @@ def test_batches_cover_the_samples_in_order_and_shrink(n, workers):
     assert max(sizes) <= 16 and sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
 
 
-def test_workers_are_forked_only_while_no_other_thread_runs():
+def test_workers_are_forked_only_while_no_other_thread_runs(monkeypatch):
     import multiprocessing as mp
     import threading
 
-    from scara_pin.app.sweep.run import forks, local_pool
+    from scara_pin.app.sweep import run as sweep_run
 
-    if threading.active_count() > 1:
-        pytest.skip("another thread runs in this test process")
-    assert forks() == ("fork" in mp.get_all_start_methods())
-    stop = threading.Event()
-    other = threading.Thread(target=stop.wait)
-    other.start()
-    try:
-        assert not forks()
-        pool = local_pool(1)
-        assert pool._mp_context.get_start_method() == "spawn"
-        pool.shutdown()
-    finally:
-        stop.set()
-        other.join()
+    posix = "fork" in mp.get_all_start_methods()
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    assert sweep_run.forks() == posix
+    pool = sweep_run.local_pool(1)
+    assert pool._mp_context.get_start_method() == ("fork" if posix else "spawn")
+    pool.shutdown()
+    monkeypatch.setattr(threading, "active_count", lambda: 2)  # another thread runs
+    assert not sweep_run.forks()
+    pool = sweep_run.local_pool(1)
+    assert pool._mp_context.get_start_method() == "spawn"
+    pool.shutdown()
