@@ -248,6 +248,11 @@ SWEEP = ["sweep", "paper", "--samples", "12", "--vary",
 # so 600 s take far longer than the 15 s the test waits for the sweep to stop.
 LONG = ["sweep", "paper", "--vary", "duration=linspace(0.5,600,2)", "--set",
         "record_every=50", "--workers", "2", "--quiet"]
+# twelve samples from 0.5 s to 100 s (in all 600 s, two seconds' work here): the sweep is
+# still running when its first row is written, however fast the workers start (forked
+# workers finish twelve samples of 1 s in the time a signal takes to be sent)
+RESUME = ["sweep", "paper", "--vary", "duration=linspace(0.5,100,12)", "--set",
+          "record_every=50", "--workers", "2", "--quiet"]
 
 def wait_for(condition, timeout, what):
     deadline = time.monotonic() + timeout
@@ -311,7 +316,7 @@ def test_signal_stops_the_sweep_and_its_workers(tmp_path, start_sweep, sig, code
 
 @needs_proc
 def test_interrupted_sweep_rerun_without_out_resumes(tmp_path, start_sweep):
-    proc, _ = start_sweep(tmp_path, SWEEP)
+    proc, _ = start_sweep(tmp_path, RESUME)
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=60)
     assert proc.returncode == 143
@@ -319,7 +324,7 @@ def test_interrupted_sweep_rerun_without_out_resumes(tmp_path, start_sweep):
     kept = len((folder / "samples.jsonl").read_text().splitlines())
     assert 1 <= kept < 12
     # the same command again, without --out, finds the folder and runs only the rest
-    rerun = subprocess.run([sys.executable, "-m", "scara_pin.app.cli", *SWEEP], cwd=tmp_path,
+    rerun = subprocess.run([sys.executable, "-m", "scara_pin.app.cli", *RESUME], cwd=tmp_path,
                            capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     assert f"resuming the sweep in {folder.relative_to(tmp_path)}" in rerun.stderr
