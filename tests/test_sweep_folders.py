@@ -279,3 +279,16 @@ def test_a_killed_sweep_process_is_resumed_without_duplicates(tmp_path):
     assert done.returncode == 0, done.stderr
     indices = [json.loads(x)["index"] for x in (out / "samples.jsonl").read_text().splitlines()]
     assert sorted(set(indices)) == list(range(6)) and len(indices) == 6
+
+
+def test_a_sweep_file_being_written_is_not_the_users(tmp_path):
+    """Another sweep writing its plan.json atomically (its temporary file, its lock): not
+    a folder of the user's files, so the lock is what answers (another sweep runs)."""
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / LOCK_NAME).touch()
+    (out / ".plan.json.gevex1zr.tmp").write_text("{")
+    check_sweep_folder(out, small_plan().to_json())  # not refused for that
+    (out / ".notes.tmp").write_text("mine")
+    with pytest.raises(ScaraPinError, match="not a sweep folder"):
+        check_sweep_folder(out, small_plan().to_json())

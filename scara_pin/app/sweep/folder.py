@@ -62,7 +62,7 @@ def check_sweep_folder(out: Path, plan_json: str, *, force: bool = False) -> Non
         return
     if plan_file.exists():
         raise ScaraPinError(f"'{out}': plan.json is not a file; choose another --out")
-    others = sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME)
+    others = sorted(p.name for p in out.iterdir() if not _housekeeping(p.name))
     if others and not force:
         listed = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
         clash = [n for n in others if n in SWEEP_FILES]
@@ -71,6 +71,14 @@ def check_sweep_folder(out: Path, plan_json: str, *, force: bool = False) -> Non
             f"'{out}' is not a sweep folder (no plan.json) and holds {listed}{what}; "
             "choose a new or empty --out, or pass --force to write the sweep into it"
         )
+
+
+def _housekeeping(name: str) -> bool:
+    """The lock, or a sweep file being written (``.plan.json.<random>.tmp``, the atomic
+    write's temporary: a sweep that holds the folder is writing it; the lock then says
+    so)."""
+    return name == LOCK_NAME or (name.startswith(".") and name.endswith(".tmp") and any(
+        name.startswith(f".{f}.") for f in SWEEP_FILES))
 
 
 @contextlib.contextmanager
