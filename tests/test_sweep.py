@@ -240,9 +240,6 @@ def test_holds_reads_the_verdict_not_the_final_force():
 
 # ---------------------------------------------------------------- signals, default folder
 
-SWEEP = ["sweep", "paper", "--samples", "12", "--vary",
-         "plant.friction.q3=uniform(0.05,0.3)", "--set", "duration=1.0", "--workers", "2",
-         "--quiet"]
 # a 0.5 s sample, then one of 600 s: a worker is inside the long one when the first row
 # is written.  The paper's 20 s take 0.6-0.8 s on the machine of README.md's speed table,
 # so 600 s take far longer than the 15 s the test waits for the sweep to stop.
@@ -337,7 +334,7 @@ def test_interrupted_sweep_rerun_without_out_resumes(tmp_path, start_sweep):
 
 @needs_proc
 def test_killed_sweep_leaves_no_worker(tmp_path, start_sweep):
-    proc, workers = start_sweep(tmp_path, SWEEP)
+    proc, workers = start_sweep(tmp_path, RESUME)  # its workers still busy when killed
     proc.kill()
     proc.wait(timeout=30)
     wait_for(gone(workers), 5, "the orphaned workers to notice and exit")
