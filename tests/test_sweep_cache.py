@@ -84,6 +84,27 @@ def test_inertial_variant_leaves_the_base_untouched():
     assert routes._base.to_urdf() == before.to_urdf()
 
 
+def test_mass_scaling_variant_skips_the_mass_matrix_check_only_when_covered(monkeypatch):
+    """A variant that only scales link masses (centre of mass and inertia kept) is covered
+    by the base's margin (urdf_checks.moved_inertia_margin) and skips the eigen check; any
+    other change is checked as the URDF route checks it."""
+    import scara_pin.model.inertial_update as iu
+
+    calls = []
+    real = iu.check_moved_inertia
+    monkeypatch.setattr(iu, "check_moved_inertia",
+                        lambda model, source="URDF": calls.append(source) or real(model, source))
+    routes = scara_variants()
+    assert routes.variant({"link3.mass": 0.3}, {"link3.mass": 0.3}) is not None
+    assert routes.variant({"*.mass": "*1.7"}, {"*.mass": "*1.7"}) is not None
+    assert calls == []
+    routes.variant({"link3.com": [0.0, 0.0, 0.01]}, {"link3.com": [0.0, 0.0, 0.01]})
+    routes.variant({"link3.mass": 1e-9}, {"link3.mass": 1e-9})  # beyond the margin
+    assert len(calls) == 2
+    with pytest.raises(ScaraPinError, match="link3"):  # massless with inertia
+        routes.variant({"link3.mass": 0.0}, {"link3.mass": 0.0})
+
+
 def test_rotated_inertial_frame_takes_the_full_route():
     routes = scara_variants({"link3.com_rpy": [0.1, 0.0, 0.0]})
     assert routes.variant({"link3.mass": 0.3}, {"link3.com_rpy": [0.1, 0.0, 0.0],

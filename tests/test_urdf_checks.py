@@ -228,3 +228,40 @@ def test_two_joints_about_one_axis_are_named():
                     '<origin xyz="0.2 0 0"/>', '<origin xyz="0 0 0"/>'))
     with pytest.raises(ModelError, match=r"joints 'j1' and 'j2' move the robot the same way"):
         RobotModel.from_urdf(xml)
+
+
+def test_moved_inertia_margin_bounds_mass_scalings():
+    """The margin's promise: scaling link masses by factors whose spread ``max / min``
+    (1 included) stays under the margin keeps the check passing; a failing model has
+    margin 0.  Checked on a two-link arm whose second link is nearly a point mass on its
+    axis (a small margin), against :func:`check_moved_inertia` itself."""
+    from scara_pin.model.urdf_checks import check_moved_inertia, moved_inertia_margin
+
+    thin = ('<link name="l2"><inertial><origin xyz="1e-5 0 0"/><mass value="1"/>'
+            '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+    xml = robot(link("base", None), link("l1"), thin, joint("j1", "base", "l1"),
+                joint("j2", "l1", "l2"))
+    model = RobotModel.from_urdf(xml)
+    margin = moved_inertia_margin(model.pin_model)
+    assert 10.0 < margin < 1e4  # M[j2, j2] = 1e-10 against M[j1, j1] of about 0.2
+    rng = np.random.default_rng(3)
+    kept = 0
+    for _ in range(40):
+        s1, s2 = (float(x) for x in np.exp(rng.uniform(-4.0, 4.0, 2)))
+        spread = max(1.0, s1, s2) / min(1.0, s1, s2)
+        if spread < margin:
+            kept += 1
+            scaled = model.with_overrides({"l1.mass": f"*{s1!r}", "l2.mass": f"*{s2!r}"})
+            check_moved_inertia(scaled.pin_model)  # the promise: no ModelError
+    assert kept >= 10
+    # not a vacuous bound: a scaling well beyond the margin is refused
+    with pytest.raises(ModelError, match="joint 'j2'"):
+        model.with_overrides({"l2.mass": f"*{1.0 / (100.0 * margin)!r}"})
+    on_axis = thin.replace('xyz="1e-5 0 0"', 'xyz="0 0 0"')
+    failing = robot(link("base", None), link("l1"), on_axis, joint("j1", "base", "l1"),
+                    joint("j2", "l1", "l2"))
+    with pytest.raises(ModelError):
+        RobotModel.from_urdf(failing)
+    import pinocchio as pin
+    pm = pin.buildModelFromXML(failing)
+    assert moved_inertia_margin(pm) == 0.0

@@ -33,7 +33,7 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
-from scara_pin.model.urdf_checks import check_moved_inertia
+from scara_pin.model.urdf_checks import check_moved_inertia, moved_inertia_margin
 from scara_pin.model.urdf_overrides import apply_override, check_inertial
 
 if TYPE_CHECKING:
@@ -157,6 +157,7 @@ class InertialVariants:
         self._base = base
         self._source = source
         self._lock = threading.Lock()  # the shared yourdfpy URDF, swapped while written
+        self._margin: float | None = None  # moved_inertia_margin of the base, when asked
         self._where: dict[str, tuple[int, int, str]] | None = None
         self._base_text = ""
         self._inertials = {link.name: link.inertial for link in urdf.robot.links}
@@ -229,12 +230,20 @@ class InertialVariants:
         for key, value in inertial.items():
             apply_override(fake, key, value)  # type: ignore[arg-type]  # the maps suffice
         moved = [n for n, link in links.items() if not _same(link.inertial, self._inertials[n])]
+        scales: list[float] | None = []  # new mass / base mass, the links' only change
         for name in moved:  # the others are the base's, which passed
             inertial, was = links[name].inertial, self._inertials[name]
             if (inertial.mass is not None and inertial.mass > 0.0 and math.isfinite(
                     inertial.mass) and was is not None and _arrays_equal(inertial.inertia,
                                                                          was.inertia)):
-                continue  # a new positive mass, the base's inertia (which passed): valid
+                # a new positive mass, the base's inertia (which passed): valid
+                if scales is not None and was.mass and _arrays_equal(inertial.origin,
+                                                                     was.origin):
+                    scales.append(inertial.mass / was.mass)
+                else:
+                    scales = None
+                continue
+            scales = None
             check_inertial(name, inertial.mass, inertial.inertia)
         if any(n not in self._link_joint for n in moved):
             return None  # a link Pinocchio merged elsewhere (not a body frame): full route
@@ -248,8 +257,29 @@ class InertialVariants:
                 return None
             model.inertias[j] = total
         base = self._base
-        check_moved_inertia(model, f"URDF of '{base.name}'")
+        if not self._passes(scales):
+            check_moved_inertia(model, f"URDF of '{base.name}'")
         return _with_model(base, model, dict(overrides), lambda: self._text(links))
+
+    def _passes(self, scales: list[float] | None) -> bool:
+        """Whether a variant whose moved links only scaled their masses by ``scales``
+        (centre of mass and inertia kept) passes :func:`check_moved_inertia` for sure.
+
+        A link's spatial inertia is its rotational inertia plus its mass times a matrix of
+        its centre of mass, both positive semi-definite: scaling the mass by ``s`` keeps it
+        between ``min(1, s)`` and ``max(1, s)`` times the base's, and the mass matrix
+        (their sum through the Jacobians, armature included) with it.  Its conditioning
+        and weakest diagonal then shrink by at most ``a / b`` (``a``, ``b`` the smallest
+        and largest such bounds); the base's margin (:func:`moved_inertia_margin`), ten
+        times over, covers them.
+        """
+        if not scales:
+            return False
+        low = min(1.0, *scales)
+        high = max(1.0, *scales)
+        if self._margin is None:
+            self._margin = moved_inertia_margin(self._base.pin_model)
+        return self._margin * low / high > 10.0
 
     def _blocks(self) -> dict[str, tuple[int, int, str]]:
         """Where each link's ``<inertial>`` element is in the base's text, and its indent."""

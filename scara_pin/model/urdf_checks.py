@@ -180,6 +180,68 @@ def check_urdf_tree(xml: str | bytes, source: str = "text", *,
                         "a tree")
 
 
+def _moved_inertia_faults(model: pin.Model
+                          ) -> tuple[np.ndarray, bool, np.ndarray | None, float, float]:
+    """What :func:`check_moved_inertia` reads off ``M(q)`` at its configurations.
+
+    Returns ``low`` (the joints whose ``M[i, i]`` is negligible at every configuration),
+    ``singular`` (``M`` singular at every one), the null direction seen first, and the
+    margins by which the model passes: the largest ``lambda_min / lambda_max`` over the
+    configurations, and the smallest over the joints of the largest
+    ``M[i, i] / max_k M[k, k]``.
+    """
+    data = model.createData()
+    configs = [pin.neutral(model)]
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi - lo < 1e6):
+        configs.append(pin.normalize(model, 0.5 * (lo + hi)))
+    low = np.ones(model.nv, dtype=bool)
+    singular, mode = True, None
+    eig_margin, diag_best = 0.0, np.zeros(model.nv)
+    for q in configs:
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle
+        diag = np.diag(M).copy()
+        scale = max(float(np.max(np.abs(diag))), 1e-300)
+        low &= diag <= 1e-12 * scale
+        diag_best = np.maximum(diag_best, diag / scale)
+        values, vectors = np.linalg.eigh(M)
+        ratio = float(values[0]) / max(float(values[-1]), 1e-300)
+        eig_margin = max(eig_margin, ratio)
+        if values[0] > 1e-12 * max(float(values[-1]), 1e-300):
+            singular = False
+        elif mode is None:
+            mode = vectors[:, 0]
+    return low, singular, mode, eig_margin, float(np.min(diag_best))
+
+
+def moved_inertia_margin(model: pin.Model) -> float:
+    """By how much a model passes :func:`check_moved_inertia`: the factor by which its mass
+    matrix's conditioning and weakest diagonal may shrink before the check refuses it.
+
+    When every link's spatial inertia of a variant lies between ``a`` and ``b`` times the
+    model's (Loewner order, ``0 < a <= 1 <= b``), so does ``M(q)``, and its
+    ``lambda_min / lambda_max`` and ``M[i, i] / max_k M[k, k]`` shrink by at most
+    ``a / b``: a variant with ``a / b`` above ``1 / margin`` passes the check.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+
+    Returns
+    -------
+    float
+        ``min(eig_margin, diag_margin) / 1e-12`` (> 1 when the model passes), 0 for a
+        model that fails.
+    """
+    if model.nv == 0:
+        return math.inf
+    low, singular, _, eig_margin, diag_margin = _moved_inertia_faults(model)
+    if low.any() or singular:
+        return 0.0
+    return min(eig_margin, diag_margin) / 1e-12
+
+
 def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
     """Refuse a model in which a movable joint moves no inertia (M(q) singular).
 
@@ -203,24 +265,7 @@ def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
     """
     if model.nv == 0:
         return
-    data = model.createData()
-    configs = [pin.neutral(model)]
-    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-    if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi - lo < 1e6):
-        configs.append(pin.normalize(model, 0.5 * (lo + hi)))
-    low = np.ones(model.nv, dtype=bool)
-    singular, mode = True, None
-    for q in configs:
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle
-        diag = np.diag(M).copy()
-        scale = max(float(np.max(np.abs(diag))), 1e-300)
-        low &= diag <= 1e-12 * scale
-        values, vectors = np.linalg.eigh(M)
-        if values[0] > 1e-12 * max(float(values[-1]), 1e-300):
-            singular = False
-        elif mode is None:
-            mode = vectors[:, 0]
+    low, singular, mode, _, _ = _moved_inertia_faults(model)
     if not low.any():
         if singular and mode is not None:
             which = [model.names[i] for i in range(1, model.njoints)
