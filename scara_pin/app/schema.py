@@ -13,6 +13,7 @@ Angles may be written as numbers or as simple expressions of ``pi`` (``"pi/4"``,
 from __future__ import annotations
 
 import ast
+import functools
 import math
 import operator
 from collections.abc import Mapping
@@ -48,14 +49,19 @@ def _eval_expr(node: ast.AST) -> float:
     raise ValueError("only numbers, pi, + - * / are allowed")
 
 
+@functools.lru_cache(maxsize=256)
+def _expression(text: str) -> float:
+    """The number an expression of pi stands for (kept: a sweep validates the same few
+    texts for every sample)."""
+    try:
+        return _eval_expr(ast.parse(text.strip(), mode="eval").body)
+    except (SyntaxError, ValueError, ZeroDivisionError) as exc:
+        raise ValueError(f"expected a number or an expression of pi like 'pi/4', got "
+                         f"{text!r} ({exc})") from None
+
+
 def _number(value: Any) -> Any:
-    if isinstance(value, str):
-        try:
-            return _eval_expr(ast.parse(value.strip(), mode="eval").body)
-        except (SyntaxError, ValueError, ZeroDivisionError) as exc:
-            raise ValueError(f"expected a number or an expression of pi like 'pi/4', got "
-                             f"{value!r} ({exc})") from None
-    return value
+    return _expression(value) if isinstance(value, str) else value
 
 
 def _finite(x: float) -> float:
