@@ -188,3 +188,41 @@ def test_replay_command_rebuilds_html(short_run, tmp_path):
     html = tmp_path / "again.html"
     assert main(["replay", str(short_run), "--html", str(html)]) == 0
     assert html.stat().st_size > 100_000
+
+
+@pytest.mark.parametrize("stop, code, word", [
+    ("terminated", 143, "terminated"), ("interrupted", 130, "interrupted")])
+def test_a_stop_that_a_library_masks_is_still_reported_as_the_stop(monkeypatch, capsys,
+                                                                    stop, code, word):
+    """SIGTERM or Ctrl-C landing inside a library's clean-up that then fails with an error
+    of its own (seen in CI: optuna's trial bookkeeping, interrupted in a database commit,
+    raised UnboundLocalError): the command still exits as stopped, not with a traceback."""
+    import scara_pin.app.cli as cli
+
+    def check_gains(args):
+        try:
+            raise cli.Terminated() if stop == "terminated" else KeyboardInterrupt()
+        finally:
+            updated_state  # noqa: F821, B018 - the library's own bug, as optuna's
+    monkeypatch.setattr(cli, "_do_check_gains", check_gains)
+    assert cli.main(["check-gains", "paper"]) == code
+    assert capsys.readouterr().err.strip().endswith(f"scara-pin: {word}")
+    # an error that was not raised while stopping is not taken for a stop
+    monkeypatch.setattr(cli, "_do_check_gains", lambda args: updated_state)  # noqa: F821
+    with pytest.raises(NameError):
+        cli.main(["check-gains", "paper"])
+
+
+def test_an_error_made_of_a_stop_on_purpose_keeps_its_message(monkeypatch, capsys):
+    """``raise ScaraPinError(...) from None`` while handling Ctrl-C: the project's own
+    message, exit 2, not 'interrupted'."""
+    import scara_pin.app.cli as cli
+
+    def check_gains(args):
+        try:
+            raise KeyboardInterrupt()
+        except KeyboardInterrupt:
+            raise ScenarioError("stopped while reading: run it again") from None
+    monkeypatch.setattr(cli, "_do_check_gains", check_gains)
+    assert cli.main(["check-gains", "paper"]) == 2
+    assert "stopped while reading" in capsys.readouterr().err

@@ -420,19 +420,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        if args.command == "paper":
-            return _do_run("paper", _paper_sets(args), args)
-        if args.command == "run":
-            return _do_run(args.scenario, [*args.set, *engine_sets(args)], args)
-        if args.command == "check-gains":
-            return _do_check_gains(args)
-        if args.command == "replay":
-            return _do_replay(args)
-        if args.command == "tune":
-            return _do_tune(args)
-        if args.command == "suggest-gains":
-            return _do_suggest_gains(args)
-        return _do_sweep(args)
+        try:
+            return _dispatch(args)
+        except Exception as exc:
+            # a library's clean-up that failed while our SIGTERM or Ctrl-C went through it
+            # (optuna's trial bookkeeping, interrupted in a database commit, raises an
+            # UnboundLocalError of its own): the user stopped the command, and is told so
+            stop = _interruption(exc)
+            if stop is None:
+                raise
+            raise stop from exc
     except ScaraPinError as exc:
         _one_line_error(str(exc))
         return 2
@@ -470,6 +467,41 @@ def run() -> NoReturn:
         with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing to say
             stream.flush()
     os._exit(code)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "paper":
+        return _do_run("paper", _paper_sets(args), args)
+    if args.command == "run":
+        return _do_run(args.scenario, [*args.set, *engine_sets(args)], args)
+    if args.command == "check-gains":
+        return _do_check_gains(args)
+    if args.command == "replay":
+        return _do_replay(args)
+    if args.command == "tune":
+        return _do_tune(args)
+    if args.command == "suggest-gains":
+        return _do_suggest_gains(args)
+    return _do_sweep(args)
+
+
+def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The SIGTERM (:class:`Terminated`) or Ctrl-C that ``exc`` was raised while handling,
+    if any: its chain of ``__cause__`` and ``__context__`` (not a context that a
+    ``raise ... from None`` set aside: an error made of the stop on purpose)."""
+    seen: set[int] = set()
+    todo: list[BaseException | None] = [exc]
+    while todo:
+        e = todo.pop()
+        if e is None or id(e) in seen:
+            continue
+        seen.add(id(e))
+        if e is not exc and isinstance(e, KeyboardInterrupt):
+            return e
+        todo.append(e.__cause__)
+        if not e.__suppress_context__:
+            todo.append(e.__context__)
+    return None
 
 
 class Terminated(KeyboardInterrupt):
