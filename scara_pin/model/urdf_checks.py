@@ -180,6 +180,11 @@ def check_urdf_tree(xml: str | bytes, source: str = "text", *,
                         "a tree")
 
 
+#: A diagonal entry, or an eigenvalue, of M(q) below this fraction of the largest is
+#: taken for zero (check_moved_inertia).
+_NEGLIGIBLE = 1e-12
+
+
 def _moved_inertia_faults(model: pin.Model
                           ) -> tuple[np.ndarray, bool, np.ndarray | None, float, float]:
     """What :func:`check_moved_inertia` reads off ``M(q)`` at its configurations.
@@ -203,12 +208,12 @@ def _moved_inertia_faults(model: pin.Model
         M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle
         diag = np.diag(M).copy()
         scale = max(float(np.max(np.abs(diag))), 1e-300)
-        low &= diag <= 1e-12 * scale
+        low &= diag <= _NEGLIGIBLE * scale
         diag_best = np.maximum(diag_best, diag / scale)
         values, vectors = np.linalg.eigh(M)
         ratio = float(values[0]) / max(float(values[-1]), 1e-300)
         eig_margin = max(eig_margin, ratio)
-        if values[0] > 1e-12 * max(float(values[-1]), 1e-300):
+        if ratio > _NEGLIGIBLE:
             singular = False
         elif mode is None:
             mode = vectors[:, 0]
@@ -239,7 +244,7 @@ def moved_inertia_margin(model: pin.Model) -> float:
     low, singular, _, eig_margin, diag_margin = _moved_inertia_faults(model)
     if low.any() or singular:
         return 0.0
-    return min(eig_margin, diag_margin) / 1e-12
+    return min(eig_margin, diag_margin) / _NEGLIGIBLE
 
 
 def check_moved_inertia(model: pin.Model, source: str = "URDF") -> None:
