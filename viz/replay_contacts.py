@@ -338,26 +338,40 @@ def joint_axis_local(model: pin.Model, jid: int) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
-def frame_with_z(origin: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """A homogeneous transform at ``origin`` whose z axis is the unit vector ``z``."""
-    z = z / np.linalg.norm(z)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+def frames_with_z(origins: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Homogeneous transforms, one per row: at ``origins[i]``, their z axis the unit
+    vector along ``z[i]``; shape ``(n, 4, 4)`` from ``(n, 3)`` and ``(n, 3)``."""
+    z = np.asarray(z, dtype=float)
+    z = z / np.linalg.norm(z, axis=1, keepdims=True)
+    helper = np.zeros_like(z)
+    near_x = ~(np.abs(z[:, 0]) < 0.9)  # x is nearly along z: use y
+    helper[~near_x, 0] = 1.0
+    helper[near_x, 1] = 1.0
     x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, origin
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    T = np.zeros((len(z), 4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2], T[:, :3, 3] = x, np.cross(z, x), z, origins
+    T[:, 3, 3] = 1.0
     return T
 
 
+def frame_with_z(origin: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """A homogeneous transform at ``origin`` whose z axis is the unit vector ``z``."""
+    return frames_with_z(np.reshape(origin, (1, 3)), np.reshape(z, (1, 3)))[0]
+
+
 def sideways(z: np.ndarray, view: np.ndarray) -> np.ndarray:
-    """Unit vector normal to ``z`` and to the viewing direction ``view`` (any normal to
-    ``z`` if the two are parallel)."""
+    """Unit vectors normal to each row of ``z`` (shape ``(n, 3)``) and to the viewing
+    direction ``view`` (any normal to the row where the two are parallel)."""
+    z = np.asarray(z, dtype=float)
     side = np.cross(z, view)
-    norm = np.linalg.norm(side)
-    if norm < 1e-9:
-        return frame_with_z(np.zeros(3), z)[:3, 0]
-    return side / norm
+    norm = np.linalg.norm(side, axis=1)
+    parallel = norm < 1e-9
+    out = np.empty_like(side)
+    out[~parallel] = side[~parallel] / norm[~parallel, None]
+    if parallel.any():
+        out[parallel] = frames_with_z(np.zeros((int(parallel.sum()), 3)), z[parallel])[:, :3, 0]
+    return out
 
 
 def frame_surface(

@@ -64,7 +64,7 @@ from .replay_contacts import (
     contact_specs,
     desired_forces,
     frame_surface,
-    frame_with_z,
+    frames_with_z,
     joint_surface,
     result_field,
     sideways,
@@ -507,10 +507,7 @@ def plan_replay(
                                                                    strict=True)):
         frame = s.get("frame")
         at = tool_pos if frame is None else contact_points[s["column"]][2]
-        arrows = np.stack([
-            frame_with_z(p + offset * sideways(d, direction), d)
-            for p, d in zip(at, directions, strict=True)
-        ])
+        arrows = frames_with_z(at + offset * sideways(directions, direction), directions)
         force = f_frames[:, s["column"]]
         common = {
             "name": f"{i}_{node_name(frame if frame is not None else s['joint'])}",
