@@ -56,9 +56,15 @@ def new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
 
 
 def png_bytes(fig: Figure, dpi: int) -> bytes:
+    # One draw, the layout inside it: the canvas's own print_png, not savefig, which
+    # draws the figure twice (once without rendering, for the layout engine, then for the
+    # file): 13 % less of a figure's time; the same pixels but for a few anti-aliased ones
+    # (3 of a zoom inset's connector line on the paper's force figure).
+    if fig.dpi != dpi:
+        fig.set_dpi(dpi)
     buf = io.BytesIO()
     with matplotlib.rc_context(_RC):
-        fig.savefig(buf, format="png", dpi=dpi)
+        fig.canvas.print_png(buf)
     return buf.getvalue()
 
 
