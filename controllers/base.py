@@ -20,6 +20,7 @@ angle wrapped to (-pi, pi].
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -181,7 +182,7 @@ class JointLaw(Law):
         """
         layout, size = flat_layout(self.state_shapes, f"{type(self).__name__} state")
         flat = np.zeros(size)
-        state = LawState(period, {name: flat[off:off + (int(np.prod(shape)) if shape else 1)]
+        state = LawState(period, {name: flat[off:off + math.prod(shape)]
                                   .reshape(shape) for name, (off, shape) in layout.items()})
         state.flat = flat
         state.runner = None  # the reference engine's controller, made at the first sample
@@ -267,7 +268,7 @@ class JointLaw(Law):
         LoweredController
         """
         return LoweredController(self.model, (self.lower_law(),), dict(self.log_shapes),
-                                 ({name: (0, int(np.prod(shape))) for name, shape in
+                                 ({name: (0, int(math.prod(shape))) for name, shape in
                                    self.log_shapes.items()},))
 
     def write_log(self, log: dict, name: str, values: Any) -> None:

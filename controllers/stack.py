@@ -2,6 +2,7 @@ r"""Several joint-space laws on disjoint joint groups, as one law with one RNEA.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -320,7 +321,7 @@ class CoupledSwitching(Law):
         """
         layout, size = flat_layout(self.state_shapes, "CoupledSwitching state")
         flat = np.zeros(size)
-        state = LawState(period, {name: flat[off:off + (int(np.prod(shape)) if shape else 1)]
+        state = LawState(period, {name: flat[off:off + math.prod(shape)]
                                   .reshape(shape) for name, (off, shape) in layout.items()})
         state.flat = flat
         state["t_last"][()] = np.nan
@@ -494,7 +495,7 @@ class Stack(Law):
         views = []
         for c, mine in zip(self.controllers, self._slices, strict=True):
             views.append({name: ((mine[name].start, mine[name].stop) if name in mine
-                                 else (0, int(np.prod(shape))))
+                                 else (0, int(math.prod(shape))))
                           for name, shape in c.log_shapes.items()})
         group = self.coupled
         if group is None:

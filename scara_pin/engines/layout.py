@@ -19,8 +19,9 @@ them as contiguous views, ``frame[FRAME_R:FRAME_R + 9].reshape((3, 3))``.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 from scara_pin.errors import ModelError
 
@@ -74,9 +75,23 @@ def flat_layout(shapes: Mapping[str, tuple[int, ...]], what: str = "state"
     ModelError
         A shape that is not a tuple of whole numbers >= 0.
     """
+    try:  # the same declarations (every run of a law): laid out once
+        items = tuple((name, tuple(shape)) for name, shape in shapes.items())
+        layout, off = _laid_out(items, what)
+    except (TypeError, ModelError):  # refused: said of the shapes as they were given
+        layout, off = _lay_out(shapes.items(), what)
+    return dict(layout), off
+
+
+@functools.lru_cache(maxsize=256)
+def _laid_out(items: tuple, what: str) -> tuple[dict[str, tuple[int, tuple[int, ...]]], int]:
+    return _lay_out(items, what)
+
+
+def _lay_out(items: Iterable, what: str) -> tuple[dict[str, tuple[int, tuple[int, ...]]], int]:
     layout: dict[str, tuple[int, tuple[int, ...]]] = {}
     off = 0
-    for name, shape in shapes.items():
+    for name, shape in items:
         try:
             dims = tuple(int(d) for d in shape)
         except (TypeError, ValueError):
