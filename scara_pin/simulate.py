@@ -16,6 +16,7 @@ from scara_pin.engines.compiled import (
     ENGINES,
     EngineUnsupported,
     RunArrays,
+    active_memo,
     controller_arrays,
     decode_failure,
     plant_arrays,
@@ -410,12 +411,19 @@ def _loop_args(plant: Plant, controller: Any, lowered: Any, q: np.ndarray, v: np
     tau)`` and the layout of its logs."""
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
-    state = controller.initial_state(period)
-    children = getattr(state, "children", None) or (state,)
     pa = plant_arrays(plant, t_final)
-    ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
-                                   compiled_of(model))
-    layout, size, _ = log_offsets(lowered)
+    plant_cm = compiled_of(model)
+
+    def made() -> tuple[Any, Any, Any]:
+        state = controller.initial_state(period)
+        children = getattr(state, "children", None) or (state,)
+        ca, module = controller_arrays(lowered, period, [cs.flat for cs in children],
+                                       plant_cm)
+        return ca, module, log_offsets(lowered)[:2]
+
+    memo = active_memo()  # a sweep's worker: made once per controller and period
+    ca, module, (layout, size) = (made() if memo is None else
+                                  memo.arrays(controller, lowered, period, plant_cm, made))
     ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
                    np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),
                    np.zeros((N, nc)), np.empty((N, nv)), np.empty((N, nv)),

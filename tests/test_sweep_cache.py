@@ -13,13 +13,15 @@ import json
 import numpy as np
 import pytest
 
-from scara_pin.app.build import _robot
+from scara_pin import simulate
+from scara_pin.app.build import _robot, build
 from scara_pin.app.metrics import _steady, sampling_band
 from scara_pin.app.scenario import load_scenario
 from scara_pin.app.setlang import apply_set, apply_sets
 from scara_pin.app.sweep import parse_vary, plan_sweep, run_sweep
 from scara_pin.app.sweep.cache import ModelCache, SampleRunner
 from scara_pin.app.sweep.run import _batches, _row, run_batch, run_sample, sample_runner
+from scara_pin.engines.compiled import LoweringMemo, active_memo, reusing_lowerings
 from scara_pin.engines.compiled_model import compile_model, compiled_of
 from scara_pin.errors import ScaraPinError
 from scara_pin.model import RobotModel
@@ -177,6 +179,50 @@ def test_samples_that_vary_the_plant_alone_share_one_controller():
     full = [run_sample(plan.scenario_path, plan.sets, s) for s in plan.samples]
     assert json.dumps(rows) == json.dumps(full)
     assert runner.controllers.built == 1 and runner.models.variants > 0
+    # its lowering and loop arrays made once, for the first sample
+    assert runner.lowerings.lowerings == 1 and runner.lowerings.arrays_made == 1
+
+
+def test_runs_from_the_lowering_memo_are_fresh_runs():
+    scenario, path = load_scenario("paper", ["duration=0.05"])
+    built = build(scenario, path.parent)
+
+    def run():
+        return simulate(built.plant, built.controller, built.q0, built.v0, 0.05, dt=1e-3,
+                        control_period=1e-3, engine="compiled")
+
+    fresh = run()
+    memo = LoweringMemo()
+    with reusing_lowerings(memo):
+        first, second = run(), run()  # the second from copies of the first's arrays
+    assert memo.lowerings == 1 and memo.arrays_made == 1
+    assert active_memo() is None  # left with the block
+    for result in (first, second):
+        for name in ("q", "v", "tau", "contact_force", "friction"):
+            np.testing.assert_array_equal(getattr(result, name), getattr(fresh, name))
+        for name, log in fresh.logs.items():
+            np.testing.assert_array_equal(result.logs[name], log)
+
+
+def test_lowering_memo_keeps_the_latest_controllers():
+    class Law:
+        def __init__(self):
+            self.calls = 0
+
+        def lower(self):
+            self.calls += 1
+            return object()
+
+    memo = LoweringMemo(keep=2)
+    a, b, c = Law(), Law(), Law()
+    low_a = memo.lowered(a, a.lower)
+    assert memo.lowered(a, a.lower) is low_a and a.calls == 1
+    memo.lowered(b, b.lower)
+    memo.lowered(c, c.lower)  # a, the least recently used, is dropped
+    memo.lowered(a, a.lower)
+    assert a.calls == 2 and memo.lowerings == 4
+    with pytest.raises(ValueError, match="keep=0"):
+        LoweringMemo(keep=0)
 
 
 def test_a_row_does_not_depend_on_the_samples_run_before(plan):

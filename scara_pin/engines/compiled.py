@@ -25,7 +25,11 @@ own compiled model.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -48,12 +52,14 @@ __all__ = [
     "ControllerArrays",
     "ControllerRef",
     "EngineUnsupported",
+    "LoweringMemo",
     "PlantArrays",
     "RunArrays",
     "compiled_support",
     "controller_arrays",
     "decode_failure",
     "plant_arrays",
+    "reusing_lowerings",
     "support",
 ]
 
@@ -283,7 +289,8 @@ def support(plant: Plant, controller: Any) -> tuple[str | None, Any]:
     lower = getattr(controller, "lower", None)
     if lower is None:
         return f"the controller {type(controller).__name__} is a Python callable", None
-    lowered = lower()
+    memo = active_memo()
+    lowered = lower() if memo is None else memo.lowered(controller, lower)
     reason = _controller_reason(lowered)
     if reason is not None:
         return reason, lowered
@@ -345,6 +352,143 @@ def _pool(parts: list[np.ndarray], dtype: Any) -> tuple[np.ndarray, np.ndarray]:
     return flat.astype(dtype), off
 
 
+def _same_numbers(plant_model: Any, cm: Any) -> bool:
+    """Whether the plant's compiled model has the controller's numbers (``same``)."""
+    return plant_model is not None and all(
+        np.array_equal(x, y) for x, y in zip(plant_model.arrays, cm.arrays, strict=True))
+
+
+class LoweringMemo:
+    """Lowerings and loop arrays of controllers that do not change between runs.
+
+    A sweep's worker runs many samples with the same controller object (its
+    :class:`~scara_pin.app.sweep.cache.ControllerCache`): inside
+    :func:`reusing_lowerings` with this memo, :func:`support` lowers such a controller
+    once, and a run's controller arrays are copies of the arrays made for its first run
+    at that control period (its initial state included), with ``same`` decided for each
+    run's plant.  The caller promises not to change a controller's laws while the memo
+    holds it (a law's parameters are read when it is lowered).
+
+    Parameters
+    ----------
+    keep : int, optional
+        Controllers kept, the most recently used.
+
+    Attributes
+    ----------
+    lowerings, arrays_made : int
+        Lowerings and controller arrays made (the other runs found them).
+    """
+
+    def __init__(self, keep: int = 16) -> None:
+        if keep < 1:
+            raise ValueError(f"keep={keep!r}; expected at least one controller")
+        self.keep = int(keep)
+        self._entries: OrderedDict[int, dict[str, Any]] = OrderedDict()
+        self.lowerings = 0
+        self.arrays_made = 0
+
+    def _entry(self, controller: Any) -> dict[str, Any]:
+        key = id(controller)
+        entry = self._entries.get(key)
+        if entry is None or entry["controller"] is not controller:
+            # the controller is kept in its entry: its id cannot be reused meanwhile
+            entry = {"controller": controller, "lowered": None, "arrays": {}}
+            self._entries[key] = entry
+            while len(self._entries) > self.keep:
+                self._entries.popitem(last=False)
+        self._entries.move_to_end(key)
+        return entry
+
+    def lowered(self, controller: Any, lower: Callable[[], Any]) -> Any:
+        """``lower()``, made once for ``controller``.
+
+        Parameters
+        ----------
+        controller : Law
+        lower : callable
+            ``controller.lower``.
+
+        Returns
+        -------
+        LoweredController
+        """
+        entry = self._entry(controller)
+        if entry["lowered"] is None:
+            entry["lowered"] = lower()
+            self.lowerings += 1
+        return entry["lowered"]
+
+    def arrays(self, controller: Any, lowered: Any, period: float, plant_model: Any,
+               make: Callable[[], tuple[ControllerArrays, Any, Any]]
+               ) -> tuple[ControllerArrays, Any, Any]:
+        """A run's controller arrays, module and log layout: copies of ``make()``'s.
+
+        Parameters
+        ----------
+        controller : Law
+        lowered : LoweredController
+            Its lowering (the arrays are made of this one).
+        period : float
+        plant_model : CompiledModel or None
+            The run's plant's compiled model (``same`` is decided with it).
+        make : callable
+            ``(arrays, module, layout)`` of a first run at ``period``.
+
+        Returns
+        -------
+        arrays : ControllerArrays
+        module : module
+        layout : Any
+            What ``make`` gave, not copied.
+        """
+        store = self._entry(controller)["arrays"]
+        key = (id(lowered), float(period))
+        hit = store.get(key)
+        if hit is None or hit[0] is not lowered:
+            hit = (lowered, *make())
+            store[key] = hit
+            self.arrays_made += 1
+        _, template, module, layout = hit
+        arrays = ControllerArrays(*(x.copy() if isinstance(x, np.ndarray) else x
+                                    for x in template))
+        same = _same_numbers(plant_model, compiled_of(lowered.model))
+        return arrays._replace(same=same), module, layout
+
+
+_MEMO = threading.local()
+
+
+def active_memo() -> LoweringMemo | None:
+    """The :class:`LoweringMemo` of :func:`reusing_lowerings` in this thread, or None.
+
+    Returns
+    -------
+    LoweringMemo or None
+    """
+    return getattr(_MEMO, "memo", None)
+
+
+@contextlib.contextmanager
+def reusing_lowerings(memo: LoweringMemo) -> Iterator[LoweringMemo]:
+    """Within: runs in this thread reuse ``memo``'s lowerings (:class:`LoweringMemo`).
+
+    Parameters
+    ----------
+    memo : LoweringMemo
+
+    Yields
+    ------
+    LoweringMemo
+    """
+    previous = active_memo()
+    _MEMO.memo = memo
+    try:
+        yield memo
+    finally:
+        _MEMO.memo = previous
+
+
 def controller_arrays(lowered: LoweredController, period: float,
                       states: list[np.ndarray], plant_model: Any = None
                       ) -> tuple[ControllerArrays, Any]:
@@ -402,8 +546,7 @@ def controller_arrays(lowered: LoweredController, period: float,
     so_pool, so_off = _pool([state_offsets(lw.law) for lw in laws], np.int64)
     lo_pool, lo_off = _pool(lo, np.int64)
     ref_pool, ref_off = _pool([r.data if r is not None else np.zeros(0) for r in refs], float)
-    same = plant_model is not None and all(
-        np.array_equal(x, y) for x, y in zip(plant_model.arrays, cm.arrays, strict=True))
+    same = _same_numbers(plant_model, cm)
     arrays = ControllerArrays(
         *cm.arrays, cm.workspace(), bool(same), np.array(kinds, dtype=np.int64), p_pool,
         p_off, ip_pool, ip_off, st, s_off, so_pool, so_off, lo_pool, lo_off,

@@ -16,7 +16,10 @@ A sample differs from the others only in the numbers it varies, so a worker
   friction, a link's mass) runs the laws the previous one built;
 * the sliding conditions' report (:class:`SlidingCache`), keyed by everything it is
   computed from (the robot, the controller's overrides and laws, the contacts, the initial
-  state, the bounds).
+  state, the bounds);
+* the lowering of each controller it built and the loop arrays of its first run
+  (:class:`~scara_pin.engines.compiled.LoweringMemo`): the controllers are the cache's
+  own, never changed, so a later sample's run starts from copies of those arrays.
 
 Anything the fast route cannot make the same way is made the old way: a row never depends
 on the route, nor on the other samples the worker ran before.
@@ -31,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from scara_pin.engines.compiled import LoweringMemo, reusing_lowerings
 from scara_pin.errors import ScaraPinError
 from scara_pin.model import RobotModel
 from scara_pin.model.inertial_update import InertialVariants, split_overrides
@@ -271,6 +275,8 @@ class SampleRunner:
     models : ModelCache
     controllers : ControllerCache
     sliding : SlidingCache
+    lowerings : LoweringMemo
+        The lowerings of :attr:`controllers`' controllers.
     """
 
     def __init__(self, scenario_path: str, sets: Sequence[str]) -> None:
@@ -279,6 +285,7 @@ class SampleRunner:
         self.models = ModelCache()
         self.controllers = ControllerCache()
         self.sliding = SlidingCache()
+        self.lowerings = LoweringMemo(keep=_KEEP)
         try:
             _, self._path = load_scenario(scenario_path, self.sets)
             self._data: dict[str, Any] | None = _base_data(self._path, self.sets)
@@ -339,8 +346,10 @@ class SampleRunner:
         if scenario.engine not in ("auto", "compiled"):
             return f"engine '{scenario.engine}'"
         built = build(scenario, path.parent, models=self.models, controllers=self.controllers)
-        return build_loop(built.plant, built.controller, built.q0, built.v0, dt=scenario.dt,
-                          control_period=built.control_period, notify=notify, load=load)
+        with reusing_lowerings(self.lowerings):
+            return build_loop(built.plant, built.controller, built.q0, built.v0,
+                              dt=scenario.dt, control_period=built.control_period,
+                              notify=notify, load=load)
 
     def simulate(self, seed: int, values: Mapping[str, Any],
                  memory_limit: float | None = None, **kwargs: Any) -> tuple[Any, dict, Built]:
@@ -361,7 +370,8 @@ class SampleRunner:
         built : Built
         """
         scenario, path = self.scenario(seed, values)
-        return simulate_scenario(scenario, path.parent, progress=False,
-                                 memory_limit=memory_limit, models=self.models,
-                                 controllers=self.controllers, sliding=self.sliding,
-                                 **kwargs)
+        with reusing_lowerings(self.lowerings):
+            return simulate_scenario(scenario, path.parent, progress=False,
+                                     memory_limit=memory_limit, models=self.models,
+                                     controllers=self.controllers, sliding=self.sliding,
+                                     **kwargs)
