@@ -292,6 +292,13 @@ def test_apply_sets_is_apply_set_in_turn_on_one_copy():
     out = apply_sets(data, sets)
     assert out == expected and out is not data
     assert data == {"a": {"b": [1, {"c": 2}]}, "plant": {"overrides": {"x.mass": 1.0}}}
+    # only the paths assigned are copied; a table no key goes through is shared
+    data["u"] = {"v": [1.0, 2.0]}
+    out = apply_sets(data, sets)
+    assert out["u"] is data["u"]
+    assert out["a"] is not data["a"] and out["a"]["b"] is not data["a"]["b"]
+    assert out["plant"]["overrides"] is not data["plant"]["overrides"]
+    del data["u"]
     with pytest.raises(ScaraPinError, match="not an index"):
         apply_sets(data, ["a.b.9=1"])
 
@@ -331,3 +338,47 @@ def test_workers_are_forked_only_while_no_other_thread_runs(monkeypatch):
     pool = sweep_run.local_pool(1)
     assert pool._mp_context.get_start_method() == "spawn"
     pool.shutdown()
+
+
+def test_a_variant_shares_its_bases_facts_and_an_other_robot_does_not():
+    import pinocchio as pin
+
+    from scara_pin.model import dynamics
+
+    base = RobotModel.scara().pin_model
+    copy = pin.Model(base)
+    copy.inertias[2] = pin.Inertia.Random()
+    dynamics.share_facts(copy, base)
+    shared = dynamics._FACTS[id(copy)]
+    assert shared.ref() is copy
+    del dynamics._FACTS[id(copy)]
+    probed = dynamics._facts(copy)  # what a probe of the copy finds
+    assert (shared.crba_upper_only, shared.minv_upper_only) == (
+        probed.crba_upper_only, probed.minv_upper_only)
+    other = pin.buildSampleModelManipulator()  # other joints: left to be probed
+    dynamics.share_facts(other, base)
+    assert id(other) not in dynamics._FACTS
+    # the variant route shares them: its models are not probed
+    variants = scara_variants()
+    model = variants.variant({"link3.mass": 0.3}, {"link3.mass": 0.3})
+    assert dynamics._FACTS[id(model.pin_model)].ref() is model.pin_model
+
+
+@pytest.mark.parametrize("text", [
+    "0", "-0", "+0", "1", "-17", "0.5", "-0.0", "1e-05", "1E5", "2.5e+07", "0.1e-1",
+    "0.17795540617506417", "12345678901234567890", "1.7976931348623157e308", "1e400",
+    "1e06", "-3.0E-310",
+    # not plain decimals: read by the TOML parser (or kept as a bare word)
+    "01", "1.", ".5", "1_000", "0x1f", "inf", "nan", "-inf", "007", "pi/4", "true",
+    "[1, 2]", '"s"'])
+def test_parse_value_reads_a_number_as_toml_does(text):
+    import tomllib
+
+    from scara_pin.app.setlang import parse_value
+
+    try:
+        expected = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        expected = text
+    got = parse_value(text)
+    assert type(got) is type(expected) and repr(got) == repr(expected)

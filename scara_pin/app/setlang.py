@@ -8,6 +8,7 @@ validation (:func:`apply_sets` several, on one copy).
 from __future__ import annotations
 
 import copy
+import re
 import tomllib
 from collections.abc import Sequence
 from typing import Any
@@ -28,10 +29,18 @@ def parse_value(text: str) -> Any:
     -------
     value
     """
+    if _DECIMAL.fullmatch(text):  # a plain TOML number (a sweep's values): as TOML reads it
+        return float(text) if _FLOAT_PART.search(text) else int(text)
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text  # a bare string
+
+
+# TOML's decimal integers and floats without digit separators (no leading zeros in the
+# integer part); TOML converts them with Python's int and float
+_DECIMAL = re.compile(r"[+-]?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?")
+_FLOAT_PART = re.compile(r"[.eE]")
 
 
 def _copy_tree(data: Any) -> Any:
@@ -69,6 +78,10 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
 def apply_sets(data: dict[str, Any], assignments: Sequence[str]) -> dict[str, Any]:
     """Apply assignments in order, as :func:`apply_set` one after the other, on one copy.
 
+    Only the tables and arrays on the assigned keys' paths are copied (a sweep's sample
+    assigns a few keys of a large scenario); the others are ``data``'s own, shared: the
+    result is for reading (validation), and neither it nor ``data`` is changed after.
+
     Parameters
     ----------
     data : dict
@@ -78,14 +91,27 @@ def apply_sets(data: dict[str, Any], assignments: Sequence[str]) -> dict[str, An
     -------
     dict
     """
-    out = _copy_tree(data)
+    out = dict(data)
+    own = {id(out)}  # the containers copied so far (kept alive by out: ids stay unique)
     for assignment in assignments:
-        out = _assign(out, assignment)
+        out = _assign(out, assignment, own)
     return out
 
 
-def _assign(out: dict[str, Any], assignment: str) -> dict[str, Any]:
-    """:func:`apply_set` on ``out`` itself (no copy)."""
+def _child(node: Any, key: Any, own: set[int] | None) -> Any:
+    """``node[key]``, copied into ``node`` first unless it is already a copy (``own``)."""
+    child = node[key]
+    if own is not None and type(child) in (dict, list) and id(child) not in own:
+        child = dict(child) if type(child) is dict else list(child)
+        node[key] = child
+        own.add(id(child))
+    return child
+
+
+def _assign(out: dict[str, Any], assignment: str,
+            own: set[int] | None = None) -> dict[str, Any]:
+    """:func:`apply_set` on ``out`` itself (no copy), or, with ``own``, copying the
+    containers on the key's path that are not in ``own`` (:func:`apply_sets`)."""
     if "=" not in assignment:
         raise ScenarioError(f"--set {assignment!r}: expected KEY=VALUE, e.g. dt=1e-4")
     key, _, text = assignment.partition("=")
@@ -99,18 +125,20 @@ def _assign(out: dict[str, Any], assignment: str) -> dict[str, Any]:
     while i < len(parts) - 1:
         part = parts[i]
         if isinstance(node, dict) and part == "overrides":
-            node = node.setdefault("overrides", {})
+            node.setdefault("overrides", {})
+            node = _child(node, "overrides", own)
             node[".".join(parts[i + 1:])] = value
             return out
         if isinstance(node, list):
             try:
-                node = node[int(part)]
+                node = _child(node, int(part), own)
             except (ValueError, IndexError):
                 raise ScenarioError(
                     f"--set {key}: '{part}' is not an index of a list of {len(node)} items"
                 ) from None
         elif isinstance(node, dict):
-            node = node.setdefault(part, {})
+            node.setdefault(part, {})
+            node = _child(node, part, own)
         else:
             raise ScenarioError(f"--set {key}: '{parts[i - 1]}' is a value, not a table")
         i += 1

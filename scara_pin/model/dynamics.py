@@ -28,6 +28,7 @@ __all__ = [
     "nonlinear_effects",
     "rnea",
     "rnea_into",
+    "share_facts",
     "symmetrize_upper",
 ]
 
@@ -89,6 +90,28 @@ def _facts(model: pin.Model) -> _ModelFacts:
     )
     _FACTS[key] = facts
     return facts
+
+
+def share_facts(model: pin.Model, like: pin.Model) -> None:
+    """Let ``model``, a copy of ``like`` with other numbers (its joints, and so what
+    Pinocchio's algorithms fill, are ``like``'s), use ``like``'s facts without probing.
+
+    A sweep's model variants (:mod:`scara_pin.model.inertial_update`) are such copies:
+    probing each (a fresh Data, a CRBA and an inverse) cost 0.1 ms a sample.
+
+    Parameters
+    ----------
+    model, like : pinocchio.Model
+        With the same joints (their kinds, placements' parents and sizes).
+    """
+    if (model.njoints != like.njoints or model.nv != like.nv or model.nq != like.nq
+            or list(model.parents) != list(like.parents)
+            or [j.shortname() for j in model.joints] != [j.shortname() for j in like.joints]):
+        return  # not such a copy: probed at its first use
+    base = _facts(like)
+    key = id(model)
+    ref = weakref.ref(model, lambda r, key=key: _forget(key, r))
+    _FACTS[key] = base._replace(ref=ref)
 
 
 def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:

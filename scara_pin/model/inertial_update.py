@@ -33,6 +33,7 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
+from scara_pin.model.dynamics import share_facts
 from scara_pin.model.urdf_checks import check_moved_inertia, moved_inertia_margin
 from scara_pin.model.urdf_overrides import apply_override, check_inertial
 
@@ -251,6 +252,7 @@ class InertialVariants:
         if not changed <= self._exact:
             return None  # a joint whose inertia this sum does not give exactly
         model = pin.Model(self._base.pin_model)
+        share_facts(model, self._base.pin_model)  # the same joints: what was found holds
         for j in sorted(changed):
             total = self._joint_inertia(j, links)
             if total is None:
