@@ -98,8 +98,14 @@ def apply_sets(data: dict[str, Any], assignments: Sequence[str]) -> dict[str, An
     return out
 
 
-def _child(node: Any, key: Any, own: set[int] | None) -> Any:
-    """``node[key]``, copied into ``node`` first unless it is already a copy (``own``)."""
+def _child(node: Any, key: Any, own: set[int] | None, table: bool = False) -> Any:
+    """``node[key]``, copied into ``node`` first unless it is already a copy (``own``);
+    with ``table``, a missing key of a table is a new (own) empty table."""
+    if table and key not in node:
+        child = node[key] = {}
+        if own is not None:
+            own.add(id(child))
+        return child
     child = node[key]
     if own is not None and type(child) in (dict, list) and id(child) not in own:
         child = dict(child) if type(child) is dict else list(child)
@@ -125,8 +131,7 @@ def _assign(out: dict[str, Any], assignment: str,
     while i < len(parts) - 1:
         part = parts[i]
         if isinstance(node, dict) and part == "overrides":
-            node.setdefault("overrides", {})
-            node = _child(node, "overrides", own)
+            node = _child(node, "overrides", own, table=True)
             node[".".join(parts[i + 1:])] = value
             return out
         if isinstance(node, list):
@@ -137,8 +142,7 @@ def _assign(out: dict[str, Any], assignment: str,
                     f"--set {key}: '{part}' is not an index of a list of {len(node)} items"
                 ) from None
         elif isinstance(node, dict):
-            node.setdefault(part, {})
-            node = _child(node, part, own)
+            node = _child(node, part, own, table=True)
         else:
             raise ScenarioError(f"--set {key}: '{parts[i - 1]}' is a value, not a table")
         i += 1

@@ -442,12 +442,10 @@ class LoweringMemo:
         layout : Any
             What ``make`` gave, not copied.
         """
-        store = self._entry(controller)["arrays"]
-        key = (id(lowered), float(period))
-        hit = store.get(key)
+        store = self._entry(controller)["arrays"]  # per period, of the lowering kept
+        hit = store.get(float(period))
         if hit is None or hit[0] is not lowered:
-            hit = (lowered, *make())
-            store[key] = hit
+            hit = store[float(period)] = (lowered, *make())
             self.arrays_made += 1
         _, template, module, layout = hit
         arrays = ControllerArrays(*(x.copy() if isinstance(x, np.ndarray) else x
