@@ -140,6 +140,18 @@ CHROMIUM_ARGS = [
 ]
 
 
+def _wait_for_frame(page, k: int, timeout_ms: int = 20_000) -> None:
+    """Wait until the overlay shows frame ``k``; on timeout, fail with the frame it shows."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    js = (f"() => document.getElementById('{OVERLAY_ID}').getAttribute('data-frame')")
+    try:
+        page.wait_for_function(f"() => ({js})() === '{k}'", timeout=timeout_ms)
+    except PlaywrightTimeout:
+        pytest.fail(f"the overlay shows frame {page.evaluate(js)!r} after {timeout_ms} ms, "
+                    f"expected frame {k}")
+
+
 def test_after_the_animation_ends_the_overlay_shows_the_last_frame(tmp_path):
     """meshcat resets its clocks to 0 at the end while the scene stays at the last frame;
     the overlay used to read t = 0.000 s and 0.00 N beside the arrow of the last frame."""
@@ -163,20 +175,18 @@ def test_after_the_animation_ends_the_overlay_shows_the_last_frame(tmp_path):
                 page.wait_for_timeout(100)
             assert not page.evaluate("() => viewer.animator.playing")
             assert page.evaluate("() => viewer.animator.actions[0].time") == 0.0  # the reset
-            page.wait_for_timeout(200)
             last = info.n_frames - 1
+            # the overlay follows the animation from requestAnimationFrame: on a slow host a
+            # frame can take far longer than a fixed pause, so wait (bounded) for the frame it
+            # must show, then read what it shows
+            _wait_for_frame(page, last)
             overlay = page.evaluate(f"() => document.getElementById('{OVERLAY_ID}').innerText")
-            frame = page.evaluate(
-                f"() => document.getElementById('{OVERLAY_ID}').getAttribute('data-frame')")
-            assert frame == str(last)
             assert "t = 1.000 s" in overlay and "contact force = 5.00 N" in overlay
             # reset goes back to the first frame, a seek to where it is asked
             page.evaluate("() => viewer.animator.reset()")
-            page.wait_for_timeout(200)
-            assert page.evaluate(f"() => document.getElementById('{OVERLAY_ID}')"
-                                 ".getAttribute('data-frame')") == "0"
+            _wait_for_frame(page, 0)
             page.evaluate("() => viewer.animator.seek(0.3)")
-            page.wait_for_timeout(200)
+            _wait_for_frame(page, round(0.3 * info.fps))
             assert "t = 0.300 s" in page.evaluate(
                 f"() => document.getElementById('{OVERLAY_ID}').innerText")
         finally:
