@@ -6,13 +6,15 @@ the panels' titles, notes and legends, the y-range that leaves out the reaching 
 from __future__ import annotations
 
 import io
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
 import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
 
 from .captions import run_caption
@@ -47,11 +49,59 @@ NOTE_STYLE = {"fontsize": 7, "color": "0.25", "style": "italic"}
 _RC = {"agg.path.chunksize": 20_000}
 
 
+class _Canvas(FigureCanvasAgg):
+    """The Agg canvas of our figures: inside :func:`png_bytes`, a renderer shared.
+
+    Matplotlib keeps what it measured of a text (its extent: the layout engine asks for
+    every tick label several times) and what it parsed of a math text (the log panels'
+    ``10^k`` labels, 10-30 ms each) *per renderer*, and an Agg canvas makes a renderer for
+    its figure.  Inside :func:`png_bytes` the figures of one size and resolution drawn by
+    one thread share one renderer (:func:`_shared_renderer`), so that those measures
+    serve every figure after the first: the same pixels (the renderer is cleared before
+    each figure, and a measure or a parse is a function of its text, font and
+    resolution).  Everywhere else (a figure a user draws or saves) it is the plain Agg
+    canvas.
+    """
+
+    shared: RendererAgg | None = None
+
+    def get_renderer(self) -> RendererAgg:
+        if self.shared is not None:
+            self.renderer = self.shared
+            return self.shared
+        return super().get_renderer()
+
+
+# the shared renderers, per (thread, width, height, dpi); the last few kept; they share
+# the math-text parser of the first (its cache is per parser)
+_RENDERERS: OrderedDict[tuple, RendererAgg] = OrderedDict()
+_RENDERERS_KEPT = 4
+_RENDERERS_LOCK = threading.Lock()
+_MATHTEXT: list[Any] = []
+
+
+def _shared_renderer(canvas: FigureCanvasAgg) -> RendererAgg:
+    w, h = canvas.get_width_height(physical=True)
+    key = (threading.get_ident(), w, h, canvas.figure.dpi)
+    with _RENDERERS_LOCK:
+        renderer = _RENDERERS.pop(key, None)
+        if renderer is None:
+            renderer = RendererAgg(w, h, canvas.figure.dpi)
+            if _MATHTEXT:
+                renderer.mathtext_parser = _MATHTEXT[0]
+            else:
+                _MATHTEXT.append(renderer.mathtext_parser)
+        _RENDERERS[key] = renderer
+        while len(_RENDERERS) > _RENDERERS_KEPT:
+            _RENDERERS.popitem(last=False)
+    return renderer
+
+
 def new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
     # constrained layout gives each row the room its own labels need (the narrow
     # side-by-side panels, the suptitle's caption line)
     fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
-    FigureCanvasAgg(fig)
+    _Canvas(fig)
     return fig
 
 
@@ -63,8 +113,22 @@ def png_bytes(fig: Figure, dpi: int) -> bytes:
     if fig.dpi != dpi:
         fig.set_dpi(dpi)
     buf = io.BytesIO()
+    canvas = fig.canvas
     with matplotlib.rc_context(_RC):
-        fig.canvas.print_png(buf)
+        if not isinstance(canvas, _Canvas):  # a figure not made by new_figure
+            canvas.print_png(buf)
+            return buf.getvalue()
+        own = canvas.__dict__.get("renderer")  # a renderer of an earlier draw, if any
+        canvas.shared = _shared_renderer(canvas)
+        try:
+            canvas.print_png(buf)
+        finally:
+            # the shared renderer is the next figure's: this canvas has its own again
+            canvas.shared = None
+            if own is None:
+                canvas.__dict__.pop("renderer", None)
+            else:
+                canvas.renderer = own
     return buf.getvalue()
 
 

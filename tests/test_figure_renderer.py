@@ -1,0 +1,60 @@
+"""The renderer the figures of one size share inside png_bytes (scara_pin.viz.figure_style)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
+from PIL import Image
+
+from scara_pin.viz import figure_style
+from scara_pin.viz.figures import joint_figure, write_figures
+from tests.test_figures import scara_like
+
+
+def _own_renderer(canvas: FigureCanvasAgg) -> RendererAgg:
+    """What a plain Agg canvas does: a new renderer for each figure."""
+    w, h = canvas.get_width_height(physical=True)
+    return RendererAgg(w, h, canvas.figure.dpi)
+
+
+def test_shared_renderers_give_the_bytes_of_a_renderer_per_figure(tmp_path, monkeypatch):
+    result = scara_like()
+    other = scara_like(discretization="implicit", chatter=0.0)
+    shared = write_figures(result, tmp_path / "shared", compare=other)
+    shared += write_figures(result, tmp_path / "shared_again", part=(0, 2))  # after other sizes
+    with monkeypatch.context() as m:
+        m.setattr(figure_style, "_shared_renderer", _own_renderer)
+        alone = write_figures(result, tmp_path / "alone", compare=other)
+        alone += write_figures(result, tmp_path / "alone_again", part=(0, 2))
+    assert len(shared) == len(alone) == 8
+    for a, b in zip(shared, alone, strict=True):
+        assert a.name == b.name
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_figures_of_one_size_share_a_renderer_and_all_one_math_text_parser():
+    result = scara_like()
+    figure_style.png_bytes(joint_figure(result, "q1"), 100)
+    figure_style.png_bytes(joint_figure(result, "q2"), 100)
+    figure_style.png_bytes(joint_figure(result, "q1", dpi=50), 50)
+    keys = [k for k in figure_style._RENDERERS if k[1:] in ((700, 1100, 100), (350, 550, 50))]
+    assert len(keys) == 2  # one renderer for both figures of 7 x 11 in at 100 dpi
+    parsers = {id(figure_style._RENDERERS[k].mathtext_parser) for k in keys}
+    assert len(parsers) == 1
+
+
+def test_a_figure_drawn_by_png_bytes_is_still_the_users_to_save(tmp_path):
+    result = scara_like()
+    fig = joint_figure(result, "q1")
+    ours = figure_style.png_bytes(fig, 100)
+    assert "renderer" not in vars(fig.canvas)  # the shared renderer was handed back
+    fig.savefig(tmp_path / "mine.png", dpi=100)  # its own renderer, as any Agg canvas
+    assert isinstance(fig.canvas.get_renderer(), RendererAgg)
+    assert fig.canvas.get_renderer() is not next(iter(figure_style._RENDERERS.values()))
+    # the same picture (savefig lays the figure out twice; a few pixels may differ)
+    a = np.asarray(Image.open(io.BytesIO(ours)).convert("RGB"), dtype=int)
+    b = np.asarray(Image.open(tmp_path / "mine.png").convert("RGB"), dtype=int)
+    assert a.shape == b.shape
+    assert np.mean(np.any(a != b, axis=2)) < 1e-3
