@@ -22,7 +22,7 @@ import types
 from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
-__all__ = ["current", "inline_jit", "interpreted", "interpreting", "jit"]
+__all__ = ["current", "inline_jit", "interpreted", "interpreting", "jit", "unowned"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -65,6 +65,66 @@ def inline_jit(fn: F) -> F:
     callable
     """
     return fn if _inline_njit is None else _inline_njit(fn)
+
+
+def unowned(a: Any) -> Any:
+    """``a`` itself; in compiled code, a view of array ``a`` whose references are not counted.
+
+    numba counts the references to an array's memory with an atomic add and subtract:
+    each view a compiled function makes (a slice, a row) and each array handed to a
+    compiled function raises and lowers its owner's count.  In the closed loop that is
+    about a hundred counts a step, and a sampling profile found 40 % of the loop's time
+    in them.  The view returned here has no owner (numba's ``meminfo`` is null), so that
+    it and every view made of it are not counted: the loop ran × 0.73 (best of 9, the
+    paper's run, the same numbers bit for bit).
+
+    Only for memory that something else keeps alive for as long as the view is used: the
+    closed loop applies it to its arguments, which its caller holds until the loop
+    returns; never to an array the compiled function allocates itself, nor to a view that
+    is returned or stored.  Anything but an array is returned as it is.
+
+    Parameters
+    ----------
+    a : numpy.ndarray or any
+        The array (or a number, returned as it is).
+
+    Returns
+    -------
+    numpy.ndarray or any
+        In Python, ``a``; in compiled code, an array of ``a``'s type, data, shape and
+        strides without an owner.
+    """
+    return a
+
+
+if _njit is not None:
+    from numba.core import cgutils
+    from numba.core import types as nb_types
+    from numba.extending import intrinsic, overload
+
+    @intrinsic
+    def _unowned_view(typingctx: Any, arr: Any) -> Any:
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            aryty = sig.args[0]
+            src = context.make_array(aryty)(context, builder, value=args[0])
+            view = context.make_array(aryty)(context, builder)
+            view.meminfo = cgutils.get_null_value(src.meminfo.type)  # no owner: not counted
+            view.parent = cgutils.get_null_value(src.parent.type)  # never boxed back
+            view.nitems = src.nitems
+            view.itemsize = src.itemsize
+            view.data = src.data
+            view.shape = src.shape
+            view.strides = src.strides
+            return view._getvalue()
+
+        return arr(arr), codegen
+
+    # no annotations: numba compares the overload's parameters with the implementation's
+    @overload(unowned, inline="always")
+    def _unowned_compiled(a):  # type: ignore[no-untyped-def]
+        if isinstance(a, nb_types.Array):
+            return lambda a: _unowned_view(a)
+        return lambda a: a
 
 
 _INTERPRETED: dict[int, Callable] = {}

@@ -31,7 +31,7 @@ from scara_pin.engines.dynamics import (
 )
 from scara_pin.engines.frames import point_kinematics_into
 from scara_pin.engines.task_kinematics import frame_inputs_into
-from scara_pin.jit import inline_jit, jit  # noqa: F401 - inline_jit: the generated dispatch
+from scara_pin.jit import inline_jit, jit, unowned  # noqa: F401 - inline_jit: the generated dispatch
 from scara_pin.plant.contacts import frame_contact_force, spring_force
 from scara_pin.plant.signals import signal_value
 from scara_pin.solvers.setvalued import coulomb_step_ws
@@ -74,8 +74,9 @@ def spd_inverse(L, Minv, Linv):  # pragma: no cover - compiled
 # numba tuple handed to a function, even an inlined one, has each of its arrays'
 # reference counts raised and lowered at every call (measured: 0.45 us for the
 # controller's 43 arrays, more than a sample's own work), while a local array costs
-# nothing.  The markers __C__ / __P__ (the fields of ControllerArrays / PlantArrays) and
-# __c__ / __p__ (the same names with the prefix c_ / p_) are written out by
+# nothing.  The markers __C__ / __P__ (the fields of ControllerArrays / PlantArrays),
+# __c__ / __p__ (the same names with the prefix c_ / p_) and __u_c__ / __u_p__ (each of
+# those as unowned(c_name)) are written out by
 # scara_pin.engines.registry.loop_module from the structures' field lists, the one place
 # that names them; the line "# __SAMPLE__" is replaced by the body of
 # _controller_sample below (between its two marker lines), so that the one definition of
@@ -179,6 +180,15 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     (__p__,) = p
     (__c__,) = c
     t0, dt, n_steps, ratio, every, lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W, LOG = r
+    # the arguments' arrays as views whose references are not counted (scara_pin.jit.
+    # unowned: 40 % of the loop's time was the counts); the caller holds the arrays
+    # until the loop returns, and the loop neither returns nor keeps any of them
+    (__p__,) = (__u_p__,)  # noqa: F841 - written out by loop_module
+    (__c__,) = (__u_c__,)  # noqa: F841
+    lo_far, hi_far, T_REC, Q, V, TAU = (unowned(lo_far), unowned(hi_far), unowned(T_REC),
+                                        unowned(Q), unowned(V), unowned(TAU))
+    FC, FR, W, LOG = unowned(FC), unowned(FR), unowned(W), unowned(LOG)
+    q, v, tau = unowned(q), unowned(v), unowned(tau)
     nv = v.shape[0]
     nc = FC.shape[1]
     tau[:] = 0.0

@@ -192,6 +192,9 @@ def _fields(template: str, fields: Mapping[str, Sequence[str]]) -> str:
             out.append(line)
     template = "".join(out)
     for marker, names in fields.items():
+        m = marker.lower()
+        template = template.replace(f"__u_{m}__",
+                                    ", ".join(f"unowned({m}_{n})" for n in names))
         template = template.replace(f"__{marker}__", ", ".join(names))
         template = template.replace(f"__{marker.lower()}__",
                                     ", ".join(f"{marker.lower()}_{n}" for n in names))
