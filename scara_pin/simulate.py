@@ -19,6 +19,7 @@ from scara_pin.engines.compiled import (
     active_memo,
     controller_arrays,
     decode_failure,
+    loop_work,
     plant_arrays,
     support,
 )
@@ -427,7 +428,7 @@ def _loop_args(plant: Plant, controller: Any, lowered: Any, q: np.ndarray, v: np
     ra = RunArrays(float(t0), float(dt), int(n_steps), int(ratio), int(every), lo_far, hi_far,
                    np.empty(N), np.empty((N, nq)), np.empty((N, nv)), np.empty((N, nv)),
                    np.zeros((N, nc)), np.empty((N, nv)), np.empty((N, nv)),
-                   np.full((N, size), np.nan))
+                   np.full((N, size), np.nan), loop_work(nv, nc, pa.fc_int.shape[0]))
     return module, (pa, ca, ra, q, v, np.zeros(nv)), layout
 
 

@@ -52,12 +52,14 @@ __all__ = [
     "ControllerArrays",
     "ControllerRef",
     "EngineUnsupported",
+    "LoopWork",
     "LoweringMemo",
     "PlantArrays",
     "RunArrays",
     "compiled_support",
     "controller_arrays",
     "decode_failure",
+    "loop_work",
     "plant_arrays",
     "reusing_lowerings",
     "support",
@@ -192,8 +194,68 @@ class ControllerRef(structref.StructRefProxy):
 structref.define_proxy(ControllerRef, _ControllerRefType, ["arrays"])
 
 
+class LoopWork(NamedTuple):
+    """The compiled loop's workspace for one run (:func:`loop_work`).
+
+    The plant's mass matrix ``M_plant``, its factor ``L`` and inverse ``Minv`` (``unit``:
+    the inverse's work), nonlinear effects ``nle_plant``; the frame contacts' normal rows
+    ``Jn``, the forces ``w`` (disturbances), ``contact``, ``ext`` and the acceleration
+    ``acc``; the friction step's ``v_next``, ``coul``, ``status`` and work ``cw_*``; the
+    friction kept in the rows, ``fric``.  Made by the loop's caller, so that the loop
+    can read them as views whose references are not counted
+    (:func:`scara_pin.jit.unowned`): the caller holds them until the loop returns.
+    """
+
+    Jn: np.ndarray
+    fric: np.ndarray
+    w: np.ndarray
+    ext: np.ndarray
+    acc: np.ndarray
+    Minv: np.ndarray
+    v_next: np.ndarray
+    coul: np.ndarray
+    status: np.ndarray
+    contact: np.ndarray
+    M_plant: np.ndarray
+    L: np.ndarray
+    nle_plant: np.ndarray
+    unit: np.ndarray
+    cw_W: np.ndarray
+    cw_A: np.ndarray
+    cw_vec: np.ndarray
+    cw_stuck: np.ndarray
+    cw_act: np.ndarray
+
+
+def loop_work(nv: int, nc: int, n_frame_contacts: int) -> LoopWork:
+    """A new workspace of the compiled loop (zeros where the loop reads before writing).
+
+    Parameters
+    ----------
+    nv : int
+        Velocity size.
+    nc : int
+        Contact force columns.
+    n_frame_contacts : int
+        Frame contacts of the plant (rows of ``PlantArrays.fc_int``).
+
+    Returns
+    -------
+    LoopWork
+    """
+    def square() -> np.ndarray:
+        return np.empty((nv, nv))
+
+    return LoopWork(
+        np.zeros((n_frame_contacts, nv)), np.zeros(nv), np.zeros(nv), np.empty(nv),
+        np.empty(nv), square(), np.empty(nv), np.empty(nv), np.zeros(nv), np.zeros(nc),
+        square(), square(), np.empty(nv), square(), square(), square(), np.empty((4, nv)),
+        np.empty(nv, np.int64), np.empty(nv, np.bool_))
+
+
 class RunArrays(NamedTuple):
-    """The run's clock, limits and result rows (time-major), for the compiled loop."""
+    """The run's clock, limits and result rows (time-major), and the loop's workspace,
+    for the compiled loop."""
 
     t0: float
     dt: float
@@ -210,6 +272,7 @@ class RunArrays(NamedTuple):
     FR: np.ndarray
     W: np.ndarray
     LOG: np.ndarray
+    work: LoopWork
 
 
 def _controller_reason(lowered: LoweredController | str) -> str | None:

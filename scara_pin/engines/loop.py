@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from scara_pin.engines.dynamics import (
     cholesky_into,
     cholesky_solve_into,
@@ -179,7 +177,9 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     """
     (__p__,) = p
     (__c__,) = c
-    t0, dt, n_steps, ratio, every, lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W, LOG = r
+    t0, dt, n_steps, ratio, every, lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W, LOG, wk = r
+    (Jn, fric, w, ext, acc, Minv, v_next, coul, status, contact, M_plant, L, nle_plant,
+     unit, cw_W, cw_A, cw_vec, cw_stuck, cw_act) = wk  # LoopWork, made by the caller
     # the arguments' arrays as views whose references are not counted (scara_pin.jit.
     # unowned: 40 % of the loop's time was the counts); the caller holds the arrays
     # until the loop returns, and the loop neither returns nor keeps any of them
@@ -189,25 +189,15 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
                                         unowned(Q), unowned(V), unowned(TAU))
     FC, FR, W, LOG = unowned(FC), unowned(FR), unowned(W), unowned(LOG)
     q, v, tau = unowned(q), unowned(v), unowned(tau)
+    Jn, fric, w, ext, acc = unowned(Jn), unowned(fric), unowned(w), unowned(ext), unowned(acc)
+    Minv, v_next, coul, status = unowned(Minv), unowned(v_next), unowned(coul), unowned(status)
+    contact, M_plant, L, nle_plant = (unowned(contact), unowned(M_plant), unowned(L),
+                                      unowned(nle_plant))
+    unit, cw_W, cw_A, cw_vec = unowned(unit), unowned(cw_W), unowned(cw_A), unowned(cw_vec)
+    cw_stuck, cw_act = unowned(cw_stuck), unowned(cw_act)
     nv = v.shape[0]
     nc = FC.shape[1]
     tau[:] = 0.0
-    Jn = np.zeros((p_fc_int.shape[0], nv))
-    fric = np.zeros(nv)
-    w = np.zeros(nv)
-    ext = np.empty(nv)
-    acc = np.empty(nv)
-    Minv = np.empty((nv, nv))
-    v_next = np.empty(nv)
-    coul = np.empty(nv)
-    status = np.zeros(nv)
-    contact = np.zeros(nc)
-    M_plant = np.empty((nv, nv))
-    L = np.empty((nv, nv))
-    nle_plant = np.empty(nv)
-    unit = np.empty((nv, nv))
-    cw_W, cw_A, cw_vec = np.empty((nv, nv)), np.empty((nv, nv)), np.empty((4, nv))
-    cw_stuck, cw_act = np.empty(nv, np.int64), np.empty(nv, np.bool_)
     has_log = LOG.shape[1] > 0
     row = 0
     for k in range(n_steps + 1):
