@@ -174,7 +174,7 @@ def hybrid_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work,
         Mb = np.empty((m, m))
         if implicit_switch_kernel(M_m, np.arange(m), s_m, s_prev, M_prev, xi_prev, om, beta,
                                   T, est, ip[1] == SWITCH_UNIT, st[so[15]:so[15] + m],
-                                  st[so[14]:so[14] + m], Mb, xi_m) < 0:
+                                  st[so[14]:so[14] + m], Mb, xi_m, np.empty((3, m))) < 0:
             return -3 if rank < 1e-2 else -1  # an ill-conditioned solve is the singularity's
         for i in range(m):
             s_prev[i] = s_m[i]

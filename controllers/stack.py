@@ -224,7 +224,7 @@ def coupled_switch_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, l
         any_unit = any_unit or unit[bi] == 1
     if not any_unit:
         if implicit_switch_kernel(Wc, np.arange(n), s, s_prev, M_prev, xi_prev, om, beta, T,
-                                  use, False, status, p_hat, Mb, xi) < 0:
+                                  use, False, status, p_hat, Mb, xi, work[3:6]) < 0:
             return -1
     else:
         if use:  # the last sample's residual, as implicit_switch_kernel's

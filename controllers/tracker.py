@@ -87,10 +87,12 @@ def tracker_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, lo, work
             if coupled:
                 code = implicit_switch_kernel(np.ascontiguousarray(W), np.arange(n), s,
                                               s_prev, M_prev, xi_prev, om, beta, T, use,
-                                              sw == SWITCH_UNIT, status, p_hat, Mb, xi)
+                                              sw == SWITCH_UNIT, status, p_hat, Mb, xi,
+                                              work[3:6])
             else:
                 code = implicit_switch_kernel(M, J, s, s_prev, M_prev, xi_prev, om, beta, T,
-                                              use, sw == SWITCH_UNIT, status, p_hat, Mb, xi)
+                                              use, sw == SWITCH_UNIT, status, p_hat, Mb, xi,
+                                              work[3:6])
             if code < 0:
                 return -1
             for i in range(n):

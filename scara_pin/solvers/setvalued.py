@@ -580,7 +580,7 @@ def implicit_switch(
         (s_prev, M_prev, xi_prev), use_prev = prev, True
     code = implicit_switch_kernel(np.ascontiguousarray(M_full), idx, s, s_prev, M_prev, xi_prev,
                             one_minus_Tlam, beta, float(T), use_prev, bool(unit_vector),
-                            status, p_hat, M, xi)
+                            status, p_hat, M, xi, np.empty((3, n)))
     if code < 0:
         raise SolverError(f"implicit switching solve did not converge (n={n})")
     return xi, M
@@ -588,7 +588,7 @@ def implicit_switch(
 
 @jit
 def implicit_switch_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, use_prev,
-                           unit, status, p_hat, M, xi):  # pragma: no cover - compiled
+                           unit, status, p_hat, M, xi, work):  # pragma: no cover - compiled
     """The kernel of :func:`implicit_switch`, callable from compiled code.
 
     Parameters
@@ -598,6 +598,9 @@ def implicit_switch_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, 
         previous sample's ``s_prev, M_prev, xi_prev`` update the estimate ``p_hat``).
     M, xi : numpy.ndarray
         Written: the law's block of ``M_full`` and the multiplier.
+    work : numpy.ndarray, shape (>= 3, >= n)
+        Work rows (the solve's right-hand side, weights and solution), so that a sample
+        allocates nothing.
 
     Returns
     -------
@@ -614,8 +617,7 @@ def implicit_switch_kernel(M_full, idx, s, s_prev, M_prev, xi_prev, a, beta, T, 
             for j in range(n):
                 acc += M_prev[i, j] * (s[j] - a[j] * s_prev[j])
             p_hat[i] = acc / T + beta[i] * xi_prev[i]
-    work = np.empty((3, n))
-    b, c, x = work[0], work[1], work[2]
+    b, c, x = work[0, :n], work[1, :n], work[2, :n]
     for i in range(n):
         acc = 0.0
         for j in range(n):
