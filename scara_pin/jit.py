@@ -73,10 +73,11 @@ def unowned(a: Any) -> Any:
     numba counts the references to an array's memory with an atomic add and subtract:
     each view a compiled function makes (a slice, a row) and each array handed to a
     compiled function raises and lowers its owner's count.  In the closed loop that is
-    about a hundred counts a step, and a sampling profile found 40 % of the loop's time
-    in them.  The view returned here has no owner (numba's ``meminfo`` is null), so that
-    it and every view made of it are not counted: the loop ran × 0.73 (best of 9, the
-    paper's run, the same numbers bit for bit).
+    about a hundred counts a step, and a sampling profile found 40 % of the loop's
+    compiled time in them.  The view returned here has no owner (numba's ``meminfo`` is
+    null), so that it and every view made of it are not counted: with its arguments and
+    its workspace read so, the paper's loop ran × 0.69-0.73 (best of 9, 4 pairs), the
+    same numbers bit for bit.
 
     Only for memory that something else keeps alive for as long as the view is used: the
     closed loop applies it to its arguments, which its caller holds until the loop
