@@ -622,7 +622,8 @@ def controller_arrays(lowered: LoweredController, period: float,
         np.zeros((8 + 2 * nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv),
         np.zeros((nv, nv)), np.zeros(nv))
     return arrays, loop_module(kernels, ref_kernels, {"C": ControllerArrays._fields,
-                                                      "P": PlantArrays._fields})
+                                                      "P": PlantArrays._fields,
+                                                      "WORK": LoopWork._fields})
 
 
 def decode_failure(lowered: LoweredController, ret: int, t: float, q: np.ndarray,

@@ -73,8 +73,9 @@ def spd_inverse(L, Minv, Linv):  # pragma: no cover - compiled
 # reference counts raised and lowered at every call (measured: 0.45 us for the
 # controller's 43 arrays, more than a sample's own work), while a local array costs
 # nothing.  The markers __C__ / __P__ (the fields of ControllerArrays / PlantArrays),
-# __c__ / __p__ (the same names with the prefix c_ / p_) and __u_c__ / __u_p__ (each of
-# those as unowned(c_name)) are written out by
+# __c__ / __p__ (the same names with the prefix c_ / p_), __u_c__ / __u_p__ (each of
+# those as unowned(c_name)), __WORK__ and __u_WORK__ (the fields of LoopWork, as they
+# are and as unowned(name)) are written out by
 # scara_pin.engines.registry.loop_module from the structures' field lists, the one place
 # that names them; the line "# __SAMPLE__" is replaced by the body of
 # _controller_sample below (between its two marker lines), so that the one definition of
@@ -178,23 +179,17 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     (__p__,) = p
     (__c__,) = c
     t0, dt, n_steps, ratio, every, lo_far, hi_far, T_REC, Q, V, TAU, FC, FR, W, LOG, wk = r
-    (Jn, fric, w, ext, acc, Minv, v_next, coul, status, contact, M_plant, L, nle_plant,
-     unit, cw_W, cw_A, cw_vec, cw_stuck, cw_act) = wk  # LoopWork, made by the caller
+    (__WORK__,) = wk  # LoopWork, made by the caller
     # the arguments' arrays as views whose references are not counted (scara_pin.jit.
     # unowned: 40 % of the loop's time was the counts); the caller holds the arrays
     # until the loop returns, and the loop neither returns nor keeps any of them
     (__p__,) = (__u_p__,)  # noqa: F841 - written out by loop_module
     (__c__,) = (__u_c__,)  # noqa: F841
+    (__WORK__,) = (__u_WORK__,)  # noqa: F841
     lo_far, hi_far, T_REC, Q, V, TAU = (unowned(lo_far), unowned(hi_far), unowned(T_REC),
                                         unowned(Q), unowned(V), unowned(TAU))
     FC, FR, W, LOG = unowned(FC), unowned(FR), unowned(W), unowned(LOG)
     q, v, tau = unowned(q), unowned(v), unowned(tau)
-    Jn, fric, w, ext, acc = unowned(Jn), unowned(fric), unowned(w), unowned(ext), unowned(acc)
-    Minv, v_next, coul, status = unowned(Minv), unowned(v_next), unowned(coul), unowned(status)
-    contact, M_plant, L, nle_plant = (unowned(contact), unowned(M_plant), unowned(L),
-                                      unowned(nle_plant))
-    unit, cw_W, cw_A, cw_vec = unowned(unit), unowned(cw_W), unowned(cw_A), unowned(cw_vec)
-    cw_stuck, cw_act = unowned(cw_stuck), unowned(cw_act)
     nv = v.shape[0]
     nc = FC.shape[1]
     tau[:] = 0.0

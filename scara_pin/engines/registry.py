@@ -193,6 +193,8 @@ def _fields(template: str, fields: Mapping[str, Sequence[str]]) -> str:
     template = "".join(out)
     for marker, names in fields.items():
         m = marker.lower()
+        template = template.replace(f"__u_{marker}__",
+                                    ", ".join(f"unowned({n})" for n in names))
         template = template.replace(f"__u_{m}__",
                                     ", ".join(f"unowned({m}_{n})" for n in names))
         template = template.replace(f"__{marker}__", ", ".join(names))
@@ -235,8 +237,9 @@ def loop_module(laws: Sequence[Any], references: Sequence[Any],
     references : sequence of numba dispatchers
         Registered reference kernels, likewise.
     fields : mapping of str to sequence of str
-        ``{"C": ControllerArrays._fields, "P": PlantArrays._fields}``: the names the
-        template's markers stand for (:mod:`scara_pin.engines.loop`).
+        ``{"C": ControllerArrays._fields, "P": PlantArrays._fields, "WORK":
+        LoopWork._fields}``: the names the template's markers stand for
+        (:mod:`scara_pin.engines.loop`).
 
     Returns
     -------
