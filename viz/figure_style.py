@@ -72,12 +72,11 @@ class _Canvas(FigureCanvasAgg):
         return super().get_renderer()
 
 
-# the shared renderers, per (thread, width, height, dpi); the last few kept; they share
-# the math-text parser of the first (its cache is per parser)
+# the shared renderers, per (thread, width, height, dpi); the last few kept; a new one
+# takes the math-text parser of those kept (its cache is per parser), so all share one
 _RENDERERS: OrderedDict[tuple, RendererAgg] = OrderedDict()
 _RENDERERS_KEPT = 4
 _RENDERERS_LOCK = threading.Lock()
-_MATHTEXT: list[Any] = []
 
 
 def _shared_renderer(canvas: FigureCanvasAgg) -> RendererAgg:
@@ -87,10 +86,9 @@ def _shared_renderer(canvas: FigureCanvasAgg) -> RendererAgg:
         renderer = _RENDERERS.pop(key, None)
         if renderer is None:
             renderer = RendererAgg(w, h, canvas.figure.dpi)
-            if _MATHTEXT:
-                renderer.mathtext_parser = _MATHTEXT[0]
-            else:
-                _MATHTEXT.append(renderer.mathtext_parser)
+            for kept in _RENDERERS.values():
+                renderer.mathtext_parser = kept.mathtext_parser
+                break
         _RENDERERS[key] = renderer
         while len(_RENDERERS) > _RENDERERS_KEPT:
             _RENDERERS.popitem(last=False)
