@@ -85,8 +85,29 @@ class RobotInfo:
         -------
         RobotInfo
         """
-        return cls(name=model.name, urdf=model.to_urdf(), package_dirs=tuple(model.package_dirs),
-                   base_dir=model.base_dir, gravity=model.gravity_magnitude)
+        info = cls.__new__(cls)
+        for key, value in (("name", model.name), ("package_dirs", tuple(model.package_dirs)),
+                           ("base_dir", model.base_dir),
+                           ("gravity", model.gravity_magnitude)):
+            object.__setattr__(info, key, value)
+        # the text when first read (:meth:`__getattr__`): a sweep's sample never reads its
+        # link-mass variant's, which is written out from the base's text
+        object.__setattr__(info, "_urdf_of", model.to_urdf)
+        return info
+
+    def __getattr__(self, name: str) -> Any:
+        # only for an attribute not set: the URDF text of :meth:`from_model`, written once
+        make = self.__dict__.get("_urdf_of") if name == "urdf" else None
+        if make is None:
+            raise AttributeError(f"'{type(self).__name__}' object has no attribute {name!r}")
+        text = make()  # two threads may both write it: the same text
+        self.__dict__["urdf"] = text
+        self.__dict__.pop("_urdf_of", None)
+        return text
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the fields, the text written: a copy or a pickle holds no model
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def to_model(self) -> RobotModel:
         """Rebuild the model (same URDF text, mesh folders and gravity).

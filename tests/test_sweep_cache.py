@@ -86,6 +86,39 @@ def test_inertial_variant_leaves_the_base_untouched():
     assert routes._base.to_urdf() == before.to_urdf()
 
 
+def test_a_variants_urdf_text_is_written_when_first_read(monkeypatch):
+    """A sample's metadata names its robot by a RobotInfo whose URDF text is written when
+    it is first read (a sweep never reads it): the same text, fields, equality and pickle
+    as one written at once; a variant's model makes its Pinocchio workspace when used."""
+    import copy
+    import dataclasses
+    import pickle
+
+    from scara_pin.results import RobotInfo
+
+    routes = scara_variants()
+    fast = routes.variant({"link3.mass": 0.4}, {"link3.mass": 0.4})
+    full = RobotModel.scara({"link3.mass": 0.4})
+    written = []
+    text = routes._text
+    monkeypatch.setattr(routes, "_text", lambda links: written.append(1) or text(links))
+    info = RobotInfo.from_model(fast)
+    assert written == [] and fast._pin_data is None  # nothing written, nothing made yet
+    eager = RobotInfo(name=full.name, urdf=full.to_urdf(), package_dirs=full.package_dirs,
+                      base_dir=full.base_dir, gravity=full.gravity_magnitude)
+    assert pickle.loads(pickle.dumps(info)) == eager and written == [1]
+    assert info.urdf == eager.urdf and info == eager and hash(info) == hash(eager)
+    assert written == [1]  # written once
+    assert "_urdf_of" not in vars(info) and "_urdf_of" not in vars(copy.copy(info))
+    assert dataclasses.replace(info, name="x").urdf == eager.urdf
+    assert RobotInfo.from_model(fast).to_dict() == eager.to_dict()
+    with pytest.raises(AttributeError, match="no attribute 'urdff'"):
+        info.urdff  # noqa: B018
+    q = np.array([0.3, -0.7, 1.1, 0.2])
+    assert np.array_equal(fast.mass_matrix(q), full.mass_matrix(q))
+    assert fast._pin_data is not None and fast.pin_data is fast._pin_data
+
+
 def test_mass_scaling_variant_skips_the_mass_matrix_check_only_when_covered(monkeypatch):
     """A variant that only scales link masses (centre of mass and inertia kept) is covered
     by the base's margin (urdf_checks.moved_inertia_margin) and skips the eigen check; any

@@ -345,7 +345,7 @@ def _with_model(base: RobotModel, model: pin.Model, overrides: dict[str, Any],
     new = object.__new__(type(base))
     new.__dict__.update(base.__dict__)
     new._model = model
-    new._data = model.createData()
+    new._pin_data = None  # its own workspace, made when first used
     new._urdf_xml = None
     new._urdf_text = urdf_text
     new.overrides = overrides

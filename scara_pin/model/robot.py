@@ -251,7 +251,7 @@ class RobotModel:
             raise URDFError("the URDF has no movable joint; expected at least one")
         model.gravity.linear = np.array([0.0, 0.0, -g])
         self._model = model
-        self._data = model.createData()
+        self._pin_data: pin.Data | None = None  # made when first used (:attr:`_data`)
         self._urdf_xml: str | None = urdf_xml
         self._urdf_text: Any = None  # makes _urdf_xml on demand (a variant's)
         self._source: tuple[bytes, str] | None = None  # the URDF as read, by from_urdf
@@ -411,6 +411,15 @@ class RobotModel:
     def pin_data(self) -> pin.Data:
         """This model's own ``pinocchio.Data`` workspace."""
         return self._data
+
+    @property
+    def _data(self) -> pin.Data:
+        # made when first asked for: a sweep's link-mass variant never is (its plant,
+        # laws and metrics have their own, :meth:`create_data`)
+        data = self._pin_data
+        if data is None:
+            data = self._pin_data = self._model.createData()
+        return data
 
     @property
     def nq(self) -> int:
