@@ -10,6 +10,7 @@ import multiprocessing as mp
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -225,3 +226,29 @@ def python_scaling(n: int = 40_000_000, tasks: int = 8, repeats: int = 3) -> flo
                 best = min(best, time.perf_counter() - t0)
             walls.append(best)
     return walls[0] / walls[1]
+
+
+#: The yardstick of the everyday targets: importing numpy, Pinocchio and matplotlib in a
+#: fresh process (0.64-0.66 s on the machine of 2026-12-18, when the targets were set).
+IMPORTS = [sys.executable, "-c", "import numpy, pinocchio, matplotlib.pyplot"]
+
+#: :data:`IMPORTS`'s median on the machine the targets were set on (2026-12-18,
+#: ``bench_everyday.py``): a figure measured here is set on that machine's scale by
+#: multiplying it by ``REFERENCE_IMPORT_S / (the import measured in the same run)``.
+REFERENCE_IMPORT_S = 0.66
+
+
+def wall_of(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    """Wall seconds of one process ``cmd``, from its start to its exit."""
+    t0 = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.PIPE)
+    return time.perf_counter() - t0
+
+
+def median_wall(cmd: list[str], repeats: int, env: dict[str, str] | None = None
+                ) -> dict[str, Any]:
+    """:func:`wall_of` ``repeats`` times: the median, the best and every sample [s]."""
+    samples = [wall_of(cmd, env) for _ in range(repeats)]
+    return {"median_s": statistics.median(samples), "best_s": min(samples),
+            "samples_s": samples}

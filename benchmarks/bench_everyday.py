@@ -51,25 +51,19 @@ import numpy as np
 if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks._common import fmt, machine_info, machine_lines, status, table, write_json
+from benchmarks._common import (
+    IMPORTS,
+    fmt,
+    machine_info,
+    machine_lines,
+    median_wall,
+    status,
+    table,
+    wall_of,
+    write_json,
+)
 
 SCARA_PIN = [sys.executable, "-m", "scara_pin.app.cli"]
-IMPORTS = [sys.executable, "-c", "import numpy, pinocchio, matplotlib.pyplot"]
-
-
-def _wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
-    t0 = time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.PIPE)
-    return time.perf_counter() - t0
-
-
-def _median(cmd: list[str], repeats: int, env: dict[str, str] | None = None) -> dict:
-    samples = [_wall(cmd, env) for _ in range(repeats)]
-    return {"median_s": statistics.median(samples), "best_s": min(samples),
-            "samples_s": samples}
-
-
 def _relative(a: Any, b: Any, worst: list[float]) -> None:
     if isinstance(a, dict):
         for k in a:
@@ -140,7 +134,7 @@ def first_and_later(repeats: int, foreground: bool) -> dict[str, Any]:
         root = Path(tmp)
         env = _caches(root, background=True)
         status("everyday: first run (empty caches)")
-        out["first_run_s"] = _wall([*SCARA_PIN, "paper", "--quiet", "--out",
+        out["first_run_s"] = wall_of([*SCARA_PIN, "paper", "--quiet", "--out",
                                     str(root / "first")], env)
         first = json.loads((root / "first" / "summary.json").read_text())
         out["first_engine"] = first["engine"]
@@ -153,7 +147,7 @@ def first_and_later(repeats: int, foreground: bool) -> dict[str, Any]:
         status("everyday: later runs")
         later = []
         for i in range(repeats):
-            later.append(_wall([*SCARA_PIN, "paper", "--quiet", "--out",
+            later.append(wall_of([*SCARA_PIN, "paper", "--quiet", "--out",
                                 str(root / f"later{i}")], env))
         out["later_run"] = {"median_s": statistics.median(later), "best_s": min(later),
                             "samples_s": later}
@@ -171,7 +165,7 @@ def first_and_later(repeats: int, foreground: bool) -> dict[str, Any]:
         with tempfile.TemporaryDirectory() as tmp:
             root = Path(tmp)
             status("everyday: first run compiling now (empty caches)")
-            out["first_run_foreground_s"] = _wall(
+            out["first_run_foreground_s"] = wall_of(
                 [*SCARA_PIN, "paper", "--quiet", "--out", str(root / "first")],
                 _caches(root, background=False))
     return out
@@ -193,11 +187,11 @@ def run(repeats: int = 5, foreground: bool = False) -> dict[str, Any]:
     """
     status("everyday: import cost")
     res: dict[str, Any] = {"machine": machine_info()}
-    res["import_cost"] = _median(IMPORTS, repeats)
-    res["version"] = _median([*SCARA_PIN, "--version"], repeats)
-    res["paper_help"] = _median([*SCARA_PIN, "paper", "--help"], repeats)
+    res["import_cost"] = median_wall(IMPORTS, repeats)
+    res["version"] = median_wall([*SCARA_PIN, "--version"], repeats)
+    res["paper_help"] = median_wall([*SCARA_PIN, "paper", "--help"], repeats)
     res.update(first_and_later(max(1, repeats // 2 + 1), foreground))
-    res["import_cost_after"] = _median(IMPORTS, repeats)
+    res["import_cost_after"] = median_wall(IMPORTS, repeats)
     return res
 
 
