@@ -415,3 +415,52 @@ def test_parse_value_reads_a_number_as_toml_does(text):
         expected = text
     got = parse_value(text)
     assert type(got) is type(expected) and repr(got) == repr(expected)
+
+
+def test_a_rows_plain_types_are_those_of_a_json_round_trip():
+    """A row is made of JSON's types without writing it out and reading it back: the
+    same values, of the same types, as ``json.loads(json.dumps(row))`` gives."""
+    import enum
+
+    from scara_pin.app.runner import json_default
+    from scara_pin.app.sweep.run import _plain
+
+    class Side(enum.StrEnum):
+        LEFT = "left"
+
+    class Count(enum.IntEnum):
+        THREE = 3
+
+    row = {"a": np.float64(1.5), "b": np.int64(-3), "c": np.bool_(False), "d": (1, 2.5, None),
+           "e": np.array([[1.0, np.nan], [np.inf, -0.0]]), "f": float("-inf"), "g": Side.LEFT,
+           "h": Count.THREE, "i": [np.float32(0.1), {"x": np.uint8(7)}], 4: "int key",
+           2.5: "float key", None: "none key", "j": "text", "k": True, "l": 10**30}
+
+    def types(x):
+        if isinstance(x, dict):
+            return {k: types(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [types(v) for v in x]
+        return type(x).__name__
+
+    want = json.loads(json.dumps(row, default=json_default))
+    got = _plain(row)
+    assert json.dumps(got) == json.dumps(want) and types(got) == types(want)
+    with pytest.raises(TypeError, match="not JSON serialisable: object"):
+        _plain({"x": [object()]})
+
+
+def test_a_batch_reads_the_memory_available_once(monkeypatch):
+    """Each sample of a batch is held to the limit read when the batch starts."""
+    import scara_pin.app.sweep.run as run
+
+    plan = plan_sweep("paper", [parse_vary(VARY[0])], samples=3, seed=0,
+                      sets=["duration=0.002"])
+    reads = []
+    monkeypatch.setattr(run, "default_memory_limit", lambda: reads.append(1) or 1e12)
+    rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
+    assert reads == [1] and all(r["ok"] for r in rows)
+    monkeypatch.setattr(run, "default_memory_limit", lambda: 1.0)  # nothing fits
+    rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
+    assert [r["ok"] for r in rows] == [False] * 3
+    assert all("over the limit" in r["error"] for r in rows)

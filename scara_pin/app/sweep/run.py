@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from scara_pin.errors import ScaraPinError
@@ -88,7 +89,30 @@ def _row(sample: Mapping[str, Any], simulate: Callable[[], tuple[Any, dict, Any]
     row.update(ok=bool(summary["success"]), error="" if summary["success"] else summary["message"])
     row.update(_flatten(summary))
 
-    return json.loads(json.dumps(row, default=json_default))  # plain types only
+    return _plain(row)
+
+
+def _plain(value: Any) -> Any:
+    """``value`` in JSON's types, as ``json.loads(json.dumps(value, default=json_default))``
+    gives it (numpy arrays and scalars as lists and numbers, tuples as lists), without
+    writing it out and reading it back."""
+    if type(value) in (str, int, float, bool) or value is None:
+        return value
+    if isinstance(value, np.generic | np.ndarray):
+        return _plain(json_default(value))
+    if isinstance(value, dict):
+        return {_plain_key(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, str | int | float):  # a subclass (an enum), as json writes it
+        return json.loads(json.dumps(value))
+    return _plain(json_default(value))  # raises TypeError, naming the type
+
+
+def _plain_key(key: Any) -> str:
+    if isinstance(key, str):
+        return str(key)
+    return json.loads(json.dumps({key: 0}, default=json_default)).popitem()[0]
 
 
 def run_sample(scenario_path: str, sets: Sequence[str], sample: Mapping[str, Any],
@@ -234,7 +258,8 @@ def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping
     samples : sequence of mapping
         ``{"index", "seed", "values"}`` of each sample.
     memory_limit : float, optional
-        Largest result of one sample [bytes].
+        Largest result of one sample [bytes] (default: half the memory available when
+        the batch starts, read once for its samples).
 
     Returns
     -------
@@ -242,7 +267,8 @@ def run_batch(scenario_path: str, sets: Sequence[str], samples: Sequence[Mapping
         The rows, in the order of ``samples``.
     """
     runner = sample_runner(scenario_path, sets)
-    return [_row(s, lambda s=s: runner.simulate(s["seed"], s["values"], memory_limit))
+    limit = default_memory_limit() if memory_limit is None else memory_limit
+    return [_row(s, lambda s=s: runner.simulate(s["seed"], s["values"], limit))
             for s in samples]
 
 
