@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -112,7 +112,8 @@ class SlidingReport:
         rtb = self.reaching_time_bound
         out = {
             "checks": [
-                {**asdict(c), "margin": c.margin if math.isfinite(c.margin) else None}
+                # its fields are numbers and text: a copy of them is what asdict gives
+                {**vars(c), "margin": c.margin if math.isfinite(c.margin) else None}
                 for c in self.checks
             ],
             "reaching_time_bound": rtb if math.isfinite(rtb) else None,

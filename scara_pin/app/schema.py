@@ -133,7 +133,7 @@ class _Strict(BaseModel):
     @classmethod
     def _known_keys(cls, data: Any) -> Any:
         if isinstance(data, Mapping):
-            known = set(cls.model_fields)
+            known = cls.__pydantic_fields__  # the fields by name (model_fields' mapping)
             for key in data:
                 if key not in known:
                     raise ValueError(
