@@ -92,18 +92,23 @@ def _row(sample: Mapping[str, Any], simulate: Callable[[], tuple[Any, dict, Any]
     return _plain(row)
 
 
+_JSON_SCALARS = (str, int, float, bool)
+
+
 def _plain(value: Any) -> Any:
     """``value`` in JSON's types, as ``json.loads(json.dumps(value, default=json_default))``
     gives it (numpy arrays and scalars as lists and numbers, tuples as lists), without
     writing it out and reading it back."""
-    if type(value) in (str, int, float, bool) or value is None:
+    if type(value) in _JSON_SCALARS or value is None:
         return value
     if isinstance(value, np.generic | np.ndarray):
         return _plain(json_default(value))
-    if isinstance(value, dict):
-        return {_plain_key(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, dict):  # a row: text keys, mostly numbers (no call for those)
+        return {k if type(k) is str else _plain_key(k):
+                v if type(v) in _JSON_SCALARS or v is None else _plain(v)
+                for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
+        return [v if type(v) in _JSON_SCALARS or v is None else _plain(v) for v in value]
     if isinstance(value, str | int | float):  # a subclass (an enum), as json writes it
         return json.loads(json.dumps(value))
     return _plain(json_default(value))  # raises TypeError, naming the type
