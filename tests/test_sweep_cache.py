@@ -431,10 +431,14 @@ def test_a_rows_plain_types_are_those_of_a_json_round_trip():
     class Count(enum.IntEnum):
         THREE = 3
 
+    class Mixed(str, enum.Enum):  # noqa: UP042 - str() is not its value, as json writes
+        UP = "up"
+
     row = {"a": np.float64(1.5), "b": np.int64(-3), "c": np.bool_(False), "d": (1, 2.5, None),
            "e": np.array([[1.0, np.nan], [np.inf, -0.0]]), "f": float("-inf"), "g": Side.LEFT,
            "h": Count.THREE, "i": [np.float32(0.1), {"x": np.uint8(7)}], 4: "int key",
-           2.5: "float key", None: "none key", "j": "text", "k": True, "l": 10**30}
+           2.5: "float key", None: "none key", "j": "text", "k": True, "l": 10**30,
+           Side.LEFT: "enum key", Mixed.UP: "mixed enum key", "m": Mixed.UP}
 
     def types(x):
         if isinstance(x, dict):

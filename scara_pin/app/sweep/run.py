@@ -115,8 +115,7 @@ def _plain(value: Any) -> Any:
 
 
 def _plain_key(key: Any) -> str:
-    if isinstance(key, str):
-        return str(key)
+    """A key as json writes it (a number, None or an enum's value as text)."""
     return json.loads(json.dumps({key: 0}, default=json_default)).popitem()[0]
 
 
