@@ -549,28 +549,31 @@ class RobotModel:
         -------
         numpy.ndarray, shape (nv,)
         """
-        out = np.zeros(self.nv)
+        nv = self.nv
         if values is None:
-            return out
+            return np.zeros(nv)
+        # as Python floats, one array at the end: a handful of numbers, often (a sweep
+        # builds a plant for each sample)
         if isinstance(values, Mapping):
+            out = [0.0] * nv
             for name, val in values.items():
                 out[self.joint_index(name)] = float(val)
         else:
             arr = np.asarray(values, dtype=float)
             if arr.ndim == 0:
-                out[:] = float(arr)
-            elif arr.shape == (self.nv,):
-                out[:] = arr
+                out = [float(arr)] * nv
+            elif arr.shape == (nv,):
+                out = arr.tolist()
             else:
                 raise ModelError(
-                    f"{what}: expected a number, {self.nv} values (one per joint "
+                    f"{what}: expected a number, {nv} values (one per joint "
                     f"{list(self._joint_names)}) or a {{joint: value}} mapping; got shape "
                     f"{arr.shape}"
                 )
-        if not np.all(np.isfinite(out)) or (nonnegative and np.any(out < 0.0)):
+        if not all(map(math.isfinite, out)) or (nonnegative and min(out) < 0.0):
             bound = ">= 0" if nonnegative else ""
-            raise ModelError(f"{what}: expected finite values {bound}, got {out.tolist()}")
-        return out
+            raise ModelError(f"{what}: expected finite values {bound}, got {out}")
+        return np.array(out)
 
     def joint_positions(self, q: Any) -> np.ndarray:
         """The position of each joint (shape (nv,)) from a configuration (shape (nq,)).

@@ -454,5 +454,5 @@ def _with_urdf_default(model: RobotModel, given: JointValues | None, urdf: np.nd
         named = set(names)
     values = model.joint_values(given, what)
     default = model.joint_values(np.asarray(urdf, dtype=float), f"URDF {what}")
-    out = np.array([values[i] if n in named else default[i] for i, n in enumerate(names)])
+    out = np.where([n in named for n in names], values, default)
     return out, {n: ("given" if n in named else "urdf") for n in names}
