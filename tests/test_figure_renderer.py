@@ -58,3 +58,41 @@ def test_a_figure_drawn_by_png_bytes_is_still_the_users_to_save(tmp_path):
     b = np.asarray(Image.open(tmp_path / "mine.png").convert("RGB"), dtype=int)
     assert a.shape == b.shape
     assert np.mean(np.any(a != b, axis=2)) < 1e-3
+
+
+def test_a_forked_process_draws_with_its_own_renderers_and_fonts():
+    """A process forked after this one drew (a run's drawing processes forked from a
+    user's process, or from a test's) starts with none of its shared renderers: their
+    math-text parser holds fonts whose file description a fork shares, and processes
+    drawing through it at the same time corrupt each other's glyphs (seen in CI as
+    FreeType's "invalid outline").  Three children draw at once, twice each: the bytes
+    this process drew."""
+    import os
+
+    result = scara_like()
+    names = ("q1", "q2", "q3", "d1")
+    want = [figure_style.png_bytes(joint_figure(result, n), 100) for n in names]
+    assert figure_style._RENDERERS  # this process keeps a renderer (and its fonts)
+    children = []
+    for _ in range(3):
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child's outcome is read by the parent
+            os.close(r)
+            try:
+                ok = not figure_style._RENDERERS and all(
+                    figure_style.png_bytes(joint_figure(result, n), 100) == b
+                    for _ in range(2) for n, b in zip(names, want, strict=True))
+                word = b"same" if ok else b"different"
+            except Exception as exc:  # reported to the parent
+                word = f"error: {exc}".encode()
+            os.write(w, word)
+            os._exit(0)
+        os.close(w)
+        children.append((pid, r))
+    said = []
+    for pid, r in children:
+        said.append(os.read(r, 1000).decode())
+        os.close(r)
+        os.waitpid(pid, 0)
+    assert said == ["same"] * 3

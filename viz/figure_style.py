@@ -6,6 +6,7 @@ the panels' titles, notes and legends, the y-range that leaves out the reaching 
 from __future__ import annotations
 
 import io
+import os
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -77,6 +78,24 @@ class _Canvas(FigureCanvasAgg):
 _RENDERERS: OrderedDict[tuple, RendererAgg] = OrderedDict()
 _RENDERERS_KEPT = 4
 _RENDERERS_LOCK = threading.Lock()
+
+
+def _forget_renderers() -> None:
+    """In a forked child: none of the parent's renderers.
+
+    Their math-text parser holds the fonts it parsed with, and a font reads its file
+    through a file description a fork shares: two processes reading glyphs through it
+    move each other's offset (corrupt glyphs, or FreeType's "invalid outline").
+    matplotlib forgets its own fonts in a child for that reason
+    (``font_manager._get_font``); the renderers kept here must be forgotten too.
+    """
+    global _RENDERERS_LOCK
+    _RENDERERS.clear()
+    _RENDERERS_LOCK = threading.Lock()  # in case another thread held it at the fork
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_renderers)
 
 
 def _shared_renderer(canvas: FigureCanvasAgg) -> RendererAgg:
