@@ -46,7 +46,9 @@ signature is fixed::
 
 ``t, T``: the sample's time and the control period; ``q, v``: the measured state;
 ``M, Minv``: the controller's mass matrix and its inverse at ``q`` (``Minv`` filled when
-the law asks for it); ``ref``: rows ``q_d, q̇_d, q̈_d`` of its reference at ``t``;
+the law asks for it; inputs only: a kernel never writes them, for with the plant's own
+model they are the plant's, which its step then uses); ``ref``: rows ``q_d, q̇_d,
+q̈_d`` of its reference at ``t``;
 ``frame``: its frame point's kinematics (:mod:`scara_pin.engines.layout`);
 ``p, ip``: its numbers; ``st`` its state, flat, with ``so`` the offset of each entry of
 :attr:`Law.state_shapes` in declared order; ``log`` the sample's flat log row with ``lo``

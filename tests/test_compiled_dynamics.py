@@ -293,6 +293,46 @@ def test_into_kernels_match_the_wrappers_and_reuse_a_dirty_workspace():
     assert not dv.ltl_into(cm.jint, -M)
 
 
+@pytest.mark.parametrize("name", ["scara", "panda"])
+def test_placed_kernels_are_the_full_ones_on_one_placement_pass(name):
+    """crba_placed_into and rnea_placed_into on the placements of placements_into (or on
+    another model's with the same joints, copied) give crba_into's and rnea_into's numbers
+    bit for bit; on a branched tree too, whose mass matrix keeps zeros."""
+    model = _ROBOTS[name]
+    cm = _COMPILED[name]
+    rng = np.random.default_rng(11)
+    q, v, a, _ = _random_state(rng, model)
+    M, tau = cd.crba(cm, q), cd.rnea(cm, q, v, a)
+    ws = np.full(cm.workspace().shape, 1e300)
+    mat, vec = np.full((cm.nv, cm.nv), np.nan), np.full(cm.nv, np.nan)
+    cd.placements_into(cm.jint, cm.jreal, q, ws)
+    cd.crba_placed_into(cm.jint, cm.jreal, cm.armature, mat, ws)
+    cd.rnea_placed_into(*cm.arrays, v, a, vec, ws)  # after the CRBA: the placements kept
+    np.testing.assert_array_equal(mat, M)
+    np.testing.assert_array_equal(vec, tau)
+    # another model's placements (other inertias: the same joints) serve this one
+    other = pin.Model(model)
+    other.inertias[2] = pin.Inertia.Random()
+    other_ws = np.full(ws.shape, -7.0)
+    cd.placements_into(*cmodel.compile_model(other).arrays[:2], q, other_ws)
+    ws[:] = 1e300
+    cd.copy_placements(other_ws, ws)
+    mat[:], vec[:] = np.nan, np.nan
+    cd.rnea_placed_into(*cm.arrays, v, a, vec, ws)  # before the CRBA this time
+    cd.crba_placed_into(cm.jint, cm.jreal, cm.armature, mat, ws)
+    np.testing.assert_array_equal(mat, M)
+    np.testing.assert_array_equal(vec, tau)
+    tree = random_tree(np.random.default_rng(3), 6, branched=True)
+    ct = cmodel.compile_model(tree)
+    qt = pin.randomConfiguration(tree)
+    wt = np.full(ct.workspace().shape, 1e300)
+    mt = np.full((ct.nv, ct.nv), np.nan)
+    cd.placements_into(ct.jint, ct.jreal, qt, wt)
+    cd.crba_placed_into(ct.jint, ct.jreal, ct.armature, mt, wt)
+    np.testing.assert_array_equal(mt, cd.crba(ct, qt))
+    assert (mt == 0.0).any()  # entries of joints on different branches
+
+
 def test_wrappers_check_shapes():
     cm = _COMPILED["scara"]
     with pytest.raises(ShapeError, match=r"q must have shape \(4,\)"):

@@ -17,7 +17,8 @@ from scara_pin.app.runner import simulate_scenario
 from scara_pin.app.scenario import load_scenario
 from scara_pin.app.sweep.run import run_batch, run_sample
 from scara_pin.controllers import ComputedTorquePD, SlidingModeTracker, Stack, Trajectory
-from scara_pin.engines.compiled import compiled_support
+from scara_pin.engines.compiled import _sharing, compiled_support
+from scara_pin.engines.compiled_model import compiled_of
 
 ROOT = Path(__file__).resolve().parent.parent
 SKIP = {"wall_time_s", "engine", "engine_reason", "versions"}
@@ -118,6 +119,24 @@ def test_paper_variants_agree(sets):
     b = build(scenario, path.parent)
     ref, comp = _pair(b.plant, b.controller, b.q0, b.v0, 1.0, dt=scenario.dt,
                       control_period=b.control_period, record_every=scenario.record_every)
+    _close(ref, comp, 1e-8)
+
+
+@pytest.mark.parametrize("override, sharing", [
+    (None, {"same": True, "same_kin": True}),
+    ("plant.overrides.link3.mass=0.27", {"same": False, "same_kin": True}),
+    ("plant.overrides.q2.origin.xyz=[0.4,0.0,0.0]", {"same": False, "same_kin": False}),
+])
+def test_a_controller_on_the_plants_model_or_another_agrees(override, sharing):
+    """The controller's model is the plant's (its mass matrix, factor and inverse serve
+    the plant's step), differs in a link's mass (the plant's joint placements serve its
+    CRBA and RNEA), or has a joint moved (its own placements): the engines agree."""
+    scenario, path = load_scenario("paper", ["duration=1.0", *([override] if override else [])])
+    b = build(scenario, path.parent)
+    assert _sharing(compiled_of(b.plant.model), compiled_of(b.controller.lower().model)) \
+        == sharing
+    ref, comp = _pair(b.plant, b.controller, b.q0, b.v0, 1.0, dt=scenario.dt,
+                      control_period=b.control_period)
     _close(ref, comp, 1e-8)
 
 

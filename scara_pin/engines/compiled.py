@@ -37,7 +37,7 @@ from numba import types
 from numba.experimental import structref
 
 from scara_pin.control import SESSIONS, LoweredController, LoweredReference
-from scara_pin.engines.compiled_model import compiled_of, unsupported_reason
+from scara_pin.engines.compiled_model import _R_MASS, compiled_of, unsupported_reason
 from scara_pin.engines.frames import compile_frame_point
 from scara_pin.engines.layout import frame_width
 from scara_pin.engines.reference import kernel_error, log_offsets, state_offsets
@@ -115,8 +115,10 @@ class PlantArrays(NamedTuple):
 class ControllerArrays(NamedTuple):
     """A lowered controller as the compiled loop reads it.
 
-    The controller's compiled model (``jint, jreal, grav, armature``, ``ws``) and
-    ``same``: its numbers equal the plant's (its mass matrix is then the plant's);
+    The controller's compiled model (``jint, jreal, grav, armature``, ``ws``),
+    ``same``: its numbers equal the plant's (its mass matrix is then the plant's), and
+    ``same_kin``: its joints and joint placements equal the plant's (the models differ in
+    inertias at most: the plant's placements at ``q`` are its own);
     per law ``i``: its kernel's kind number ``kinds[i]`` in the generated dispatch, its
     numbers ``p_pool[p_off[i]:p_off[i + 1]]`` and ``ip_pool[...]``, its flat state
     ``state[s_off[i]:...]`` with the offsets of its entries ``so_pool[...]``, its log
@@ -132,6 +134,7 @@ class ControllerArrays(NamedTuple):
     armature: np.ndarray
     ws: np.ndarray
     same: bool
+    same_kin: bool
     kinds: np.ndarray
     p_pool: np.ndarray
     p_off: np.ndarray
@@ -415,10 +418,16 @@ def _pool(parts: list[np.ndarray], dtype: Any) -> tuple[np.ndarray, np.ndarray]:
     return flat.astype(dtype), off
 
 
-def _same_numbers(plant_model: Any, cm: Any) -> bool:
-    """Whether the plant's compiled model has the controller's numbers (``same``)."""
-    return plant_model is not None and all(
+def _sharing(plant_model: Any, cm: Any) -> dict[str, bool]:
+    """What the controller's compiled model shares with the plant's: all its numbers
+    (``same``), its joints and joint placements (``same_kin``)."""
+    if plant_model is None:
+        return {"same": False, "same_kin": False}
+    same_kin = bool(np.array_equal(plant_model.jint, cm.jint) and np.array_equal(
+        plant_model.jreal[:, :_R_MASS], cm.jreal[:, :_R_MASS]))
+    same = same_kin and all(
         np.array_equal(x, y) for x, y in zip(plant_model.arrays, cm.arrays, strict=True))
+    return {"same": same, "same_kin": same_kin}
 
 
 class LoweringMemo:
@@ -513,8 +522,8 @@ class LoweringMemo:
         _, template, module, layout = hit
         arrays = ControllerArrays(*(x.copy() if isinstance(x, np.ndarray) else x
                                     for x in template))
-        same = _same_numbers(plant_model, compiled_of(lowered.model))
-        return arrays._replace(same=same), module, layout
+        return arrays._replace(**_sharing(plant_model, compiled_of(lowered.model))), \
+            module, layout
 
 
 _MEMO = threading.local()
@@ -607,9 +616,10 @@ def controller_arrays(lowered: LoweredController, period: float,
     so_pool, so_off = _pool([state_offsets(lw.law) for lw in laws], np.int64)
     lo_pool, lo_off = _pool(lo, np.int64)
     ref_pool, ref_off = _pool([r.data if r is not None else np.zeros(0) for r in refs], float)
-    same = _same_numbers(plant_model, cm)
+    sharing = _sharing(plant_model, cm)
     arrays = ControllerArrays(
-        *cm.arrays, cm.workspace(), bool(same), np.array(kinds, dtype=np.int64), p_pool,
+        *cm.arrays, cm.workspace(), sharing["same"], sharing["same_kin"],
+        np.array(kinds, dtype=np.int64), p_pool,
         p_off, ip_pool, ip_off, st, s_off, so_pool, so_off, lo_pool, lo_off,
         np.full(log_size, np.nan), ref_kind, ref_pool, ref_off,
         np.array([r.size if r is not None else 0 for r in refs], dtype=np.int64),

@@ -15,7 +15,11 @@ function                    kernel (into preallocated arrays)   Pinocchio
 ==========================  ==================================  ============================
 
 and the Cholesky factor and solve of a mass matrix (:func:`cholesky_into`,
-:func:`cholesky_solve_into`), the engine's forward dynamics.  The articulated-body and
+:func:`cholesky_solve_into`), the engine's forward dynamics.  The joint placements at
+``q`` are one pass (:func:`placements_into`) that :func:`crba_placed_into` and
+:func:`rnea_placed_into` read again: a controller computes its mass matrix and its RNEA
+on one pass, and on the plant's (:func:`copy_placements`) when its model differs from
+the plant's in inertias only.  The articulated-body and
 ``L^T L`` variants it was measured against live in ``benchmarks/dynamics_variants.py``.
 
 The algorithms are Featherstone's ("Rigid Body Dynamics Algorithms", 2008): the
@@ -89,15 +93,19 @@ except ImportError:  # pragma: no cover - numba is a dependency
 __all__ = [
     "cholesky_into",
     "cholesky_solve_into",
+    "copy_placements",
     "crba",
     "crba_into",
     "crba_nle_into",
+    "crba_placed_into",
     "gravity",
     "gravity_into",
     "nonlinear_effects",
     "nonlinear_effects_into",
+    "placements_into",
     "rnea",
     "rnea_into",
+    "rnea_placed_into",
 ]
 
 # ---------------------------------------------------------------------------- kernels
@@ -191,7 +199,7 @@ def _force_to_parent(ws, i, src, par, dst):  # pragma: no cover
     ws[par, dst + 5] += k2 + px * g1 - py * g0
 
 
-@jit
+@_inline
 def _rnea_core(jint, jreal, grav, armature, q, v, a, tau, ws, use_v, use_a, use_g,
                kin=True):
     # pragma: no cover - compiled
@@ -373,14 +381,19 @@ def gravity_into(jint, jreal, grav, armature, q, out, ws):  # pragma: no cover
     _rnea_core(jint, jreal, grav, armature, q, q, q, out, ws, False, False, True)
 
 
-@jit
+@_inline
 def _crba_core(jint, jreal, armature, M, ws):  # pragma: no cover - compiled
     """CRBA on the placements already in ``ws`` (by ``_kinematics``)."""
     nj = jint.shape[0]
     n = M.shape[0]
-    for r in range(n):  # entries of joints on different branches stay zero
-        for c in range(n):
-            M[r, c] = 0.0
+    chain = True  # a serial chain in order writes every entry below
+    for i in range(1, nj):
+        if jint[i, _J_PARENT] != i - 1 or jint[i, _J_IV] != i - 1:
+            chain = False
+    if not chain:
+        for r in range(n):  # entries of joints on different branches stay zero
+            for c in range(n):
+                M[r, c] = 0.0
     for i in range(1, nj):
         ws[i, _W_IC] = jreal[i, _R_MASS]
         for k in range(3):
@@ -494,6 +507,76 @@ def crba_into(jint, jreal, grav, armature, q, M, ws):  # pragma: no cover
     """
     _kinematics(jint, jreal, q, ws)
     _crba_core(jint, jreal, armature, M, ws)
+
+
+@jit
+def placements_into(jint, jreal, q, ws):  # pragma: no cover - compiled
+    """The joint placements at ``q`` into ``ws`` (a kernel): what the ``*_placed_into``
+    kernels read.
+
+    Parameters
+    ----------
+    jint, jreal : ndarray
+        The model's first two arrays, ``CompiledModel.arrays``.
+    q : ndarray, shape (nv,)
+        Configuration.
+    ws : ndarray, shape ``workspace_shape(njoints, nv)``
+        Workspace: its placement columns are written, the others left.
+    """
+    _kinematics(jint, jreal, q, ws)
+
+
+@jit
+def copy_placements(src, dst):  # pragma: no cover - compiled
+    """The joint placements of workspace ``src`` into workspace ``dst`` (a kernel).
+
+    For two models with the same joints and joint placements (``jint`` and the first
+    ``_R_MASS`` columns of ``jreal`` equal: they differ in inertias only) the placements
+    at one ``q`` are the same numbers: one model's serve the other's ``*_placed_into``.
+
+    Parameters
+    ----------
+    src, dst : ndarray, shape ``workspace_shape(njoints, nv)``
+    """
+    for i in range(src.shape[0]):
+        for k in range(_W_P + 3):
+            dst[i, _W_R + k] = src[i, _W_R + k]
+
+
+@jit
+def crba_placed_into(jint, jreal, armature, M, ws):  # pragma: no cover - compiled
+    """:func:`crba_into` on the placements already in ``ws`` (:func:`placements_into`).
+
+    Parameters
+    ----------
+    jint, jreal, armature : ndarray
+        The model's arrays, ``CompiledModel.arrays``.
+    M : ndarray, shape (nv, nv)
+        Output: as :func:`crba_into`.
+    ws : ndarray, shape ``workspace_shape(njoints, nv)``
+        Workspace holding the placements at the configuration (kept), the rest
+        overwritten.
+    """
+    _crba_core(jint, jreal, armature, M, ws)
+
+
+@jit
+def rnea_placed_into(jint, jreal, grav, armature, v, a, tau, ws):  # pragma: no cover
+    """:func:`rnea_into` on the placements already in ``ws`` (:func:`placements_into`).
+
+    Parameters
+    ----------
+    jint, jreal, grav, armature : ndarray
+        The model's arrays, ``CompiledModel.arrays``.
+    v, a : ndarray, shape (nv,)
+        Velocity and acceleration.
+    tau : ndarray, shape (nv,)
+        Output: as :func:`rnea_into`.
+    ws : ndarray, shape ``workspace_shape(njoints, nv)``
+        Workspace holding the placements at the configuration (kept), the rest
+        overwritten.
+    """
+    _rnea_core(jint, jreal, grav, armature, v, v, a, tau, ws, True, True, True, False)
 
 
 @jit

@@ -23,9 +23,11 @@ import math
 from scara_pin.engines.dynamics import (
     cholesky_into,
     cholesky_solve_into,
-    crba_into,
+    copy_placements,
     crba_nle_into,
-    rnea_into,
+    crba_placed_into,
+    placements_into,
+    rnea_placed_into,
 )
 from scara_pin.engines.frames import point_kinematics_into
 from scara_pin.engines.task_kinematics import frame_inputs_into
@@ -82,22 +84,32 @@ def spd_inverse(L, Minv, Linv):  # pragma: no cover - compiled
 # a control sample serves the closed loop and the session without a call.
 
 
-def _controller_sample(t, q, v, tau, M_plant, nle_plant):  # pragma: no cover - template
+def _controller_sample(t, q, v, tau, M_plant, nle_plant, ws_plant):  # pragma: no cover
     """One control sample of the lowered controller (the block each sample runs).
 
     Sets ``code``: 0, or ``1000 code - i`` when law ``i``'s kernel returned the negative
     ``code`` (:func:`scara_pin.engines.compiled.decode_failure`), -1000 when ``M`` is not
     positive definite.  With ``c_same`` (the controller's model is the plant's)
     ``M_plant`` and ``nle_plant`` are the mass matrix and nonlinear effects at ``(q, v)``
-    and the RNEA is ``M_plant a + nle_plant``; the torque goes into ``tau``.
+    and the RNEA is ``M_plant a + nle_plant``; otherwise the controller's mass matrix and
+    RNEA are computed on one pass of its joint placements, copied from the plant's
+    workspace ``ws_plant`` when ``c_same_kin`` (the two models differ in inertias only).
+    The torque goes into ``tau``.  The laws read ``M`` and ``Minv`` and never write them
+    (with ``c_same`` they are the plant's, and so are the factor and inverse).
     """
     # ---- begin sample
     code = 0
     M_law = c_M
+    placed = False  # the controller's joint placements at q are in c_ws
     if c_same:
         M_law = M_plant
     elif c_need_M:
-        crba_into(c_jint, c_jreal, c_grav, c_armature, q, M_law, c_ws)
+        if c_same_kin:
+            copy_placements(ws_plant, c_ws)
+        else:
+            placements_into(c_jint, c_jreal, q, c_ws)
+        placed = True
+        crba_placed_into(c_jint, c_jreal, c_armature, M_law, c_ws)
     if c_need_Minv:
         if cholesky_into(M_law, c_chol):
             spd_inverse(c_chol, c_Minv, c_work_m)
@@ -132,7 +144,12 @@ def _controller_sample(t, q, v, tau, M_plant, nle_plant):  # pragma: no cover - 
                     acc_i += M_plant[i, j] * c_a[j]
                 c_rnea[i] = acc_i
         else:
-            rnea_into(c_jint, c_jreal, c_grav, c_armature, q, v, c_a, c_rnea, c_ws)
+            if not placed:
+                if c_same_kin:
+                    copy_placements(ws_plant, c_ws)
+                else:
+                    placements_into(c_jint, c_jreal, q, c_ws)
+            rnea_placed_into(c_jint, c_jreal, c_grav, c_armature, v, c_a, c_rnea, c_ws)
         for j in range(tau.shape[0]):
             tau[j] = c_rnea[j] + c_extra[j] if c_mask[j] else 0.0
     # ---- end sample
@@ -149,6 +166,7 @@ def sample_once(t, q, v, ref, tau):  # pragma: no cover - compiled
     """
     (__c__,) = ref.arrays
     M_plant, nle_plant = c_Mp, c_nle
+    ws_plant = c_ws  # noqa: F841 - read by the sample written in below
     crba_nle_into(c_jint, c_jreal, c_grav, c_armature, q, v, M_plant, nle_plant, c_ws)
     # __SAMPLE__
     return code
@@ -194,16 +212,20 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     nc = FC.shape[1]
     tau[:] = 0.0
     has_log = LOG.shape[1] > 0
+    ws_plant = p_ws  # noqa: F841 - read by the sample written in below
     row = 0
     for k in range(n_steps + 1):
         t = t0 + dt * k
         # the plant's mass matrix and nonlinear effects at (q, v), shared with the
         # controller when it has the plant's model
         crba_nle_into(p_jint, p_jreal, p_grav, p_armature, q, v, M_plant, nle_plant, p_ws)
+        # the controller factored and inverted M_plant at this step: the plant's too
+        shared = False
         if k % ratio == 0:
             # __SAMPLE__
             if code < 0:
                 return code, k, row
+            shared = c_same and c_need_Minv
         keep = k % every == 0 or k == n_steps
         if keep:
             T_REC[row] = t
@@ -257,18 +279,22 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
             for i in range(nv):
                 ext[i] -= p_viscous[i] * v[i]
         # forward dynamics by a Cholesky solve of M a = ext - nle (and M^-1 from it)
-        if not cholesky_into(M_plant, L):
+        fac, inv = L, Minv
+        if shared:  # the same function on the same matrix: the same numbers
+            fac, inv = c_chol, c_Minv
+        elif not cholesky_into(M_plant, L):
             return 1, k, row
         for i in range(nv):
             ext[i] -= nle_plant[i]
-        cholesky_solve_into(L, ext, acc)
+        cholesky_solve_into(fac, ext, acc)
         if not p_has_coulomb:
             for i in range(nv):
                 v_next[i] = v[i] + dt * acc[i]
                 coul[i] = 0.0
         else:
-            spd_inverse(L, Minv, unit)
-            if coulomb_step_ws(v, acc, Minv, p_alpha, dt, p_active, status, v_next, coul,
+            if not shared:
+                spd_inverse(fac, inv, unit)
+            if coulomb_step_ws(v, acc, inv, p_alpha, dt, p_active, status, v_next, coul,
                                p_max_pivots, cw_W, cw_vec, cw_stuck, cw_act, cw_A) < 0:
                 return 1, k, row
         for i in range(nv):
