@@ -214,6 +214,9 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     has_log = LOG.shape[1] > 0
     ws_plant = p_ws  # noqa: F841 - read by the sample written in below
     row = 0
+    # k % ratio == 0 and k % every == 0 as counters (no integer division each step)
+    since_sample = 0
+    since_row = 0
     for k in range(n_steps + 1):
         t = t0 + dt * k
         # the plant's mass matrix and nonlinear effects at (q, v), shared with the
@@ -221,12 +224,15 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
         crba_nle_into(p_jint, p_jreal, p_grav, p_armature, q, v, M_plant, nle_plant, p_ws)
         # the controller factored and inverted M_plant at this step: the plant's too
         shared = False
-        if k % ratio == 0:
+        sample_now = since_sample == 0
+        since_sample = since_sample + 1 if since_sample + 1 < ratio else 0
+        if sample_now:
             # __SAMPLE__
             if code < 0:
                 return code, k, row
             shared = c_same and c_need_Minv
-        keep = k % every == 0 or k == n_steps
+        keep = since_row == 0 or k == n_steps
+        since_row = since_row + 1 if since_row + 1 < every else 0
         if keep:
             T_REC[row] = t
             Q[row] = q
@@ -312,7 +318,7 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
             total += v[i]
         if not math.isfinite(total):
             return 2, k, row
-        if k % 16 == 15:
+        if (k & 15) == 15:
             for i in range(q.shape[0]):
                 if q[i] < lo_far[i] or q[i] > hi_far[i]:
                     return 2, k, row
