@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from scara_pin.app.build import build
@@ -29,6 +30,7 @@ from scara_pin.app.sweep import (
     sweep_report,
     write_outputs,
 )
+from scara_pin.app.sweep.report import _best_split
 from scara_pin.errors import ResourceError, ScaraPinError, ScenarioError
 
 # processes are found through Linux's /proc (a worker left behind is reparented, so the
@@ -227,6 +229,48 @@ def test_report_splits_per_criterion_and_names_the_heavy_side(tmp_path):
     table = read(tmp_path / "table.csv")
     assert [t["objectives.failed"] for t in table] == [
         "tracking", "", "", "", "force; contact", "force; contact"]
+
+
+def _split_by_definition(plan, rows, fails):
+    """The split as its docstring defines it, each threshold counted over every row."""
+    best = None
+    for d in plan.vary:
+        vals = [r[f"vary.{d.key}"] for r in rows]
+        for thr in sorted(set(vals)):
+            for side in (">", "<="):
+                acc = sum(((v > thr) if side == ">" else (v <= thr)) == f
+                          for v, f in zip(vals, fails, strict=True)) / len(rows)
+                if best is None or acc > best[0]:
+                    best = (acc, d.key, side, thr)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_best_split_is_the_one_of_its_definition(seed):
+    """One pass over sorted values gives the split, share and tie-break of counting every
+    threshold over every row: on ties, integers, a single value, NaN among the values."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 60))
+    kind = seed % 4
+    if kind == 0:
+        vals = rng.uniform(0.0, 1.0, n)
+    elif kind == 1:
+        vals = rng.integers(0, 5, n).astype(float)  # many ties
+    elif kind == 2:
+        vals = np.full(n, 0.3)
+    else:
+        vals = np.where(rng.random(n) < 0.2, np.nan, rng.uniform(0.0, 1.0, n))
+    other = rng.integers(0, 3, n)  # a second parameter, integers
+    rows = [{"index": i, "seed": i, "vary.link3.mass": float(vals[i]),
+             "vary.q3": int(other[i])} for i in range(n)]
+    plan = SweepPlan("paper.toml", (), (Distribution("link3.mass", "uniform", (0.0, 1.0)),
+                                        Distribution("q3", "choice", (0, 1, 2))), 0,
+                     tuple({"index": i, "seed": i, "values": {}} for i in range(n)))
+    fails = list(rng.random(n) < (0.3 + 0.4 * (vals > 0.5)))
+    got = _best_split(plan, rows, fails)
+    want = _split_by_definition(plan, rows, fails)
+    assert got[:3] == want[:3] and (got[3] == want[3] or (np.isnan(got[3])
+                                                          and np.isnan(want[3])))
 
 
 def test_holds_reads_the_verdict_not_the_final_force():

@@ -8,7 +8,8 @@ and the worst errors.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+import math
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 from ..metrics import CRITERIA
@@ -82,20 +83,42 @@ def _tolerance(rows: Sequence[Mapping[str, Any]], key: str, unit: str) -> str:
     return f"{values[0]:g} to {values[-1]:g} {unit} (varied)"
 
 
+def _right_counts(vals: Sequence[float], fails: Sequence[bool]
+                  ) -> Iterator[tuple[float, int, int]]:
+    """``(threshold, rows whose (v > threshold) == fails, rows whose (v <= threshold) ==
+    fails)`` for each distinct value in increasing order: one pass over the rows sorted
+    by value (the rows at or below a threshold are counted once, not again for each)."""
+    n = len(vals)
+    if any(math.isnan(v) for v in vals):  # no order to pass along: count each threshold
+        for thr in sorted(set(vals)):
+            yield (thr, sum((v > thr) == f for v, f in zip(vals, fails, strict=True)),
+                   sum((v <= thr) == f for v, f in zip(vals, fails, strict=True)))
+        return
+    pairs = sorted(zip(vals, fails, strict=True), key=lambda p: p[0])
+    total = sum(fails)
+    i = below = 0  # rows at or below the threshold, and how many of them fail
+    for thr in sorted(set(vals)):
+        while i < n and pairs[i][0] <= thr:
+            below += pairs[i][1]
+            i += 1
+        right = (total - below) + (i - below)  # failing above, holding at or below
+        yield thr, right, n - right
+
+
 def _best_split(plan: SweepPlan, rows: Sequence[Mapping[str, Any]],
                 fails: Sequence[bool]) -> tuple[float, str, str, float] | None:
     """The one-parameter threshold that best tells the failing rows from the others:
-    ``(share explained, key, side, threshold)``, fails when ``key side threshold``."""
+    ``(share explained, key, side, threshold)``, fails when ``key side threshold`` (the
+    first of the best, thresholds in increasing order, ``>`` before ``<=``)."""
     best = None
     n = len(rows)
     for d in plan.vary:
         vals = [r.get(f"vary.{d.key}") for r in rows]
         if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
             continue
-        for thr in sorted(set(vals)):
-            for side in (">", "<="):
-                pred = [(v > thr) if side == ">" else (v <= thr) for v in vals]
-                acc = sum(p == f for p, f in zip(pred, fails, strict=True)) / n
+        for thr, above, at_or_below in _right_counts(vals, fails):
+            for side, count in ((">", above), ("<=", at_or_below)):
+                acc = count / n
                 if best is None or acc > best[0]:
                     best = (acc, d.key, side, thr)
     return best
