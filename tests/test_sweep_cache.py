@@ -468,3 +468,25 @@ def test_a_batch_reads_the_memory_available_once(monkeypatch):
     rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
     assert [r["ok"] for r in rows] == [False] * 3
     assert all("over the limit" in r["error"] for r in rows)
+
+
+def test_no_urdf_is_parsed_again_for_a_sweep_without_link_inertial_overrides():
+    """A sweep of friction only builds its models by the full route and never parses the
+    URDF for inertial variants (yourdfpy, and the trimesh and SciPy it loads, are not even
+    imported); one of a link's mass makes its variants from the parsed base, as before."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+from scara_pin.app.sweep import parse_vary, plan_sweep
+from scara_pin.app.sweep.run import run_batch, run_sample
+for vary in ("plant.friction.q3=uniform(0.05,0.3)", "plant.overrides.link3.mass=uniform(0.2,0.3)"):
+    plan = plan_sweep("paper", [parse_vary(vary)], samples=2, seed=0, sets=["duration=0.01"])
+    rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
+    assert rows == [run_sample(plan.scenario_path, plan.sets, s) for s in plan.samples]
+    print("yourdfpy" in sys.modules, "trimesh" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["False", "False", "True", "True"]

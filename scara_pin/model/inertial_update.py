@@ -30,7 +30,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 from lxml import etree
 
 from scara_pin.model.dynamics import share_facts
@@ -38,9 +37,11 @@ from scara_pin.model.urdf_checks import check_moved_inertia, moved_inertia_margi
 from scara_pin.model.urdf_overrides import apply_override, check_inertial
 
 if TYPE_CHECKING:
+    import yourdfpy
+
     from scara_pin.model.robot import RobotModel
 
-__all__ = ["INERTIAL_FIELDS", "InertialVariants", "split_overrides"]
+__all__ = ["INERTIAL_FIELDS", "InertialVariants", "may_be_inertial", "split_overrides"]
 
 #: The link fields a variant may change (``com_rpy`` is not among them: a rotated
 #: inertial frame takes the full route).
@@ -90,7 +91,26 @@ def split_overrides(urdf: yourdfpy.URDF, overrides: Mapping[str, Any]
     return structural, inertial
 
 
+def may_be_inertial(key: Any) -> bool:
+    """Whether an override key may name a link-inertial field (its text alone: every key
+    :func:`split_overrides` calls inertial is one of these), so that a scenario without
+    such keys needs no parsed URDF to tell.
+
+    Parameters
+    ----------
+    key : Any
+        An override key, ``<link or joint>.<field>``.
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(key, str) and any(key.endswith("." + f) for f in INERTIAL_FIELDS)
+
+
 def _copy_inertial(inertial: Any) -> Any:
+    import yourdfpy  # (it loads trimesh and SciPy: only where a variant is made)
+
     if inertial is None:
         return None
     return yourdfpy.Inertial(
@@ -150,6 +170,8 @@ class InertialVariants:
 
     def __init__(self, xml: bytes, structural: Mapping[str, Any], base: RobotModel,
                  source: str) -> None:
+        import yourdfpy
+
         urdf = yourdfpy.URDF.load(io.BytesIO(xml), build_scene_graph=False, load_meshes=False,
                                   filename_handler=yourdfpy.filename_handler_null)
         for key, value in structural.items():

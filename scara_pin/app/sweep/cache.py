@@ -37,7 +37,7 @@ import numpy as np
 from scara_pin.engines.compiled import LoweringMemo, reusing_lowerings
 from scara_pin.errors import ScaraPinError
 from scara_pin.model import RobotModel
-from scara_pin.model.inertial_update import InertialVariants, split_overrides
+from scara_pin.model.inertial_update import InertialVariants, may_be_inertial, split_overrides
 from scara_pin.simulate import build_loop
 
 from ..build import Built, _robot, build
@@ -154,6 +154,8 @@ class ModelCache:
 
     def _variant(self, source: Any, spec: RobotSpec, merged: dict[str, Any],
                  base_dir: Path | None) -> RobotModel | None:
+        if not any(may_be_inertial(k) for k in merged):
+            return None  # no link-inertial override: the full route, no URDF parsed twice
         plain = self._routes(source, spec, base_dir, None)
         if plain is None:
             return None
