@@ -100,16 +100,15 @@ def _controller_sample(t, q, v, tau, M_plant, nle_plant, ws_plant):  # pragma: n
     # ---- begin sample
     code = 0
     M_law = c_M
-    placed = False  # the controller's joint placements at q are in c_ws
     if c_same:
         M_law = M_plant
-    elif c_need_M:
+    else:  # one pass of the joint placements at q serves its CRBA and its RNEA
         if c_same_kin:
             copy_placements(ws_plant, c_ws)
         else:
             placements_into(c_jint, c_jreal, q, c_ws)
-        placed = True
-        crba_placed_into(c_jint, c_jreal, c_armature, M_law, c_ws)
+        if c_need_M:
+            crba_placed_into(c_jint, c_jreal, c_armature, M_law, c_ws)
     if c_need_Minv:
         if cholesky_into(M_law, c_chol):
             spd_inverse(c_chol, c_Minv, c_work_m)
@@ -144,11 +143,6 @@ def _controller_sample(t, q, v, tau, M_plant, nle_plant, ws_plant):  # pragma: n
                     acc_i += M_plant[i, j] * c_a[j]
                 c_rnea[i] = acc_i
         else:
-            if not placed:
-                if c_same_kin:
-                    copy_placements(ws_plant, c_ws)
-                else:
-                    placements_into(c_jint, c_jreal, q, c_ws)
             rnea_placed_into(c_jint, c_jreal, c_grav, c_armature, v, c_a, c_rnea, c_ws)
         for j in range(tau.shape[0]):
             tau[j] = c_rnea[j] + c_extra[j] if c_mask[j] else 0.0
