@@ -51,7 +51,7 @@ INERTIAL_FIELDS = ("mass", "com", "inertial", "inertia.ixx", "inertia.ixy", "ine
 
 def _is_inertial_key(key: Any, links: Mapping[str, Any], joints: Mapping[str, Any]) -> bool:
     """Whether ``key`` names a link-inertial field (unambiguously), ``*.mass`` included."""
-    if not isinstance(key, str) or "." not in key:
+    if not may_be_inertial(key):  # (so that every key called inertial here is one of those)
         return False
     if key.startswith("*."):
         return key[2:] in INERTIAL_FIELDS
