@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import threading
+
 import pytest
 
 from scara_pin import simulate
 from scara_pin.app.build import build
-from scara_pin.app.figure_processes import Drawers, start_drawers
+from scara_pin.app.figure_processes import (
+    Drawers,
+    FigureProcess,
+    start_drawers,
+    start_figure_process,
+)
 from scara_pin.app.scenario import load_scenario
 from scara_pin.viz import figures
 
@@ -92,3 +99,37 @@ def test_any_number_of_processes_writes_the_files_one_would(short_result, tmp_pa
 def test_no_drawing_process_is_refused():
     with pytest.raises(ValueError, match="parts=0"):
         Drawers(parts=0)
+
+
+def test_a_figure_process_makes_one_call_of_its_module():
+    painter = FigureProcess("json")  # imported there as it starts
+    painter.send("dumps", {"a": [1, 2]})
+    assert painter.answer() == '{"a": [1, 2]}'
+    assert not painter._proc.is_alive() and painter._proc.exitcode == 0
+
+
+def test_a_figure_process_says_what_failed_and_ends():
+    painter = FigureProcess("json")
+    painter.send("loads", "{not json")
+    with pytest.raises(RuntimeError, match="Expecting property name"):
+        painter.answer()
+    assert not painter._proc.is_alive()
+    killed = FigureProcess("json")
+    killed._proc.kill()
+    killed._proc.join()
+    with pytest.raises(RuntimeError, match="the figure process died"):
+        killed.send("dumps", 1)
+        killed.answer()
+    waiting = FigureProcess("json")  # never called: it ends when its pipe closes
+    waiting.close()
+    assert not waiting._proc.is_alive() and waiting._proc.exitcode == 0
+
+
+def test_start_figure_process_forks_only_where_a_process_may(monkeypatch):
+    monkeypatch.setattr(threading, "active_count", lambda: 1)  # this thread only
+    painter = start_figure_process("json")  # two processors: the module's skip
+    assert isinstance(painter, FigureProcess)
+    painter.close()
+    assert not painter._proc.is_alive()
+    monkeypatch.setattr(threading, "active_count", lambda: 2)  # another thread runs
+    assert start_figure_process("json") is None

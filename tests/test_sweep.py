@@ -231,6 +231,30 @@ def test_report_splits_per_criterion_and_names_the_heavy_side(tmp_path):
         "tracking", "", "", "", "force; contact", "force; contact"]
 
 
+def test_the_sweep_figure_drawn_by_a_figure_process_is_the_one_drawn_here(tmp_path):
+    import multiprocessing as mp
+
+    from scara_pin.app.figure_processes import FigureProcess
+
+    if "fork" not in mp.get_all_start_methods():
+        pytest.skip("needs fork")
+    rows = [verdict_row(0, 0.10, ["tracking"]), verdict_row(1, 0.20, []),
+            verdict_row(2, 0.40, ["force", "contact"])]
+    plan = mass_plan(rows)
+    here, there, fallback = tmp_path / "here", tmp_path / "there", tmp_path / "fallback"
+    for folder in (here, there, fallback):
+        folder.mkdir()
+    write_outputs(plan, rows, here)
+    painter = FigureProcess("scara_pin.app.sweep.figure")
+    write_outputs(plan, rows, there, painter=painter)
+    assert not painter._proc.is_alive() and painter._proc.exitcode == 0
+    broken = FigureProcess("json")  # has no sweep_figure: the figure is drawn here instead
+    write_outputs(plan, rows, fallback, painter=broken)
+    for name in ("sweep.png", "table.csv", "report.txt"):
+        assert (there / name).read_bytes() == (here / name).read_bytes(), name
+        assert (fallback / name).read_bytes() == (here / name).read_bytes(), name
+
+
 def _split_by_definition(plan, rows, fails):
     """The split as its docstring defines it, each threshold counted over every row."""
     best = None

@@ -8,11 +8,16 @@ they have the plotting code and the result already: no import, no copy), each dr
 it, and the file lists come back in the order one process would have written them.
 Ctrl-C and SIGTERM are the run's process's to handle: it stops the drawers
 (:meth:`Drawers.close`).
+
+A sweep's one figure is drawn the same way by one process (:func:`start_figure_process`):
+forked as the sweep starts, it imports the plotting code while the sweep's process plans
+and loads the loop (one processor otherwise idle), then draws when the rows are in.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import multiprocessing as mp
 import os
 import pickle
@@ -21,7 +26,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PARTS", "Drawers", "start_drawers"]
+__all__ = ["PARTS", "Drawers", "FigureProcess", "start_drawers", "start_figure_process"]
 
 
 def _write(job: tuple, part: tuple[int, int] | None) -> list[Path]:
@@ -47,14 +52,19 @@ def _read_all(fd: int) -> bytes:
         chunks.append(chunk)
 
 
-def _drawer(conn: Any, parts: int, theirs: Any) -> None:
-    """The first drawing process: import, wait for the job, fork the others, draw."""
+def _child_starts(theirs: Any) -> None:
+    """What a forked drawing process does first."""
     # the run's end of the pipe, inherited by the fork: closed, so that the run closing
     # its own end is an end of file here (else a drawer waiting for a job that never
     # comes would wait until it is killed)
     theirs.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _drawer(conn: Any, theirs: Any, parts: int) -> None:
+    """The first drawing process: import, wait for the job, fork the others, draw."""
+    _child_starts(theirs)
     import scara_pin.viz.figures  # noqa: F401  (matplotlib, while the run goes on)
 
     try:
@@ -92,6 +102,22 @@ def _drawer(conn: Any, parts: int, theirs: Any) -> None:
                       for f in (lst[i] for lst in lists if i < len(lst))]))
 
 
+def _caller(conn: Any, theirs: Any, module: str) -> None:
+    """A figure process: import ``module``, wait for one call, make it, send the value."""
+    _child_starts(theirs)
+    mod = importlib.import_module(module)
+    try:
+        name, args = conn.recv()
+    except (EOFError, OSError):  # the sweep failed or was stopped: nothing to draw
+        return
+    try:
+        value = ("ok", getattr(mod, name)(*args))
+    except Exception as exc:  # sent back as text: the caller says it or draws itself
+        value = ("error", str(exc) or type(exc).__name__)
+    with contextlib.suppress(OSError):
+        conn.send(value)
+
+
 #: Processes that draw a run's figures on two processors (:func:`start_drawers`: one more
 #: than the processors): more processes than processors, so that the scheduler shares them
 #: out evenly (five figures in two processes are three in one of them: its last figure
@@ -99,7 +125,51 @@ def _drawer(conn: Any, parts: int, theirs: Any) -> None:
 PARTS = 3
 
 
-class Drawers:
+class _Forked:
+    """A process forked now, and the pipe to it (``target(conn, theirs, *args)`` runs
+    there; ``theirs`` is this process's end, which it closes)."""
+
+    def __init__(self, target: Any, *args: Any) -> None:
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=target, args=(child, self._conn, *args),
+                                 daemon=True)
+        self._proc.start()
+        child.close()
+
+    def _answer(self) -> Any:
+        """The process's one answer (it is reaped): its value, or RuntimeError."""
+        try:
+            kind, value = self._conn.recv()
+        except (EOFError, OSError):
+            raise RuntimeError("the figure process died") from None
+        finally:
+            self.close()
+        if kind == "error":
+            raise RuntimeError(value)
+        return value
+
+    def close(self, stop: bool = False) -> None:
+        """Reap the process; with ``stop``, stop it first (a failed run).
+
+        Parameters
+        ----------
+        stop : bool, optional
+        """
+        with contextlib.suppress(OSError):
+            self._conn.close()  # a drawer still waiting for its job exits
+        if stop and self._proc.is_alive():
+            # SIGKILL, not SIGTERM: a drawer just forked may still have the run's SIGTERM
+            # handler, which would print a traceback into the run's one-line error
+            self._proc.kill()
+        if self._proc.is_alive():
+            self._proc.join(timeout=30.0)
+        if self._proc.is_alive():  # pragma: no cover - a stuck drawer
+            self._proc.kill()
+            self._proc.join()
+
+
+class Drawers(_Forked):
     """The drawing processes of one run (:func:`start_drawers`).
 
     Parameters
@@ -111,12 +181,7 @@ class Drawers:
     def __init__(self, parts: int = PARTS) -> None:
         if parts < 1:
             raise ValueError(f"parts={parts!r}; expected at least one drawing process")
-        ctx = mp.get_context("fork")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_drawer, args=(child, parts, self._conn),
-                                 daemon=True)
-        self._proc.start()
-        child.close()
+        super().__init__(_drawer, parts)
 
     def draw(self, result: Any, folder: Path, names: Any, compare: Any) -> None:
         """Hand over the finished run; the figures are drawn from now on.
@@ -143,34 +208,68 @@ class Drawers:
         RuntimeError
             A figure failed (its message) or a drawing process died.
         """
-        try:
-            kind, value = self._conn.recv()
-        except (EOFError, OSError):
-            raise RuntimeError("the figure process died") from None
-        finally:
-            self.close()
-        if kind == "error":
-            raise RuntimeError(value)
-        return value
+        return self._answer()
 
-    def close(self, stop: bool = False) -> None:
-        """Reap the drawing processes; with ``stop``, stop them first (a failed run).
+
+class FigureProcess(_Forked):
+    """One process that imports a module now and makes one call of it later
+    (:func:`start_figure_process`).
+
+    Parameters
+    ----------
+    module : str
+        The module to import, by name (the plotting code).
+    """
+
+    def __init__(self, module: str) -> None:
+        super().__init__(_caller, module)
+
+    def send(self, name: str, *args: Any) -> None:
+        """Start ``module.name(*args)`` there (once); :meth:`answer` waits for its value.
 
         Parameters
         ----------
-        stop : bool, optional
+        name : str
+            A function of the module.
+        *args
+            Its arguments (pickled across).
+
+        Raises
+        ------
+        RuntimeError
+            The process died (it is reaped).
         """
-        with contextlib.suppress(OSError):
-            self._conn.close()  # a drawer still waiting for its job exits
-        if stop and self._proc.is_alive():
-            # SIGKILL, not SIGTERM: a drawer just forked may still have the run's SIGTERM
-            # handler, which would print a traceback into the run's one-line error
-            self._proc.kill()
-        if self._proc.is_alive():
-            self._proc.join(timeout=30.0)
-        if self._proc.is_alive():  # pragma: no cover - a stuck drawer
-            self._proc.kill()
-            self._proc.join()
+        try:
+            self._conn.send((name, args))
+        except OSError:
+            self.close(stop=True)
+            raise RuntimeError("the figure process died") from None
+
+    def answer(self) -> Any:
+        """Wait for the value of the call :meth:`send` started (the process ends).
+
+        Returns
+        -------
+        Any
+            What the function returned.
+
+        Raises
+        ------
+        RuntimeError
+            It raised (its message), or the process died.
+        """
+        return self._answer()
+
+
+def _forkable_cores() -> int:
+    """Processors this process may use when it may fork a drawing process, else 0: on one
+    core, where processes cannot be forked, or when this process runs other threads
+    (forking it could copy a lock one of them holds)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    if cores < 2 or "fork" not in mp.get_all_start_methods() or threading.active_count() > 1:
+        return 0
+    return cores
 
 
 def start_drawers(figures: bool) -> Drawers | None:
@@ -189,9 +288,22 @@ def start_drawers(figures: bool) -> Drawers | None:
     -------
     Drawers or None
     """
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-        os.cpu_count() or 1)
-    if (not figures or cores < 2 or "fork" not in mp.get_all_start_methods()
-            or threading.active_count() > 1):
-        return None
-    return Drawers(parts=cores + 1)
+    cores = _forkable_cores() if figures else 0
+    return Drawers(parts=cores + 1) if cores else None
+
+
+def start_figure_process(module: str) -> FigureProcess | None:
+    """A process importing ``module`` from now on, for one call later, or None (call it in
+    this process): as :func:`start_drawers`, only where a process can be forked and may
+    run beside this one.
+
+    Parameters
+    ----------
+    module : str
+        The module's name.
+
+    Returns
+    -------
+    FigureProcess or None
+    """
+    return FigureProcess(module) if _forkable_cores() else None

@@ -28,6 +28,7 @@ from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_text
 from scara_pin.simulate import default_memory_limit
 
+from ..figure_processes import start_figure_process
 from ..metrics import objectives_not_run
 from ..runner import json_default, simulate_scenario
 from ..scenario import load_scenario
@@ -493,11 +494,28 @@ def run_sweep(
         raise
 
 
-def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_json: str, *,
-                workers: int | None, scheduler: str | None, executor: cf.Executor | None,
-                progress: bool | None, memory_limit: float | None,
-                notify: Callable[[str], None] | None) -> list[dict[str, Any]]:
-    """:func:`run_sweep` once the folder is checked and locked."""
+def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_json: str,
+                **how: Any) -> list[dict[str, Any]]:
+    """:func:`run_sweep` once the folder is checked and locked (``how``: its keywords)."""
+    # the figure's process imports matplotlib while this one loads the loop and the
+    # samples run; None: the figure is drawn here
+    painter = start_figure_process("scara_pin.app.sweep.figure")
+    try:
+        rows = _run_samples(plan, out, log, plan_file, plan_json, **how)
+        from .outputs import write_outputs  # matplotlib: only where the figure is drawn
+
+        write_outputs(plan, rows, out, painter=painter)
+        return rows
+    finally:
+        if painter is not None:
+            painter.close(stop=True)  # (ended already, unless the sweep failed)
+
+
+def _run_samples(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_json: str, *,
+                 workers: int | None, scheduler: str | None, executor: cf.Executor | None,
+                 progress: bool | None, memory_limit: float | None,
+                 notify: Callable[[str], None] | None) -> list[dict[str, Any]]:
+    """The rows of every sample, those missing run (:func:`_run_locked`)."""
     done = _read_samples(log, plan)
     todo = [s for s in plan.samples if s["index"] not in done]
     per_sample = memory_limit
@@ -560,8 +578,4 @@ def _run_locked(plan: SweepPlan, out: Path, log: Path, plan_file: Path, plan_jso
                     client.close()
                 else:
                     executor.shutdown(wait=True, cancel_futures=True)
-    rows = [done[s["index"]] for s in plan.samples]
-    from .outputs import write_outputs  # matplotlib: only the sweep's process needs it
-
-    write_outputs(plan, rows, out)
-    return rows
+    return [done[s["index"]] for s in plan.samples]
