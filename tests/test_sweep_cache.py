@@ -472,8 +472,9 @@ def test_a_batch_reads_the_memory_available_once(monkeypatch):
 
 def test_no_urdf_is_parsed_again_for_a_sweep_without_link_inertial_overrides():
     """A sweep of friction only builds its models by the full route and never parses the
-    URDF for inertial variants (yourdfpy, and the trimesh and SciPy it loads, are not even
-    imported); one of a link's mass makes its variants from the parsed base, as before."""
+    URDF for inertial variants; one of a link's mass, planned and run, makes its variants
+    from the links read with lxml: neither imports yourdfpy (nor the trimesh and SciPy it
+    loads), and the rows are the full route's (which does import it)."""
     import subprocess
     import sys
 
@@ -484,9 +485,67 @@ from scara_pin.app.sweep.run import run_batch, run_sample
 for vary in ("plant.friction.q3=uniform(0.05,0.3)", "plant.overrides.link3.mass=uniform(0.2,0.3)"):
     plan = plan_sweep("paper", [parse_vary(vary)], samples=2, seed=0, sets=["duration=0.01"])
     rows = run_batch(plan.scenario_path, plan.sets, plan.samples)
-    assert rows == [run_sample(plan.scenario_path, plan.sets, s) for s in plan.samples]
     print("yourdfpy" in sys.modules, "trimesh" in sys.modules)
+    assert rows == [run_sample(plan.scenario_path, plan.sets, s) for s in plan.samples]
+print("yourdfpy" in sys.modules)  # the full route of the link-mass rows
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
-    assert out == ["False", "False", "True", "True"]
+    assert out == ["False", "False", "False", "False", "True"]
+
+
+@pytest.mark.parametrize("name", ["scara", "ur5", "panda", "kinova", "so100", "double_pendulum"])
+def test_links_read_with_lxml_are_yourdfpys(name):
+    """The links a variant starts from, read without yourdfpy, hold yourdfpy's numbers bit
+    for bit (or the reading declines: a rotated inertial frame), and the joints' names."""
+    import io
+
+    import yourdfpy
+
+    from scara_pin.model.inertial_update import _read_links
+
+    model = (RobotModel.scara() if name == "scara"
+             else RobotModel.from_example_robot_data(name, mimic="independent"))
+    xml = model._source[0]
+    read = _read_links(xml)
+    urdf = yourdfpy.URDF.load(io.BytesIO(xml), build_scene_graph=False, load_meshes=False,
+                              filename_handler=yourdfpy.filename_handler_null)
+    rotated = any(link.inertial is not None and link.inertial.origin is not None
+                  and not np.array_equal(link.inertial.origin[:3, :3], np.eye(3))
+                  for link in urdf.robot.links)
+    if rotated:
+        assert read is None
+        return
+    assert read is not None
+    assert list(read.link_map) == list(urdf.link_map)
+    assert list(read.joint_map) == list(urdf.joint_map)
+    assert [j.type for j in read.joint_map.values()] == [
+        j.type for j in urdf.joint_map.values()]
+    for link_name, link in urdf.link_map.items():
+        ours, theirs = read.link_map[link_name].inertial, link.inertial
+        if theirs is None:
+            assert ours is None
+            continue
+        assert ours.mass == theirs.mass or (ours.mass is None and theirs.mass is None)
+        for field in ("origin", "inertia"):
+            a, b = getattr(ours, field), getattr(theirs, field)
+            assert (a is None) == (b is None), (link_name, field)
+            if a is not None:
+                assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (link_name, field)
+
+
+def test_links_read_with_lxml_decline_what_they_cannot_read_as_yourdfpy_does():
+    from scara_pin.model.inertial_update import _read_links
+
+    def urdf(inertial):
+        return (f'<robot name="r"><link name="a"><inertial>{inertial}</inertial></link>'
+                '</robot>').encode()
+
+    assert _read_links(urdf('<origin xyz="0 0 0.1" rpy="0 0.2 0"/><mass value="1"/>')) is None
+    assert _read_links(urdf('<origin xyz="0 0.1"/><mass value="1"/>')) is None
+    assert _read_links(urdf('<mass value="heavy"/>')) is None
+    assert _read_links(b"<robot><link/></robot>") is None  # a link without a name
+    assert _read_links(b"<model/>") is None
+    read = _read_links(urdf('<inertia ixx="2"/>'))  # yourdfpy's defaults: 1 and 0
+    assert read.link_map["a"].inertial.mass is None
+    np.testing.assert_array_equal(read.link_map["a"].inertial.inertia, np.diag([2.0, 1, 1]))

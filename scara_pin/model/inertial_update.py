@@ -108,15 +108,72 @@ def may_be_inertial(key: Any) -> bool:
     return isinstance(key, str) and any(key.endswith("." + f) for f in INERTIAL_FIELDS)
 
 
-def _copy_inertial(inertial: Any) -> Any:
-    import yourdfpy  # (it loads trimesh and SciPy: only where a variant is made)
+def _inertial(origin: Any = None, mass: Any = None, inertia: Any = None) -> SimpleNamespace:
+    """A link's inertial: yourdfpy's three fields (what overrides, checks and the text
+    writer read of it), without yourdfpy."""
+    return SimpleNamespace(origin=origin, mass=mass, inertia=inertia)
 
+
+def _copy_inertial(inertial: Any) -> Any:
     if inertial is None:
         return None
-    return yourdfpy.Inertial(
+    return _inertial(
         origin=None if inertial.origin is None else np.array(inertial.origin, dtype=float),
         mass=inertial.mass,
         inertia=None if inertial.inertia is None else np.array(inertial.inertia, dtype=float))
+
+
+def _read_links(xml: bytes) -> SimpleNamespace | None:
+    """The links (name, inertial) and joints (name, type) of a URDF as yourdfpy reads
+    them, read with lxml alone (no yourdfpy, trimesh or SciPy loaded), or None where this
+    reading would not give yourdfpy's numbers (an inertial frame given a rotation, whose
+    matrix yourdfpy makes with trimesh's; a field it cannot read the same way).
+
+    The numbers are yourdfpy's by the same conversions: ``float`` of a mass, one float64
+    array of an ``<inertia>``'s six attributes (its defaults 1 and 0), and for an
+    ``<origin>`` without rotation the identity with its translation (trimesh's
+    ``compose_matrix`` of zero angles multiplies by an exact identity).
+    """
+    try:
+        root = etree.fromstring(xml)
+    except etree.XMLSyntaxError:
+        return None
+    if root.tag != "robot":
+        return None
+    links: dict[str, SimpleNamespace] = {}
+    for el in root.findall("link"):
+        name = el.get("name")
+        if name is None or name in links:
+            return None
+        node = el.find("inertial")
+        inertial = None
+        if node is not None:
+            try:
+                origin = None
+                o = node.find("origin")
+                if o is not None:
+                    xyz = [float(v) for v in o.get("xyz", "0 0 0").split()]
+                    rpy = [float(v) for v in o.get("rpy", "0 0 0").split()]
+                    if len(xyz) != 3 or len(rpy) != 3 or any(rpy) or not all(
+                            math.isfinite(v) for v in xyz):
+                        return None
+                    origin = np.eye(4)
+                    origin[:3, 3] = xyz
+                m = node.find("mass")
+                mass = None if m is None else float(m.get("value", 0.0))
+                i = node.find("inertia")
+                inertia = None if i is None else np.array(
+                    [[i.get("ixx", 1.0), i.get("ixy", 0.0), i.get("ixz", 0.0)],
+                     [i.get("ixy", 0.0), i.get("iyy", 1.0), i.get("iyz", 0.0)],
+                     [i.get("ixz", 0.0), i.get("iyz", 0.0), i.get("izz", 1.0)]],
+                    dtype=np.float64)
+            except ValueError:
+                return None
+            inertial = _inertial(origin, mass, inertia)
+        links[name] = SimpleNamespace(name=name, inertial=inertial)
+    joints = {el.get("name"): SimpleNamespace(name=el.get("name"), type=el.get("type"))
+              for el in root.findall("joint")}
+    return SimpleNamespace(link_map=links, joint_map=joints, new_inertial=_inertial)
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -170,20 +227,20 @@ class InertialVariants:
 
     def __init__(self, xml: bytes, structural: Mapping[str, Any], base: RobotModel,
                  source: str) -> None:
-        import yourdfpy
-
-        urdf = yourdfpy.URDF.load(io.BytesIO(xml), build_scene_graph=False, load_meshes=False,
-                                  filename_handler=yourdfpy.filename_handler_null)
-        for key, value in structural.items():
-            apply_override(urdf, key, value)
-        self._urdf = urdf
+        self._xml = xml
+        self._structural = dict(structural)
+        # yourdfpy's URDF: read when structural overrides apply to it, or when a variant's
+        # text is first written; else the links as yourdfpy reads them, by lxml
+        self._yourdfpy: yourdfpy.URDF | None = None
+        read = None if structural else _read_links(xml)
+        self._maps = read if read is not None else self._yourdfpy_urdf()
         self._base = base
         self._source = source
         self._lock = threading.Lock()  # the shared yourdfpy URDF, swapped while written
         self._margin: float | None = None  # moved_inertia_margin of the base, when asked
         self._where: dict[str, tuple[int, int, str]] | None = None
         self._base_text = ""
-        self._inertials = {link.name: link.inertial for link in urdf.robot.links}
+        self._inertials = {name: link.inertial for name, link in self._maps.link_map.items()}
         pm = base.pin_model
         self._bodies: dict[int, list[tuple[str, pin.SE3]]] = {}
         for frame in pm.frames:
@@ -220,10 +277,25 @@ class InertialVariants:
             total += body
         return total
 
+    def _yourdfpy_urdf(self) -> yourdfpy.URDF:
+        """The base's yourdfpy URDF, structural overrides applied (read once)."""
+        if self._yourdfpy is None:
+            import yourdfpy  # (it loads trimesh and SciPy: only where it is needed)
+
+            urdf = yourdfpy.URDF.load(io.BytesIO(self._xml), build_scene_graph=False,
+                                      load_meshes=False,
+                                      filename_handler=yourdfpy.filename_handler_null)
+            for key, value in self._structural.items():
+                apply_override(urdf, key, value)
+            self._yourdfpy = urdf
+        return self._yourdfpy
+
     @property
-    def urdf(self) -> yourdfpy.URDF:
-        """The base's yourdfpy URDF (structural overrides applied; treat as read-only)."""
-        return self._urdf
+    def urdf(self) -> Any:
+        """The base's links and joints, ``link_map`` and ``joint_map`` as yourdfpy's URDF
+        has them (structural overrides applied; treat as read-only): what
+        :func:`split_overrides` reads."""
+        return self._maps
 
     def variant(self, inertial: Mapping[str, Any], overrides: Mapping[str, Any]
                 ) -> RobotModel | None:
@@ -249,7 +321,8 @@ class InertialVariants:
         """
         links = {name: SimpleNamespace(name=name, inertial=_copy_inertial(value))
                  for name, value in self._inertials.items()}
-        fake = SimpleNamespace(link_map=links, joint_map=self._urdf.joint_map)
+        fake = SimpleNamespace(link_map=links, joint_map=self._maps.joint_map,
+                               new_inertial=_inertial)
         for key, value in inertial.items():
             apply_override(fake, key, value)  # type: ignore[arg-type]  # the maps suffice
         moved = [n for n, link in links.items() if not _same(link.inertial, self._inertials[n])]
@@ -309,7 +382,7 @@ class InertialVariants:
         """Where each link's ``<inertial>`` element is in the base's text, and its indent."""
         if self._where is None:
             text = self._full_text({link.name: SimpleNamespace(inertial=link.inertial)
-                                    for link in self._urdf.robot.links})
+                                    for link in self._yourdfpy_urdf().robot.links})
             where = {}
             for name in self._inertials:
                 head = text.find(f'<link name="{name}">')
@@ -340,7 +413,7 @@ class InertialVariants:
             for name in sorted(changed, key=lambda n: where[n][0], reverse=True):
                 start, stop, indent = where[name]
                 holder = etree.Element("holder")
-                self._urdf._write_inertial(holder, links[name].inertial)
+                self._yourdfpy_urdf()._write_inertial(holder, links[name].inertial)
                 block = etree.tostring(holder[0], pretty_print=True, encoding="unicode")
                 text = text[:start] + ("\n" + indent).join(
                     block.rstrip("\n").split("\n")) + text[stop:]
@@ -348,13 +421,14 @@ class InertialVariants:
 
     def _full_text(self, links: Mapping[str, Any]) -> str:
         """The URDF text of a variant, written whole (the lock held)."""
-        saved = {link.name: link.inertial for link in self._urdf.robot.links}
+        urdf = self._yourdfpy_urdf()
+        saved = {link.name: link.inertial for link in urdf.robot.links}
         try:
-            for link in self._urdf.robot.links:
+            for link in urdf.robot.links:
                 link.inertial = links[link.name].inertial
-            xml = self._urdf.write_xml()
+            xml = urdf.write_xml()
         finally:
-            for link in self._urdf.robot.links:
+            for link in urdf.robot.links:
                 link.inertial = saved[link.name]
         return etree.tostring(xml, pretty_print=True, xml_declaration=True,
                               encoding="utf-8").decode()

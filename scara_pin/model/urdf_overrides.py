@@ -213,8 +213,6 @@ def apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
     OverrideError
         An unknown or ambiguous link, joint or field, or a bad value.
     """
-    import yourdfpy
-
     links, joints = urdf.link_map, urdf.joint_map
     if isinstance(key, str) and key.startswith("*."):
         # wildcard: every link with mass (link fields) or every joint (joint fields)
@@ -241,7 +239,10 @@ def apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
                 f"{list(LINK_FIELDS)}"
             )
         if link.inertial is None:
-            link.inertial = yourdfpy.Inertial(origin=np.eye(4), mass=0.0, inertia=np.zeros((3, 3)))
+            # the URDF's own kind of inertial (a stand-in with its three fields has
+            # ``new_inertial``: no yourdfpy loaded for it)
+            make = getattr(urdf, "new_inertial", None) or _yourdfpy_inertial
+            link.inertial = make(origin=np.eye(4), mass=0.0, inertia=np.zeros((3, 3)))
         inertial = link.inertial
         if inertial.origin is None:
             inertial.origin = np.eye(4)
@@ -286,14 +287,24 @@ def apply_override(urdf: yourdfpy.URDF, key: str, value: Any) -> None:
         joint.axis = axis / norm
     elif field.startswith("limit."):
         if joint.limit is None:
+            import yourdfpy
+
             joint.limit = yourdfpy.Limit()
         attr = field.split(".", 1)[1]
         setattr(joint.limit, attr, _as_scalar(value, key, getattr(joint.limit, attr)))
     else:
         if joint.dynamics is None:
+            import yourdfpy
+
             joint.dynamics = yourdfpy.Dynamics()
         attr = field.split(".", 1)[1]
         setattr(joint.dynamics, attr, _as_scalar(value, key, getattr(joint.dynamics, attr)))
+
+
+def _yourdfpy_inertial(**fields: Any) -> Any:
+    import yourdfpy  # (it loads trimesh and SciPy: only where its objects are made)
+
+    return yourdfpy.Inertial(**fields)
 
 
 def check_inertial(name: str, mass: float | None, inertia: np.ndarray | None) -> None:

@@ -27,6 +27,7 @@ from ..build import build
 from ..runner import RunEstimate, estimate_run
 from ..scenario import load_scenario, validate_scenario
 from ..setlang import apply_set, parse_value
+from .models import ModelCache
 
 __all__ = [
     "MAX_GRID_POINTS",
@@ -287,10 +288,15 @@ def plan_sweep(
     _, path = load_scenario(scenario, sets)  # the base scenario must itself be valid
     base = _base_data(path, sets)
 
-    for d in vary:  # each key must be settable and give a valid scenario: try one value
+    # each key must be settable and give a valid scenario: try one value, the models made
+    # as a sweep's workers make them (the same models, or the same error; a link's mass
+    # without parsing the URDF with yourdfpy again)
+    models = ModelCache()
+    for d in vary:
         value = d.grid()[0] if d.is_grid else d.draw(np.random.default_rng(0))
         data = apply_set(base, f"{d.key}={toml_value(value)}")
-        build(validate_scenario(data, f"'{path.name}' with --vary {d.key}"), path.parent)
+        build(validate_scenario(data, f"'{path.name}' with --vary {d.key}"), path.parent,
+              models=models)
     grids = [d for d in vary if d.is_grid]
     randoms = [d for d in vary if not d.is_grid]
     n = 1 if samples is None else samples
