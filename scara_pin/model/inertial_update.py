@@ -2,11 +2,13 @@
 
 A sweep that varies a link's mass (``plant.overrides.link3.mass``) would otherwise
 re-read the URDF with yourdfpy, write it again and have Pinocchio parse the text for every
-sample.  :class:`InertialVariants` parses the URDF once (with the overrides that do not
-touch a link's inertial, the *structural* ones) and makes each variant from that model:
-the sample's link-inertial overrides are applied to copies of the links' yourdfpy
-inertials with :func:`~scara_pin.model.urdf_overrides.apply_override` (the same language,
-scales and errors), checked with :func:`~scara_pin.model.urdf_overrides.check_inertial`,
+sample.  :class:`InertialVariants` reads the URDF's links once (with lxml, by yourdfpy's
+own conversions, when no override that does not touch a link's inertial, no *structural*
+one, applies; with yourdfpy otherwise, or where the lxml reading declines) and makes each
+variant from the model built once: the sample's link-inertial overrides are applied to
+copies of the links' inertials with :func:`~scara_pin.model.urdf_overrides.apply_override`
+(the same language, scales and errors), checked with
+:func:`~scara_pin.model.urdf_overrides.check_inertial`,
 and the body inertia of each joint they change is summed again the way Pinocchio's URDF
 parser sums it (from ``Inertia.Zero()``, with Pinocchio's own operator).  The result is
 bit for bit the model that the full route (:meth:`RobotModel.from_urdf` with all the
