@@ -448,3 +448,25 @@ def test_sweep_refused_when_the_samples_at_once_would_not_fit(tmp_path, capsys):
                  "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--workers 2" in err, err
+
+
+@pytest.mark.parametrize("vary", ["plant.overrides.link3.mass=uniform(-0.3,-0.1)",
+                                  "plant.overrides.link3.inertia.izz=uniform(-1,-0.5)",
+                                  "plant.overrides.link9.mass=uniform(0.1,0.2)"])
+def test_a_varied_value_the_robot_refuses_is_refused_at_planning_as_a_run_refuses_it(vary):
+    """The plan tries each key's first value through the workers' model cache: the error
+    is the one building that scenario by the full route (a URDF parse) gives."""
+    from scara_pin.app.scenario import validate_scenario
+    from scara_pin.app.setlang import apply_set
+    from scara_pin.app.sweep.plan import _base_data, toml_value
+
+    d = parse_vary(vary)
+    _, path = load_scenario("paper")
+    data = apply_set(_base_data(path, []),
+                     f"{d.key}={toml_value(d.draw(np.random.default_rng(0)))}")
+    with pytest.raises(ScaraPinError) as full:
+        build(validate_scenario(data, f"'{path.name}' with --vary {d.key}"), path.parent)
+    with pytest.raises(ScaraPinError) as planned:
+        plan_sweep("paper", [d], samples=2)
+    assert type(planned.value) is type(full.value)
+    assert str(planned.value) == str(full.value)
