@@ -120,6 +120,10 @@ def test_a_figure_process_says_what_failed_and_ends():
     with pytest.raises(RuntimeError, match="the figure process died"):
         killed.send("dumps", 1)
         killed.answer()
+    unasked = FigureProcess("json")  # an answer without a call: said, not waited for
+    with pytest.raises(RuntimeError, match="sent no call"):
+        unasked.answer()
+    assert not unasked._proc.is_alive()
     waiting = FigureProcess("json")  # never called: it ends when its pipe closes
     waiting.close()
     assert not waiting._proc.is_alive() and waiting._proc.exitcode == 0

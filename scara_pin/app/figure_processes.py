@@ -223,6 +223,7 @@ class FigureProcess(_Forked):
 
     def __init__(self, module: str) -> None:
         super().__init__(_caller, module)
+        self._sent = False
 
     def send(self, name: str, *args: Any) -> None:
         """Start ``module.name(*args)`` there (once); :meth:`answer` waits for its value.
@@ -241,6 +242,7 @@ class FigureProcess(_Forked):
         """
         try:
             self._conn.send((name, args))
+            self._sent = True
         except OSError:
             self.close(stop=True)
             raise RuntimeError("the figure process died") from None
@@ -256,8 +258,12 @@ class FigureProcess(_Forked):
         Raises
         ------
         RuntimeError
-            It raised (its message), or the process died.
+            It raised (its message), the process died, or no call was sent (it is
+            reaped: waiting would wait for ever).
         """
+        if not self._sent:
+            self.close(stop=True)
+            raise RuntimeError("the figure process was sent no call")
         return self._answer()
 
 
