@@ -3,6 +3,7 @@ the outputs, the analytic first guess, and the errors."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -256,11 +257,14 @@ def test_sigterm_then_kill_leave_a_study_that_resumes(tmp_path):
         start = complete_now()
         proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 240
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.5)
             if complete_now() >= start + 2:
                 break
         workers = _children(proc.pid)
+        if proc.poll() is not None:  # ended by itself: what it said
+            pytest.fail(f"the tuning ended (exit {proc.returncode}) before it was stopped: "
+                        f"{proc.communicate()[1][-2000:]}")
         assert workers  # the tuning's worker process
         proc.send_signal(how)
         _, err = proc.communicate(timeout=60)
@@ -280,6 +284,30 @@ def test_sigterm_then_kill_leave_a_study_that_resumes(tmp_path):
     study = optuna.load_study(study_name="tune", storage=f"sqlite:///{out / 'study.db'}")
     assert len(_complete(out)) == max(6, kept + 1)
     assert not study.get_trials(states=(TrialState.RUNNING,))  # the killed one: FAIL
+
+
+def test_study_db_is_whole_whenever_it_exists(tmp_path, monkeypatch):
+    # a reader (optuna-dashboard, load_study) opening study.db while the tuning creates it
+    # made one of the two fail ("table studies already exists"): the file must appear
+    # holding its tables and the study, never before.  Checked each time Optuna opens a
+    # storage, just after it made the tables of the file it opened.
+    import sqlite3
+
+    db = tmp_path / "w" / "study.db"
+    seen = []
+    real = optuna.storages.RDBStorage.__init__
+
+    def opened(self, url, *args, **kwargs):
+        real(self, url, *args, **kwargs)
+        if db.exists():
+            with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as c:
+                seen.append(c.execute("SELECT study_name FROM studies").fetchall())
+
+    monkeypatch.setattr(optuna.storages.RDBStorage, "__init__", opened)
+    tune("paper", VARY, SPACE[:1], trials=1, out=db.parent, sensitivity=False,
+         figures=False, **TINY)
+    assert seen and all(names == [("tune",)] for names in seen), seen
+    assert sorted(p.name for p in db.parent.iterdir() if p.name.startswith(".study")) == []
 
 
 # ---------------------------------------------------------------- errors

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from scara_pin.errors import ScaraPinError, ScenarioError
-from scara_pin.io import atomic_write_text
+from scara_pin.io import atomic_path, atomic_write_text
 
 from ..scenario import load_scenario
 from ..setlang import apply_set
@@ -180,6 +180,27 @@ def _lock(out: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
+
+
+def _create_study_file(optuna: Any, db: Path) -> None:
+    """Create ``db`` holding the empty study, atomically, unless it exists.
+
+    Opening an SQLite study with Optuna creates its tables when they are missing: a reader
+    (``optuna-dashboard``, ``optuna.load_study``) that opened the file while this process
+    was creating them would make one of the two fail ("table studies already exists").
+    The tables and the study are made in a temporary file beside it, renamed into place
+    once its connections are closed, so whoever opens ``study.db`` finds it whole.
+    """
+    if db.exists():
+        return
+    with atomic_path(db) as tmp:
+        tmp.unlink()  # SQLite makes its own file
+        storage = optuna.storages.RDBStorage(f"sqlite:///{tmp.resolve()}")
+        try:
+            optuna.create_study(storage=storage, study_name=STUDY_NAME,
+                                direction="minimize")
+        finally:
+            storage.engine.dispose()  # no connection left on the file being renamed
 
 
 def _score_attrs(score: Score, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -359,6 +380,7 @@ def _run(optuna: Any, folder: Path, plan: SweepPlan, params: Sequence[TuneParam]
     from optuna.trial import TrialState, create_trial
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    _create_study_file(optuna, folder / "study.db")
     storage = f"sqlite:///{(folder / 'study.db').resolve()}"
     # the sampler's seed: the tuning's, advanced by the trials already made, so that a
     # resumed study does not draw its first trials' random start again
