@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 
 from .captions import run_caption
 from .figure_data import FigureRun
+from .figure_layout import PanelLayout
 
 __all__ = ["TRANSIENT_FRACTION"]
 
@@ -115,9 +116,9 @@ def _shared_renderer(canvas: FigureCanvasAgg) -> RendererAgg:
 
 
 def new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
-    # constrained layout gives each row the room its own labels need (the narrow
-    # side-by-side panels, the suptitle's caption line)
-    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+    # each row gets the room its own labels need (the narrow side-by-side panels, the
+    # suptitle's caption line), measured without updating every tick twice
+    fig = Figure(figsize=figsize, dpi=dpi, layout=PanelLayout())
     _Canvas(fig)
     return fig
 
