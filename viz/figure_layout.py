@@ -79,9 +79,9 @@ def _tick_labels(axis: Any, measure: _Measure) -> list[tuple[float, float, float
     a, b = (float(x) for x in tr.transform([lo, hi]))
     span = b - a
     out = []
-    for locator, formatter in ((axis.major.locator, axis.major.formatter),
-                               (axis.minor.locator, axis.minor.formatter)):
-        locs = np.asarray(locator(), dtype=float)
+    for locs, formatter in ((axis.get_majorticklocs(), axis.major.formatter),
+                            (axis.get_minorticklocs(), axis.minor.formatter)):
+        locs = np.asarray(locs, dtype=float)
         if locs.size == 0:
             continue
         labels = formatter.format_ticks(locs)
