@@ -249,6 +249,7 @@ class PanelLayout(LayoutEngine):
             y1 = row_bottom[spec.rowspan.stop - 1]
             box = Bbox.from_extents(x0 / W, 1.0 - y1 / H, x1 / W, 1.0 - y0 / H)
             ax.set_position(box)
+            ax.set_in_layout(True)  # set_position takes a panel out of any layout
             ax.apply_aspect()  # an equal aspect's limits: the ticks of the next pass
 
 
