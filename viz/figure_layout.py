@@ -57,7 +57,11 @@ class _Measure:
         t.update_from(template)
         t.set_rotation(0.0)
         t.set_text(s)
-        box = t.get_window_extent(self._renderer)
+        return self.box(t)
+
+    def box(self, text: Text) -> tuple[float, float]:
+        """The extent of ``text`` itself (rotated as it is drawn)."""
+        box = text.get_window_extent(self._renderer)
         return float(box.width), float(box.height)
 
 
@@ -78,6 +82,8 @@ def _tick_labels(axis: Any, measure: _Measure) -> list[tuple[float, float, float
     tr = axis.get_transform()
     a, b = (float(x) for x in tr.transform([lo, hi]))
     span = b - a
+    if span == 0.0:
+        return []
     out = []
     for locs, formatter in ((axis.get_majorticklocs(), axis.major.formatter),
                             (axis.get_minorticklocs(), axis.minor.formatter)):
@@ -88,7 +94,7 @@ def _tick_labels(axis: Any, measure: _Measure) -> list[tuple[float, float, float
         with np.errstate(all="ignore"):
             places = tr.transform(locs)
         for place, label in zip(places, labels, strict=False):
-            if not label or not np.isfinite(place) or span == 0.0:
+            if not label or not np.isfinite(place):
                 continue
             frac = (place - a) / span
             if -1e-10 <= frac <= 1.0 + 1e-10:
@@ -115,8 +121,7 @@ def _band(axis: Any, measure: _Measure, px: float,
     if labels:
         depth += tick.get_pad() * px + max(label[across] for label in labels)
     if _visible_text(axis.label):
-        box = axis.label.get_window_extent(measure._renderer)
-        depth += axis.labelpad * px + (box.width if across == 1 else box.height)
+        depth += axis.labelpad * px + measure.box(axis.label)[across - 1]
     return labels, depth
 
 
