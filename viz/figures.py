@@ -51,13 +51,14 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from scara_pin.errors import ScaraPinError
 from scara_pin.io import atomic_write_bytes
 from scara_pin.results import SimResult
 
+from . import figure_skeletons
 from .captions import format_seconds, metric_title, run_caption
 from .figure_data import FigureRun, figure_runs, has_values
 from .figure_style import TRANSIENT_FRACTION, png_bytes
@@ -80,10 +81,15 @@ __all__ = [
     "metric_title",
     "path_data",
     "path_figure",
+    "prepare_figures",
     "run_caption",
     "summary_table",
     "write_figures",
 ]
+
+DPI = 100
+"""Resolution of the PNG files of :func:`write_figures` [dots per inch], unless told."""
+
 
 FORCE_KEY = "force"
 """Key of the force figure in the ``names`` mapping of :func:`write_figures`."""
@@ -103,7 +109,7 @@ def write_figures(
     *,
     names: Mapping[str, str] | None = None,
     compare: SimResult | None = None,
-    dpi: int = 100,
+    dpi: int = DPI,
     part: tuple[int, int] | None = None,
 ) -> list[Path]:
     """Write the paper-style figures of a finished run as PNG files.
@@ -217,6 +223,53 @@ def write_figures(
                 else "joint")
         written.append(atomic_write_bytes(out / file_name, _png(runs, kind, what, dpi)))
     return written
+
+
+def prepare_figures(
+    expected: Sequence[tuple[str, int]], *, dpi: int = DPI,
+    stop: Callable[[], bool] | None = None,
+) -> int:
+    """Make ahead the empty panels of figures that :func:`write_figures` will draw.
+
+    A figure whose panels were made ahead takes them
+    (:mod:`scara_pin.viz.figure_skeletons`) instead of making its own: the same file,
+    in about a third less time.  A run's drawing process calls this while it waits for
+    the run (:mod:`scara_pin.app.figure_processes`).  Panels no figure takes are not
+    used; a figure with none made ahead makes its own.
+
+    Parameters
+    ----------
+    expected : sequence of (str, int)
+        The figures, in the order to prepare them: ``("joint", n_runs)`` (a joint
+        figure of one run, or two compared) or ``("force", n_contacts)``.
+    dpi : int, optional
+        The resolution :func:`write_figures` will be given.
+    stop : callable, optional
+        Asked before each figure's panels; True stops (say, the run's result came).
+
+    Returns
+    -------
+    int
+        How many figures' panels were made.
+
+    Raises
+    ------
+    ScaraPinError
+        If an entry of ``expected`` is not one of those, with a positive count.
+    """
+    for entry in expected:
+        if not (isinstance(entry, tuple) and len(entry) == 2
+                and entry[0] in ("joint", FORCE_KEY) and isinstance(entry[1], int)
+                and entry[1] > 0):
+            raise ScaraPinError(f"expected figure {entry!r}; expected ('joint', n_runs) "
+                                f"or ('force', n_contacts) with a positive integer count")
+    made = 0
+    for kind, count in expected:
+        if stop is not None and stop():
+            break
+        figure_skeletons.prepare(kind, count, dpi)
+        made += 1
+    return made
 
 
 def _png(runs: list[FigureRun], kind: str, what: str, dpi: int) -> bytes:

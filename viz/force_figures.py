@@ -13,6 +13,7 @@ from scara_pin.errors import ScaraPinError
 from scara_pin.results import SimResult
 
 from .figure_data import FigureRun, contact_names, figure_runs, frame_contacts, has_values
+from .figure_skeletons import builder, take
 from .figure_style import (
     DESIRED_STYLE,
     TRANSIENT_FRACTION,
@@ -63,6 +64,14 @@ def steady_zoom(ax: Axes, runs: list[FigureRun], styles: list[dict], c: int,
     return inset
 
 
+@builder("force")
+def force_panels(nc: int, dpi: int) -> tuple[Figure, np.ndarray]:
+    """The empty panels of a force figure of ``nc`` contacts: the figure and its
+    ``2 nc`` panels (each contact's force, then its error), one time axis."""
+    fig = new_figure((7.0, 1.2 + 4.6 * nc), dpi)
+    return fig, fig.subplots(2 * nc, 1, sharex=True, squeeze=False)[:, 0]
+
+
 def draw_force_figure(runs: list[FigureRun], dpi: int) -> Figure:
     """Contact force against the desired force (Figure 7 of the paper) and its error on a
     logarithmic axis, two panels a contact."""
@@ -71,8 +80,7 @@ def draw_force_figure(runs: list[FigureRun], dpi: int) -> Figure:
     labels = contact_names(main.metadata, nc)
     frame_contact = frame_contacts(main.metadata, nc)
     overlay = len(runs) > 1
-    fig = new_figure((7.0, 1.2 + 4.6 * nc), dpi)
-    axes = fig.subplots(2 * nc, 1, sharex=True, squeeze=False)[:, 0]
+    fig, axes = take("force", nc, dpi)
     t0, t1 = float(main.t[0]), float(main.t[-1])
     t_cut = t0 + TRANSIENT_FRACTION * (t1 - t0)
     for c in range(nc):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -12,6 +13,7 @@ from scara_pin.errors import ScaraPinError
 from scara_pin.results import SimResult
 
 from .figure_data import UNITS, FigureRun, figure_runs, has_values
+from .figure_skeletons import builder, take
 from .figure_style import (
     ALONE,
     DESIRED_STYLE,
@@ -35,27 +37,36 @@ __all__ = ["joint_figure"]
 _JOINT_FIGSIZE = (7.0, 11.0)
 
 
+@builder("joint")
+def joint_panels(n_runs: int, dpi: int) -> tuple[Figure, Axes, Axes, Axes, list[Axes],
+                                                 list[Axes]]:
+    """The empty panels of a joint figure of ``n_runs`` runs: the figure, the tracking,
+    error and ``|e|`` panels, and one sliding-variable and one control panel a run."""
+    fig = new_figure(_JOINT_FIGSIZE, dpi)
+    grid = fig.add_gridspec(5, n_runs)
+    ax_q = fig.add_subplot(grid[0, :])
+    ax_e = fig.add_subplot(grid[1, :], sharex=ax_q)
+    ax_log = fig.add_subplot(grid[2, :], sharex=ax_q)
+    # one column per run: (d) and (e) share their time axis by column only, so that the
+    # narrow panels can have fewer ticks
+    s_axes = [fig.add_subplot(grid[3, i]) for i in range(n_runs)]
+    u_axes = [fig.add_subplot(grid[4, i], sharex=s_axes[i]) for i in range(n_runs)]
+    hide_x_labels(ax_q, ax_e, ax_log, *s_axes)
+    if n_runs > 1:
+        ax_log.set_xlabel("t [s]")
+        ax_log.tick_params(labelbottom=True)
+        for ax in u_axes:
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
+    return fig, ax_q, ax_e, ax_log, s_axes, u_axes
+
+
 def draw_joint_figure(name: str, runs: list[FigureRun], dpi: int) -> Figure:
     """The five-panel figure of joint ``name`` (Figures 3–6 of the paper, and |e|)."""
     main = runs[0]
     kind = main.kinds[name]
     pos_unit, s_unit, tau_unit = UNITS[kind]
     overlay = len(runs) > 1
-    fig = new_figure(_JOINT_FIGSIZE, dpi)
-    grid = fig.add_gridspec(5, len(runs))
-    ax_q = fig.add_subplot(grid[0, :])
-    ax_e = fig.add_subplot(grid[1, :], sharex=ax_q)
-    ax_log = fig.add_subplot(grid[2, :], sharex=ax_q)
-    # one column per run: (d) and (e) share their time axis by column only, so that the
-    # narrow panels can have fewer ticks
-    s_axes = [fig.add_subplot(grid[3, i]) for i in range(len(runs))]
-    u_axes = [fig.add_subplot(grid[4, i], sharex=s_axes[i]) for i in range(len(runs))]
-    hide_x_labels(ax_q, ax_e, ax_log, *s_axes)
-    if overlay:
-        ax_log.set_xlabel("t [s]")
-        ax_log.tick_params(labelbottom=True)
-        for ax in u_axes:
-            ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
+    fig, ax_q, ax_e, ax_log, s_axes, u_axes = take("joint", len(runs), dpi)
 
     t0 = min(float(r.t[0]) for r in runs)
     t1 = max(float(r.t[-1]) for r in runs)
