@@ -226,3 +226,16 @@ def test_an_error_made_of_a_stop_on_purpose_keeps_its_message(monkeypatch, capsy
     monkeypatch.setattr(cli, "_do_check_gains", check_gains)
     assert cli.main(["check-gains", "paper"]) == 2
     assert "stopped while reading" in capsys.readouterr().err
+
+
+def test_a_refused_run_leaves_no_drawing_process(tmp_path, capsys):
+    """The command line starts the drawing processes before it reads the scenario: a run
+    refused after that (its folder exists, its scenario is wrong) stops them."""
+    import multiprocessing
+
+    out = tmp_path / "exists"
+    out.mkdir()
+    assert main(["paper", "--duration", "0.1", "--out", str(out)]) == 2
+    assert main(["paper", "--set", "duration=-1", "--out", str(tmp_path / "new")]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert multiprocessing.active_children() == []

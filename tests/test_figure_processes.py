@@ -137,3 +137,60 @@ def test_start_figure_process_forks_only_where_a_process_may(monkeypatch):
     assert not painter._proc.is_alive()
     monkeypatch.setattr(threading, "active_count", lambda: 2)  # another thread runs
     assert start_figure_process("json") is None
+
+
+def test_drawers_draw_on_the_panels_made_ahead(short_result, tmp_path, monkeypatch):
+    """The drawing processes take the panels prepared while the run went on (every one of
+    them, here: the preparation is not cut short), and write the files one process
+    would."""
+    from scara_pin.viz import figure_skeletons
+
+    alone, shared = tmp_path / "alone", tmp_path / "shared"
+    alone.mkdir()
+    shared.mkdir()
+    expected = figures.write_figures(short_result, alone)
+    real_prepare, real_write = figures.prepare_figures, figures.write_figures
+
+    def prepare_all(wanted, stop=None, **kwargs):  # not stopped by the job's coming
+        return real_prepare(wanted, **kwargs)
+
+    def write_on_prepared(*args, part=None, **kwargs):
+        waiting = (figure_skeletons.prepared("joint", 1, figures.DPI)
+                   + figure_skeletons.prepared("force", 1, figures.DPI))
+        if waiting != 5:
+            raise RuntimeError(f"{waiting} figures' panels made ahead, expected 5")
+        files = real_write(*args, part=part, **kwargs)
+        left = (figure_skeletons.prepared("joint", 1, figures.DPI)
+                + figure_skeletons.prepared("force", 1, figures.DPI))
+        if left != 5 - len(files):
+            raise RuntimeError(f"{len(files)} figures drawn left {left} panels of 5")
+        return files
+
+    monkeypatch.setattr(figures, "prepare_figures", prepare_all)  # before the fork
+    monkeypatch.setattr(figures, "write_figures", write_on_prepared)
+    drawers = Drawers()
+    drawers.prepare([("joint", 1)] * 4 + [("force", 1)])
+    drawers.draw(short_result, shared, None, None)
+    got = drawers.files()
+    assert [p.name for p in got] == [p.name for p in expected]
+    for a, b in zip(expected, got, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_a_preparation_that_fails_leaves_the_figures_drawn(short_result, tmp_path,
+                                                            monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("no panels today")
+
+    monkeypatch.setattr(figures, "prepare_figures", broken)  # before the fork
+    drawers = Drawers()
+    drawers.prepare([("joint", 1)])
+    drawers.draw(short_result, tmp_path, None, None)
+    assert len(drawers.files()) == 5
+
+
+def test_preparing_a_closed_drawer_says_nothing():
+    drawers = Drawers()
+    drawers.close(stop=True)
+    drawers.prepare([("joint", 1)])  # a hint: the drawer's death is said at draw
+    assert not drawers._proc.is_alive()

@@ -292,6 +292,24 @@ def _paper_sets(args: argparse.Namespace) -> list[str]:
 
 
 def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
+    import scara_pin.results  # noqa: F401  (numpy, Pinocchio: the drawers' too)
+
+    from .figure_processes import start_drawers
+
+    # the drawing processes as soon as they have what they share with this process (the
+    # result's module, numpy, Pinocchio), before it imports numba and the rest: they
+    # import matplotlib on the other processor meanwhile (run_scenario closes them, or
+    # the except below)
+    drawers = start_drawers(not args.no_figures)
+    try:
+        return _run_with(name, sets, args, drawers)
+    except BaseException:
+        if drawers is not None:
+            drawers.close(stop=True)
+        raise
+
+
+def _run_with(name: str, sets: list[str], args: argparse.Namespace, drawers: Any) -> int:
     from scara_pin.viz import summary_table
 
     from .metrics import verdict_line
@@ -316,7 +334,7 @@ def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
         scenario, path.parent, out=args.out, compare=args.compare,
         figures=not args.no_figures, replay=not args.no_replay,
         progress=False if args.quiet else None, memory_limit=args.max_memory, warn=warn,
-        compile="background", notify=notify,
+        compile="background", notify=notify, drawers=drawers,
     )
     print(f"wrote {out.folder}/: " + ", ".join(p.name for p in out.files) + ", summary.json")
     for warning in out.summary.get("warnings", []):

@@ -1,10 +1,14 @@
 """Processes that draw a run's figures side by side, with one import of matplotlib.
 
 A run's own process never imports matplotlib: :func:`start_drawers` forks a process as
-the run starts; it imports the plotting code while the run goes on, then waits for the
-finished result.  When it comes, that process forks the others (:data:`PARTS` in all;
-they have the plotting code and the result already: no import, no copy), each draws every
-``PARTS``-th figure (:func:`scara_pin.viz.figures.write_figures`'s ``part``) and writes
+the run starts (the command line forks it before it imports numba and the rest); it
+imports the plotting code while the run goes on, makes the empty panels of the figures
+the run said it expects (:meth:`Drawers.prepare`,
+:func:`scara_pin.viz.figures.prepare_figures`: about a third of a figure's time, on a
+processor otherwise idle), then waits for the finished result.  When it comes, that
+process forks the others (:data:`PARTS` in all; they have the plotting code, the panels
+made ahead and the result already: no import, no copy), each draws every ``PARTS``-th
+figure (:func:`scara_pin.viz.figures.write_figures`'s ``part``) and writes
 it, and the file lists come back in the order one process would have written them.
 Ctrl-C and SIGTERM are the run's process's to handle: it stops the drawers
 (:meth:`Drawers.close`).
@@ -65,10 +69,14 @@ def _child_starts(theirs: Any) -> None:
 def _drawer(conn: Any, theirs: Any, parts: int) -> None:
     """The first drawing process: import, wait for the job, fork the others, draw."""
     _child_starts(theirs)
-    import scara_pin.viz.figures  # noqa: F401  (matplotlib, while the run goes on)
+    from scara_pin.viz import figures  # matplotlib, while the run goes on
 
     try:
-        job = conn.recv()
+        what, job = conn.recv()
+        if what == "prepare":  # the figures expected: their panels until the job comes
+            with contextlib.suppress(Exception):  # else each figure makes its own
+                figures.prepare_figures(job, stop=conn.poll)
+            what, job = conn.recv()
     except (EOFError, OSError):  # the run failed or was stopped: nothing to draw
         return
     others = []  # (pid, read end) of the processes drawing parts 1 .. parts - 1
@@ -194,7 +202,23 @@ class Drawers(_Forked):
         names : mapping or None
             :func:`~scara_pin.viz.figures.write_figures`'s ``names``.
         """
-        self._conn.send((result, folder, names, compare))
+        self._conn.send(("draw", (result, folder, names, compare)))
+
+    def prepare(self, expected: list[tuple[str, int]]) -> None:
+        """Say which figures the run will likely have, before it runs: their empty
+        panels are made while it does (:func:`scara_pin.viz.figures.prepare_figures`).
+
+        A guess: a figure not prepared is drawn all the same, panels prepared for no
+        figure are left; the files are the same either way.  At most once, before
+        :meth:`draw`.
+
+        Parameters
+        ----------
+        expected : list of (str, int)
+            ``prepare_figures``'s ``expected``.
+        """
+        with contextlib.suppress(OSError):  # a drawer that died says so at draw
+            self._conn.send(("prepare", list(expected)))
 
     def files(self) -> list[Path]:
         """Wait for the figures; the files written, in order.

@@ -26,7 +26,7 @@ from scara_pin.results import SimResult
 from scara_pin.simulate import default_memory_limit, result_bytes, simulate
 
 from .build import Built, build
-from .figure_processes import start_drawers
+from .figure_processes import Drawers, start_drawers
 from .metrics import summarize
 from .recording import keep_every
 from .schema import Scenario
@@ -436,6 +436,47 @@ def _write_figures(result: SimResult, folder: Path, names: Any, compare: SimResu
     return figures.write_figures(result, folder, names=names, compare=compare, part=part)
 
 
+def expected_figures(scenario: Scenario, compare: bool = False) -> list[tuple[str, int]]:
+    """The figures a run of ``scenario`` will likely have, before it runs.
+
+    A joint figure for each joint a joint-space law names (a law on all joints,
+    ``joints`` not given, counts the joints of ``initial.q`` when it is a list), then the
+    force figure of the plant's contacts: what
+    :func:`scara_pin.viz.figures.prepare_figures` makes the panels of ahead.  A guess from
+    the scenario alone (the figures are those of the result's columns): a wrong one
+    costs only a processor's otherwise idle time.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    compare : bool, optional
+        Two runs compared on each figure.
+
+    Returns
+    -------
+    list of (str, int)
+        ``("joint", n_runs)`` entries, then ``("force", n_contacts)`` when there are
+        contacts.
+    """
+    joints: set[str] = set()
+    every = 0  # the joints of a law on all of them
+    for law in scenario.controller.laws:
+        if getattr(law, "frame", None) is not None:  # a task-space law: no joint figures
+            continue
+        one, named = getattr(law, "joint", None), getattr(law, "joints", None)
+        if isinstance(one, str):
+            joints.add(one)
+        elif named is not None:
+            joints.update(named)
+        elif "joints" in type(law).model_fields and isinstance(scenario.initial.q, list):
+            every = len(scenario.initial.q)
+    n_runs = 2 if compare else 1
+    expected = [("joint", n_runs)] * max(len(joints), every)
+    if scenario.plant.contacts:
+        expected.append(("force", len(scenario.plant.contacts)))
+    return expected
+
+
 def run_scenario(
     scenario: Scenario,
     base_dir: Path | None = None,
@@ -450,6 +491,7 @@ def run_scenario(
     warn: Callable[[str], None] | None = None,
     compile: str = "now",
     notify: Callable[[str], None] | None = None,
+    drawers: Drawers | None = None,
 ) -> RunOutput:
     """Run a scenario and write its folder: result.npz, summary.json, figures, replay.html.
 
@@ -478,6 +520,12 @@ def run_scenario(
         (:func:`simulate_scenario`).
     compile, notify
         As :func:`simulate_scenario`'s.
+    drawers : Drawers, optional
+        Drawing processes the caller started earlier
+        (:func:`~scara_pin.app.figure_processes.start_drawers`; the command line starts
+        them before its own imports, so that they import matplotlib meanwhile): they
+        draw the figures, and they are closed when this returns or raises.  Default:
+        started here (when the figures are drawn and processes can be forked).
 
     Returns
     -------
@@ -491,20 +539,31 @@ def run_scenario(
     """
     explicit = out is not None
     folder = Path(out) if explicit else _default_folder(scenario.name)
-    if explicit and folder.exists():
-        raise ScaraPinError(
-            f"output folder '{folder}' already exists; choose another --out or remove it"
-        )
     try:
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
-                                    dir=folder.parent))
-    except OSError as exc:
-        raise ScaraPinError(f"cannot write the result folder in '{folder.parent}': "
-                            f"{exc.strerror or exc}") from None
-    # the two processes that will draw the figures start while the run does (the replay
+        if explicit and folder.exists():
+            raise ScaraPinError(
+                f"output folder '{folder}' already exists; choose another --out or remove it"
+            )
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
+                                        dir=folder.parent))
+        except OSError as exc:
+            raise ScaraPinError(f"cannot write the result folder in '{folder.parent}': "
+                                f"{exc.strerror or exc}") from None
+    except BaseException:
+        if drawers is not None:
+            drawers.close(stop=True)
+        raise
+    if not figures and drawers is not None:
+        drawers.close(stop=True)
+        drawers = None
+    # the processes that will draw the figures start while the run does (the replay
     # needs no server: its page is written from its commands)
-    drawers = start_drawers(figures)
+    if drawers is None:
+        drawers = start_drawers(figures)
+    if drawers is not None:
+        drawers.prepare(expected_figures(scenario, compare))
     try:
         os.chmod(tmp, default_mode(directory=True))
         result, summary, built = simulate_scenario(
