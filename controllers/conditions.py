@@ -42,7 +42,7 @@ For the tracker on joints J with ``|w_i| <= A_i`` and Coulomb levels ``alpha_i <
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,8 +56,8 @@ from .super_twisting import SuperTwistingLaw, SuperTwistingTracker
 from .tracker import SlidingModeTracker
 from .twisting import TwistingTracker
 
-__all__ = ["Check", "SlidingReport", "check_sliding_conditions", "super_twisting_bound",
-           "super_twisting_margins"]
+__all__ = ["MEMO_KEEP", "Check", "SlidingReport", "check_sliding_conditions",
+           "super_twisting_bound", "super_twisting_margins"]
 
 
 @dataclass
@@ -149,6 +149,7 @@ def check_sliding_conditions(
     t0: float = 0.0,
     horizon: float = 2 * math.pi,
     samples: int = 64,
+    memo: MutableMapping[Any, Any] | None = None,
 ) -> SlidingReport:
     """Check the paper's sliding conditions and the equivalent-control condition.
 
@@ -175,6 +176,16 @@ def check_sliding_conditions(
         Time span sampled along the trajectory [s].
     samples : int, optional
         Number of samples along it.
+    memo : mutable mapping, optional
+        Where the part of the checks that no gain changes is kept between calls: what
+        the laws' joints see of the inertia along a trajectory (the mass matrix at each
+        sample, its inverses and eigenvalues: nearly all of the time of a check), by the
+        model (the same object: a model changed in place is the caller's to forget), the
+        joints, the trajectory's numbers (of a trajectory made by a constructor of
+        :class:`~scara_pin.controllers.Trajectory`; another is computed each time), the
+        positions, bounds and samples.  A sweep of gains then computes it once; the
+        report is the same, number for number.  The most recent entries are kept
+        (:data:`MEMO_KEEP`).
 
     Returns
     -------
@@ -190,12 +201,13 @@ def check_sliding_conditions(
     for law in laws:
         if isinstance(law, SlidingModeTracker):
             reach.append(_check_tracker(model, law, A, B, trajectory or law.trajectory, q0,
-                                        v0, t0, horizon, samples, report))
+                                        v0, t0, horizon, samples, report, memo))
         elif isinstance(law, TwistingTracker):
-            _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, report)
+            _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, report,
+                            memo)
         elif isinstance(law, SuperTwistingLaw):
             _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
-                                  report)
+                                  report, memo)
         elif isinstance(law, IntegralSlidingModeForce):
             j = law.joint_idx[0]
             beta, need = float(law.beta[0]), A[j] + B[j]
@@ -207,18 +219,43 @@ def check_sliding_conditions(
     return report
 
 
-def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, report) -> float:
-    idx = law.joint_idx
-    names = ",".join(law.joint_names)
-    beta = law.beta
-    need = A[idx] + B[idx]
-    # the paper's eigenvalue condition, worst case along the trajectory (the tracked joints'
-    # positions set in the joint positions: a continuous joint's angle is cos, sin in q)
-    pos = model.joint_positions(model.neutral() if q0 is None else q0)
-    worst = math.inf
-    lam_min_all, lam_max_all = math.inf, 0.0
+#: Entries a ``memo`` of :func:`check_sliding_conditions` keeps (the most recent).
+MEMO_KEEP = 64
+
+
+def _trajectory_key(trajectory: Any) -> tuple[Any, ...] | None:
+    """A trajectory by its numbers (one made by a constructor), else None (not kept)."""
+    low = getattr(trajectory, "_lowered", None)
+    if low is None:
+        return None
+    return (low.kernel, np.asarray(low.data, dtype=float).tobytes(), int(low.size))
+
+
+def _remembered(memo: MutableMapping[Any, Any] | None, model: RobotModel,
+                key: tuple[Any, ...] | None, compute: Callable[[], Any]) -> Any:
+    """``compute()``, or what it gave for this model and key before (``memo``)."""
+    if memo is None or key is None:
+        return compute()
+    full = (id(model), *key)
+    hit = memo.get(full)
+    if hit is not None and hit[0] is model:  # the model itself, not one at its address
+        return hit[1]
+    value = compute()
+    memo[full] = (model, value)
+    while len(memo) > MEMO_KEEP:
+        memo.pop(next(iter(memo)))
+    return value
+
+
+def _tracker_profile(model: RobotModel, idx: np.ndarray, trajectory: Any, pos: np.ndarray,
+                     times: np.ndarray) -> tuple[list[Any], list[Any], float]:
+    """Along the trajectory: the least and largest eigenvalues of ``(M^-1)_JJ`` at each
+    time, and the largest ``M_JJ / W_J`` (the tracked joints' positions set in ``pos``: a
+    continuous joint's angle is cos, sin in q)."""
+    pos = pos.copy()
+    lows, highs = [], []
     coupling = 1.0
-    for t in np.linspace(t0, t0 + horizon, samples):
+    for t in times:
         qd, _, _ = trajectory(float(t))
         pos[idx] = qd
         q = model.configuration(pos)
@@ -228,10 +265,32 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
         Minv = np.linalg.inv(M)[np.ix_(idx, idx)] if len(idx) < model.nv and np.any(
             np.delete(M[idx], idx, axis=1)) else np.linalg.inv(M[np.ix_(idx, idx)])
         eig = np.linalg.eigvalsh(0.5 * (Minv + Minv.T))
-        lam_min_all, lam_max_all = min(lam_min_all, eig[0]), max(lam_max_all, eig[-1])
-        worst = min(worst, eig[0] * beta.min() - eig[-1] * need.sum())
+        lows.append(eig[0])
+        highs.append(eig[-1])
         W = np.linalg.inv(Minv)  # the seen inertia W_J
         coupling = max(coupling, float(np.max(np.diag(M)[idx] / np.diag(W))))
+    return lows, highs, coupling
+
+
+def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, report,
+                   memo=None) -> float:
+    idx = law.joint_idx
+    names = ",".join(law.joint_names)
+    beta = law.beta
+    need = A[idx] + B[idx]
+    # the paper's eigenvalue condition, worst case along the trajectory
+    pos = model.joint_positions(model.neutral() if q0 is None else q0)
+    times = np.linspace(t0, t0 + horizon, samples)
+    traj_key = _trajectory_key(trajectory)
+    lows, highs, coupling = _remembered(
+        memo, model, None if traj_key is None else (
+            "tracker", tuple(int(i) for i in idx), traj_key, pos.tobytes(), times.tobytes()),
+        lambda: _tracker_profile(model, idx, trajectory, pos, times))
+    worst = math.inf
+    lam_min_all, lam_max_all = math.inf, 0.0
+    for low, high in zip(lows, highs, strict=True):
+        lam_min_all, lam_max_all = min(lam_min_all, low), max(lam_max_all, high)
+        worst = min(worst, low * beta.min() - high * need.sum())
     report.checks.append(Check(
         f"paper eigenvalue condition ({names})", bool(worst > 0), float(worst),
         f"lambda((M^-1)_JJ) in [{lam_min_all:.3g}, {lam_max_all:.3g}], min beta="
@@ -368,10 +427,20 @@ def super_twisting_bound(model: RobotModel, law: Any, A: np.ndarray, B: np.ndarr
 
 
 def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samples,
-                          report) -> None:
+                          report, memo=None) -> None:
     names = ",".join(law.joint_names)
-    L, jumps = super_twisting_bound(model, law, A, B, R, trajectory, q0=q0, t0=t0,
-                                    horizon=horizon, samples=samples)
+    if isinstance(law, SuperTwistingTracker):  # what the bound reads of the law
+        where = _trajectory_key(trajectory or law.trajectory)
+    else:
+        where = ("force", float(law.d_desired))
+    pos = model.joint_positions(model.neutral() if q0 is None else q0)
+    L, jumps = _remembered(
+        memo, model, None if where is None else (
+            "super-twisting", type(law).__name__, tuple(int(i) for i in law.joint_idx),
+            where, pos.tobytes(), *(np.asarray(x, dtype=float).tobytes() for x in (A, B, R)),
+            float(t0), float(horizon), int(samples)),
+        lambda: super_twisting_bound(model, law, A, B, R, trajectory, q0=q0, t0=t0,
+                                     horizon=horizon, samples=samples))
     margins = [super_twisting_margins(float(a), float(b), float(c))
                for a, b, c in zip(law.lambda1, law.lambda2, L, strict=True)]
     need1 = 1.5 * np.sqrt(L)
@@ -395,15 +464,29 @@ def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samp
             f"{_fmt(jumps / law.lambda2)} s")
 
 
-def _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, report) -> None:
-    idx = law.joint_idx
-    pos = model.joint_positions(model.neutral() if q0 is None else q0)
-    traj = trajectory or law.trajectory
-    C = np.zeros(law.n)
-    for t in np.linspace(t0, t0 + horizon, samples):
+def _twisting_bound(model, idx, A, B, traj, pos, times) -> np.ndarray:
+    """``C = max_t sum_k |(W_J^-1)_ik| (A_k + B_k)`` along the trajectory."""
+    pos = pos.copy()
+    C = np.zeros(len(idx))
+    for t in times:
         pos[idx] = traj(float(t))[0]
         C = np.maximum(C, np.abs(_seen_inverse(model, idx, model.configuration(pos)))
                        @ (A[idx] + B[idx]))
+    return C
+
+
+def _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, report,
+                    memo=None) -> None:
+    idx = law.joint_idx
+    pos = model.joint_positions(model.neutral() if q0 is None else q0)
+    traj = trajectory or law.trajectory
+    times = np.linspace(t0, t0 + horizon, samples)
+    where = _trajectory_key(traj)
+    C = _remembered(
+        memo, model, None if where is None else (
+            "twisting", tuple(int(i) for i in idx), where, pos.tobytes(),
+            *(np.asarray(x, dtype=float).tobytes() for x in (A, B)), times.tobytes()),
+        lambda: _twisting_bound(model, idx, A, B, traj, pos, times))
     margin = float(np.min(np.minimum(law.r2 - C, law.r1 - law.r2 - C) / np.maximum(C, 1e-300)))
     report.checks.append(Check(
         f"twisting r2 > C, r1 - r2 > C ({','.join(law.joint_names)})", bool(margin > 0.0),

@@ -8,6 +8,7 @@ bit for bit, and the models made through the arrays to the URDF route's.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -549,3 +550,90 @@ def test_links_read_with_lxml_decline_what_they_cannot_read_as_yourdfpy_does():
     read = _read_links(urdf('<inertia ixx="2"/>'))  # yourdfpy's defaults: 1 and 0
     assert read.link_map["a"].inertial.mass is None
     np.testing.assert_array_equal(read.link_map["a"].inertial.inertia, np.diag([2.0, 1, 1]))
+
+
+_TWISTING = """
+name = "twisting-check"
+duration = 1.0
+dt = 1e-3
+[robot]
+urdf = "scara"
+[plant]
+friction = { q1 = 0.2, q2 = 0.1, q3 = 0.1, d1 = 0.1 }
+[initial]
+q = ["pi/4", "pi/4", "pi/4", 0.0]
+[controller]
+[[controller.laws]]
+type = "twisting"
+joints = ["q1", "q2", "q3"]
+r1 = [30.0, 30.0, 30.0]
+r2 = [10.0, 10.0, 10.0]
+trajectory = { type = "sinusoids", amplitude = [0.1, 0.2, 0.1], phase = [0.0, "pi/2", 0.0] }
+[[controller.laws]]
+type = "hold"
+joints = ["d1"]
+kp = 100.0
+kd = 20.0
+"""
+
+
+@pytest.mark.parametrize(("name", "gains"), [
+    ("paper", [["controller.laws.0.beta.2=0.55"], ["controller.laws.0.mu.1=12.0"],
+               ["controller.laws.0.lam=[30.0, 50.0, 45.0]", "controller.laws.1.beta=2.0"]]),
+    ("paper_super_twisting", [["controller.laws.0.lambda1.0=180.0"],
+                              ["controller.laws.1.lambda2=140.0"]]),
+    ("twisting", [["controller.laws.0.r1.1=25.0"], ["controller.laws.0.r2=[8.0, 9.0, 7.0]"]]),
+])
+def test_a_gain_sweeps_sliding_reports_compute_the_inertia_once(tmp_path, monkeypatch, name,
+                                                              gains):
+    """The sliding conditions of samples that change only gains: the report each sample
+    would have alone (every number), the mass matrices along the trajectory computed for
+    the first sample only."""
+    from scara_pin.app.runner import bounds_of, sliding_report
+
+    if name == "twisting":
+        (tmp_path / "t.toml").write_text(_TWISTING)
+        name = str(tmp_path / "t.toml")
+    built = [build(*(lambda sc, p: (sc, p.parent))(*load_scenario(name, sets)))
+             for sets in ([], *gains)]
+    alone = [sliding_report(b, *bounds_of(b.scenario, b.plant)).to_dict() for b in built]
+    calls = []
+    real = RobotModel.mass_matrix
+
+    def counted(self, q):
+        calls.append(1)
+        return real(self, q)
+
+    monkeypatch.setattr(RobotModel, "mass_matrix", counted)
+    memo: dict = {}
+    first = None
+    for b, expected in zip(built, alone, strict=True):
+        # the samples' models are one (the sweep's ModelCache): the first sample's here
+        b = dataclasses.replace(b, controller_model=built[0].controller_model)
+        assert sliding_report(b, *bounds_of(b.scenario, b.plant), memo).to_dict() == expected
+        first = len(calls) if first is None else first
+    assert first > 0 and len(calls) == first  # none after the first sample
+    # another model (even with the same numbers) is not taken for the memo's
+    other = build(*(lambda sc, p: (sc, p.parent))(*load_scenario(name, [])))
+    before = len(calls)
+    assert sliding_report(other, *bounds_of(other.scenario, other.plant),
+                          memo).to_dict() == alone[0]
+    assert len(calls) > before
+
+
+@pytest.mark.parametrize("sets", [
+    ["controller.laws.0.trajectory.amplitude=[0.1, 1.5, 0.6]"],  # M(q) depends on q2, q3
+    ["bounds.friction.q3=0.3"],
+])
+def test_a_sample_moving_what_the_inertia_is_seen_along_gets_its_own(sets):
+    from scara_pin.app.runner import bounds_of, sliding_report
+
+    base = build(*(lambda sc, p: (sc, p.parent))(*load_scenario("paper", [])))
+    moved = build(*(lambda sc, p: (sc, p.parent))(*load_scenario("paper", sets)))
+    alone = sliding_report(moved, *bounds_of(moved.scenario, moved.plant)).to_dict()
+    memo: dict = {}
+    sliding_report(base, *bounds_of(base.scenario, base.plant), memo)
+    moved = dataclasses.replace(moved, controller_model=base.controller_model)
+    got = sliding_report(moved, *bounds_of(moved.scenario, moved.plant), memo).to_dict()
+    assert got == alone
+    assert got != sliding_report(base, *bounds_of(base.scenario, base.plant)).to_dict()

@@ -9,7 +9,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, MutableMapping
 from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
@@ -99,7 +99,8 @@ def bounds_of(scenario: Scenario, plant: Plant) -> tuple[np.ndarray, np.ndarray]
     return A, B
 
 
-def sliding_report(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
+def sliding_report(built: Built, A: np.ndarray, B: np.ndarray,
+                   memo: MutableMapping[Any, Any] | None = None) -> Any:
     """The sliding conditions of a built scenario's gains (:func:`check_sliding_conditions`).
 
     Parameters
@@ -107,6 +108,8 @@ def sliding_report(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
     built : Built
     A, B : numpy.ndarray
         Disturbance and friction bounds per joint (:func:`bounds_of`).
+    memo : mutable mapping, optional
+        :func:`check_sliding_conditions`'s ``memo`` (a sweep's worker keeps one).
 
     Returns
     -------
@@ -118,6 +121,7 @@ def sliding_report(built: Built, A: np.ndarray, B: np.ndarray) -> Any:
     with interpreting():  # the trajectories' samples it takes: as build() evaluates them
         return check_sliding_conditions(
             built.controller_model, built.controller, bounds, q0=built.q0, v0=built.v0,
+            memo=memo,
         )
 
 

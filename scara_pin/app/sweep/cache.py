@@ -106,6 +106,9 @@ class SlidingCache:
 
     def __init__(self) -> None:
         self._recent = _Recent()
+        # what no gain changes (the inertia the laws see along their trajectories): a
+        # sample with other gains computes its report without it
+        self._memo: dict[Any, Any] = {}
         self.computed = 0
 
     def __call__(self, built: Built, A: np.ndarray, B: np.ndarray) -> Any:
@@ -128,7 +131,7 @@ class SlidingCache:
                *(np.asarray(x, dtype=float).tobytes() for x in (built.q0, built.v0, A, B)))
         hit = self._recent.get_recent(key)
         if hit is None:
-            hit = sliding_report(built, A, B)
+            hit = sliding_report(built, A, B, self._memo)
             self.computed += 1
             self._recent.put(key, hit)
         return hit
