@@ -14,7 +14,7 @@ from scara_pin.app.runner import expected_figures
 from scara_pin.app.scenario import load_scenario
 from scara_pin.errors import ScaraPinError
 from scara_pin.results import SimResult
-from scara_pin.viz import figure_skeletons, figures
+from scara_pin.viz import figure_skeletons, figures, force_figures
 
 
 @pytest.fixture(autouse=True)
@@ -97,6 +97,11 @@ def test_a_prepared_panel_has_its_ticks_made():
         # the lists matplotlib fills at the first draw, filled ahead
         assert len(ax.xaxis.majorTicks) == figure_skeletons.TICKS
         assert len(ax.yaxis.majorTicks) == figure_skeletons.TICKS
+    # a force figure's error panels: the minor ticks of a logarithmic axis too
+    figures.prepare_figures([("force", 2)])
+    fig, axes = figure_skeletons.take("force", 2, figures.DPI)
+    assert [len(ax.yaxis.minorTicks) for ax in axes] == [
+        1, force_figures.FORCE_MINOR_TICKS, 1, force_figures.FORCE_MINOR_TICKS]
 
 
 @pytest.mark.parametrize("entry", [("joint", 0), ("path", 1), ("force", 1.0), "joint",

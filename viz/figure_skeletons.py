@@ -15,8 +15,11 @@ a prepared skeleton that no figure takes is simply never used.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Hashable
-from typing import Any, TypeVar
+from collections.abc import Callable, Hashable, Iterable
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    from matplotlib.axis import Axis
 
 __all__ = ["TICKS", "builder", "forget", "kinds", "prepare", "prepared", "take"]
 
@@ -28,17 +31,23 @@ TICKS = 9
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 _BUILDERS: dict[str, Callable[..., tuple[Any, ...]]] = {}
+_MINOR: dict[str, Callable[[tuple[Any, ...]], Iterable[tuple[Axis, int]]]] = {}
 _KEPT: dict[tuple[Hashable, ...], list[tuple[Any, ...]]] = {}
 _LOCK = threading.Lock()
 
 
-def builder(kind: str) -> Callable[[_F], _F]:
+def builder(kind: str, minor: Callable[[tuple[Any, ...]], Iterable[tuple[Axis, int]]]
+            | None = None) -> Callable[[_F], _F]:
     """Register the function that makes the skeletons of a figure kind.
 
     Parameters
     ----------
     kind : str
         The kind's name (``"joint"``, ``"force"``); unique.
+    minor : callable, optional
+        ``minor(skeleton)``: the axes of a skeleton that will likely have many minor
+        ticks (a logarithmic axis over a few decades: eight a decade), each with how
+        many to make ahead.  Default: one on every axis (as matplotlib makes).
 
     Returns
     -------
@@ -51,6 +60,8 @@ def builder(kind: str) -> Callable[[_F], _F]:
         if kind in _BUILDERS:
             raise ValueError(f"figure skeleton kind {kind!r} is already registered")
         _BUILDERS[kind] = make
+        if minor is not None:
+            _MINOR[kind] = minor
         return make
 
     return register
@@ -122,6 +133,8 @@ def prepare(kind: str, *args: Hashable) -> None:
         for axis in (ax.xaxis, ax.yaxis):
             axis.get_major_ticks(TICKS)
             axis.get_minor_ticks(1)
+    for axis, count in _MINOR.get(kind, lambda made: ())(made):
+        axis.get_minor_ticks(count)
     with _LOCK:
         _KEPT.setdefault((kind, *args), []).append(made)
 

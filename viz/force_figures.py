@@ -64,7 +64,12 @@ def steady_zoom(ax: Axes, runs: list[FigureRun], styles: list[dict], c: int,
     return inset
 
 
-@builder("force")
+#: Minor ticks made ahead on a force error panel's logarithmic axis (eight a decade: the
+#: paper's force error spans about seven).
+FORCE_MINOR_TICKS = 60
+
+
+@builder("force", minor=lambda made: [(ax.yaxis, FORCE_MINOR_TICKS) for ax in made[1][1::2]])
 def force_panels(nc: int, dpi: int) -> tuple[Figure, np.ndarray]:
     """The empty panels of a force figure of ``nc`` contacts: the figure and its
     ``2 nc`` panels (each contact's force, then its error), one time axis."""
