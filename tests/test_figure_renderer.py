@@ -96,3 +96,28 @@ def test_a_forked_process_draws_with_its_own_renderers_and_fonts():
         os.close(r)
         os.waitpid(pid, 0)
     assert said == ["same"] * 3
+
+
+def test_png_bytes_are_the_pixels_and_fields_matplotlib_writes():
+    """png_bytes encodes the drawn canvas itself (no alpha channel on an opaque figure, the
+    fastest zlib level): the pixels, the resolution and the Software field of matplotlib's
+    own print_png of the same drawing."""
+    fig = joint_figure(scara_like(), "q1")
+    ours = Image.open(io.BytesIO(figure_style.png_bytes(fig, 100)))
+    buf = io.BytesIO()
+    FigureCanvasAgg(fig).print_png(buf)  # the same figure, laid out and drawn again
+    theirs = Image.open(io.BytesIO(buf.getvalue()))
+    assert ours.mode == "RGB" and theirs.mode == "RGBA"
+    rgba = np.asarray(theirs)
+    assert np.all(rgba[..., 3] == 255)
+    assert np.array_equal(np.asarray(ours), rgba[..., :3])
+    assert ours.info["Software"] == theirs.info["Software"]
+    assert ours.info["dpi"] == theirs.info["dpi"]
+
+
+def test_a_figure_with_transparent_pixels_keeps_its_alpha():
+    fig = joint_figure(scara_like(), "q1")
+    fig.patch.set_alpha(0.0)  # a transparent background
+    image = Image.open(io.BytesIO(figure_style.png_bytes(fig, 100)))
+    assert image.mode == "RGBA"
+    assert np.asarray(image)[..., 3].min() == 0

@@ -124,22 +124,23 @@ def new_figure(figsize: tuple[float, float], dpi: int) -> Figure:
 
 
 def png_bytes(fig: Figure, dpi: int) -> bytes:
-    # One draw, the layout inside it: the canvas's own print_png, not savefig, which
-    # draws the figure twice (once without rendering, for the layout engine, then for the
+    # One draw, the layout inside it: the canvas's own draw, not savefig, which draws
+    # the figure twice (once without rendering, for the layout engine, then for the
     # file): 13 % less of a figure's time; the same pixels but for a few anti-aliased ones
     # (3 of a zoom inset's connector line on the paper's force figure).
     if fig.dpi != dpi:
         fig.set_dpi(dpi)
-    buf = io.BytesIO()
     canvas = fig.canvas
     with matplotlib.rc_context(_RC):
         if not isinstance(canvas, _Canvas):  # a figure not made by new_figure
+            buf = io.BytesIO()
             canvas.print_png(buf)
             return buf.getvalue()
         own = canvas.__dict__.get("renderer")  # a renderer of an earlier draw, if any
         canvas.shared = _shared_renderer(canvas)
         try:
-            canvas.print_png(buf)
+            canvas.draw()
+            return _encode_png(np.asarray(canvas.buffer_rgba()), fig.dpi)
         finally:
             # the shared renderer is the next figure's: this canvas has its own again
             canvas.shared = None
@@ -147,6 +148,26 @@ def png_bytes(fig: Figure, dpi: int) -> bytes:
                 canvas.__dict__.pop("renderer", None)
             else:
                 canvas.renderer = own
+
+
+def _encode_png(rgba: np.ndarray, dpi: float) -> bytes:
+    """A drawn canvas's pixels as PNG: without the alpha channel when every pixel is
+    opaque (the figures' white background), at zlib's fastest level.
+
+    The same pixels and text fields (``Software``, the resolution) as matplotlib's
+    ``print_png``; measured on the paper's joint figure (700 x 1100): 29 ms and 111 kB
+    against its 59 ms and 113 kB (RGBA at PIL's default level 6).
+    """
+    from PIL import Image, PngImagePlugin
+
+    opaque = bool(np.all(rgba[..., 3] == 255))
+    image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if opaque else rgba,
+                            "RGB" if opaque else "RGBA")
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                  "https://matplotlib.org/")
+    buf = io.BytesIO()
+    image.save(buf, format="png", compress_level=1, pnginfo=info, dpi=(dpi, dpi))
     return buf.getvalue()
 
 
