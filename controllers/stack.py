@@ -3,6 +3,7 @@ r"""Several joint-space laws on disjoint joint groups, as one law with one RNEA.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
@@ -264,10 +265,32 @@ def coupled_switch_kernel(t, T, q, v, M, Minv, ref, frame, p, ip, st, so, log, l
     return 0
 
 
+#: What :func:`_coupled` found, by the model (its id, and a weak reference to know it is
+#: the same object) and the groups: a sweep builds a Stack on one model for every sample.
+_COUPLED: dict[tuple[Any, ...], tuple[weakref.ref, bool]] = {}
+_COUPLED_KEEP = 64
+
+
 def _coupled(model: Any, groups: Sequence[np.ndarray], samples: int = 4) -> bool:
     """Whether the joint groups are inertially coupled (``M`` between them not zero) at
     seeded configurations within the limits: a structural property (the SCARA's d1 is
-    decoupled at every configuration)."""
+    decoupled at every configuration), found once for a model and groups."""
+    key = (id(model), tuple(tuple(int(i) for i in g) for g in groups), samples)
+    hit = _COUPLED.get(key)
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    found = _probe_coupled(model, groups, samples)
+    try:
+        ref = weakref.ref(model)
+    except TypeError:  # a model that cannot be referenced weakly: not kept
+        return found
+    _COUPLED[key] = (ref, found)
+    while len(_COUPLED) > _COUPLED_KEEP:
+        _COUPLED.pop(next(iter(_COUPLED)))
+    return found
+
+
+def _probe_coupled(model: Any, groups: Sequence[np.ndarray], samples: int) -> bool:
     rng = np.random.default_rng(0)
     lo, hi = model.position_limits
     lo = np.where(np.isfinite(lo), lo, -np.pi)

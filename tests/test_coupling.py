@@ -214,3 +214,28 @@ def test_a_unit_vector_tracker_and_a_force_law_are_solved_together(arm):
         assert err <= 1e-4 and force <= 0.01 and np.all(tv <= 10.0), (engine, err, force, tv)
         assert np.all(r.contact_force[r.t >= 4.0, 0] > 0.0)  # the contact is kept
     np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, rtol=0, atol=1e-8)
+
+
+def test_the_coupling_of_a_model_is_found_once(monkeypatch):
+    """A sweep builds a Stack on one model for each sample: whether its laws' joints are
+    coupled is probed (four mass matrices) for the first only; another model, even with
+    the same numbers, is probed again and found the same."""
+    from scara_pin.controllers import stack
+
+    scara = RobotModel.scara()
+    groups = [np.array([0, 1, 2]), np.array([3])]
+    probes = []
+    real = stack._probe_coupled
+
+    def probe(*args):
+        probes.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(stack, "_probe_coupled", probe)
+    monkeypatch.setattr(stack, "_COUPLED", {})
+    assert stack._coupled(scara, groups) is False  # the SCARA's d1 is decoupled
+    assert stack._coupled(scara, groups) is False
+    assert len(probes) == 1
+    coupled = [np.array([0]), np.array([1])]
+    assert stack._coupled(scara, coupled) is True and len(probes) == 2
+    assert stack._coupled(RobotModel.scara(), groups) is False and len(probes) == 3
