@@ -233,9 +233,10 @@ def test_a_refused_run_leaves_no_drawing_process(tmp_path, capsys):
     refused after that (its folder exists, its scenario is wrong) stops them."""
     import multiprocessing
 
+    before = set(multiprocessing.active_children())  # another test's, if any
     out = tmp_path / "exists"
     out.mkdir()
     assert main(["paper", "--duration", "0.1", "--out", str(out)]) == 2
     assert main(["paper", "--set", "duration=-1", "--out", str(tmp_path / "new")]) == 2
     assert "already exists" in capsys.readouterr().err
-    assert multiprocessing.active_children() == []
+    assert set(multiprocessing.active_children()) - before == set()
