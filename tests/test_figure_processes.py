@@ -169,7 +169,8 @@ def test_drawers_draw_on_the_panels_made_ahead(short_result, tmp_path, monkeypat
     monkeypatch.setattr(figures, "prepare_figures", prepare_all)  # before the fork
     monkeypatch.setattr(figures, "write_figures", write_on_prepared)
     drawers = Drawers()
-    drawers.prepare([("joint", 1)] * 4 + [("force", 1)])
+    drawers.prepare([("joint", 1)] * 2)  # told in two parts
+    drawers.prepare([("joint", 1)] * 2 + [("force", 1)])
     drawers.draw(short_result, shared, None, None)
     got = drawers.files()
     assert [p.name for p in got] == [p.name for p in expected]

@@ -73,7 +73,7 @@ def _drawer(conn: Any, theirs: Any, parts: int) -> None:
 
     try:
         what, job = conn.recv()
-        if what == "prepare":  # the figures expected: their panels until the job comes
+        while what == "prepare":  # the figures expected: their panels until the job comes
             with contextlib.suppress(Exception):  # else each figure makes its own
                 figures.prepare_figures(job, stop=conn.poll)
             what, job = conn.recv()
@@ -209,8 +209,8 @@ class Drawers(_Forked):
         panels are made while it does (:func:`scara_pin.viz.figures.prepare_figures`).
 
         A guess: a figure not prepared is drawn all the same, panels prepared for no
-        figure are left; the files are the same either way.  At most once, before
-        :meth:`draw`.
+        figure are left; the files are the same either way.  Before :meth:`draw` (each
+        call adds to what is prepared).
 
         Parameters
         ----------
