@@ -69,6 +69,7 @@ from .path_figures import PathData, draw_path_figure, has_path, path_data, path_
 from .tables import summary_table
 
 __all__ = [
+    "DPI",
     "FORCE_KEY",
     "JOINTS_KEY",
     "PATH_KEY",

@@ -40,6 +40,7 @@ __all__ = [
     "check_memory",
     "disturbance_rate_of",
     "estimate_run",
+    "expected_figures",
     "friction_provenance",
     "run_scenario",
     "simulate_scenario",
