@@ -232,11 +232,16 @@ def _trajectory_key(trajectory: Any) -> tuple[Any, ...] | None:
 
 
 def _remembered(memo: MutableMapping[Any, Any] | None, model: RobotModel,
-                key: tuple[Any, ...] | None, compute: Callable[[], Any]) -> Any:
-    """``compute()``, or what it gave for this model and key before (``memo``)."""
-    if memo is None or key is None:
+                key: tuple[Any, ...], compute: Callable[[], Any]) -> Any:
+    """``compute()``, or what it gave for this model and key before (``memo``).
+
+    ``key``'s arrays count by their numbers; a key holding None (a trajectory that has no
+    numbers to be known by) is computed each time.
+    """
+    if memo is None or any(part is None for part in key):
         return compute()
-    full = (id(model), *key)
+    full = (id(model), *(np.asarray(part, dtype=float).tobytes()
+                         if isinstance(part, np.ndarray) else part for part in key))
     hit = memo.get(full)
     if hit is not None and hit[0] is model:  # the model itself, not one at its address
         return hit[1]
@@ -281,10 +286,8 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
     # the paper's eigenvalue condition, worst case along the trajectory
     pos = model.joint_positions(model.neutral() if q0 is None else q0)
     times = np.linspace(t0, t0 + horizon, samples)
-    traj_key = _trajectory_key(trajectory)
     lows, highs, coupling = _remembered(
-        memo, model, None if traj_key is None else (
-            "tracker", tuple(int(i) for i in idx), traj_key, pos.tobytes(), times.tobytes()),
+        memo, model, ("tracker", idx, _trajectory_key(trajectory), pos, times),
         lambda: _tracker_profile(model, idx, trajectory, pos, times))
     worst = math.inf
     lam_min_all, lam_max_all = math.inf, 0.0
@@ -435,10 +438,8 @@ def _check_super_twisting(model, law, A, B, R, trajectory, q0, t0, horizon, samp
         where = ("force", float(law.d_desired))
     pos = model.joint_positions(model.neutral() if q0 is None else q0)
     L, jumps = _remembered(
-        memo, model, None if where is None else (
-            "super-twisting", type(law).__name__, tuple(int(i) for i in law.joint_idx),
-            where, pos.tobytes(), *(np.asarray(x, dtype=float).tobytes() for x in (A, B, R)),
-            float(t0), float(horizon), int(samples)),
+        memo, model, ("super-twisting", type(law).__name__, law.joint_idx, where, pos, A, B,
+                      R, float(t0), float(horizon), int(samples)),
         lambda: super_twisting_bound(model, law, A, B, R, trajectory, q0=q0, t0=t0,
                                      horizon=horizon, samples=samples))
     margins = [super_twisting_margins(float(a), float(b), float(c))
@@ -481,11 +482,8 @@ def _check_twisting(model, law, A, B, trajectory, q0, t0, horizon, samples, repo
     pos = model.joint_positions(model.neutral() if q0 is None else q0)
     traj = trajectory or law.trajectory
     times = np.linspace(t0, t0 + horizon, samples)
-    where = _trajectory_key(traj)
     C = _remembered(
-        memo, model, None if where is None else (
-            "twisting", tuple(int(i) for i in idx), where, pos.tobytes(),
-            *(np.asarray(x, dtype=float).tobytes() for x in (A, B)), times.tobytes()),
+        memo, model, ("twisting", idx, _trajectory_key(traj), pos, A, B, times),
         lambda: _twisting_bound(model, idx, A, B, traj, pos, times))
     margin = float(np.min(np.minimum(law.r2 - C, law.r1 - law.r2 - C) / np.maximum(C, 1e-300)))
     report.checks.append(Check(
