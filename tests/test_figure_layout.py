@@ -141,3 +141,24 @@ def test_other_figures_are_laid_out_by_constrained_layout(monkeypatch):
     assert calls == [fig]  # panels on one grid: its own
     with pytest.raises(TypeError, match="no parameters"):
         PanelLayout().set(w_pad=1.0)
+
+
+def test_the_sweep_figure_is_laid_out_as_the_run_figures():
+    # long keys and values whose tick labels take an offset (1e-6 kg) or a sci multiplier
+    from scara_pin.app.sweep.figure import draw_sweep_figure
+    from scara_pin.app.sweep.plan import Distribution, SweepPlan
+
+    keys = ("plant.overrides.link3.mass", "controller.laws.0.beta.2")
+    rows = []
+    for i in range(40):
+        rows.append({"index": i, "seed": i, f"vary.{keys[0]}": 0.25 + 1e-6 * i,
+                     f"vary.{keys[1]}": 1e-4 * (i + 1), "ok": True, "error": "",
+                     "steady_max_abs_error.q1": 1e-3 * i, "steady_max_abs_error.d1": 2e6 * i,
+                     "final_force": 5.0 + 0.01 * i, "objectives.holds": i % 3 != 0,
+                     "objectives.failed": [] if i % 3 else ["tracking"]})
+    plan = SweepPlan("paper", (), tuple(Distribution(k, "uniform", (0.0, 1.0)) for k in keys),
+                     0, tuple({"index": r["index"], "seed": r["seed"],
+                               "values": {k: r[f"vary.{k}"] for k in keys}} for r in rows))
+    fig = draw_sweep_figure(plan, rows)
+    assert len(fig.axes) == 5  # three histograms, then one panel per varied key
+    assert_laid_out(fig)
