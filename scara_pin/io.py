@@ -1,4 +1,5 @@
-"""Atomic file writes: a temporary file in the same folder, then ``os.replace``."""
+"""Atomic file writes: a temporary file in the same folder, then ``os.replace``; and the
+check that an output folder is new."""
 
 from __future__ import annotations
 
@@ -9,7 +10,28 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "cache_dir", "default_mode"]
+from scara_pin.errors import ScaraPinError
+
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "cache_dir", "default_mode",
+           "refuse_existing_folder"]
+
+
+def refuse_existing_folder(folder: str | os.PathLike[str]) -> None:
+    """Refuse an output folder that exists already (a run's ``--out``): nothing of the
+    user's is overwritten or mixed with a new run's files.
+
+    Parameters
+    ----------
+    folder : path
+
+    Raises
+    ------
+    ScaraPinError
+        ``folder`` exists (as a folder, a file or anything else).
+    """
+    if os.path.lexists(folder):
+        raise ScaraPinError(
+            f"output folder '{folder}' already exists; choose another --out or remove it")
 
 
 def default_mode(directory: bool = False) -> int:

@@ -168,6 +168,23 @@ def test_existing_output_folder_refused(tmp_path, capsys):
     assert "already exists" in capsys.readouterr().err
 
 
+def test_an_existing_output_folder_is_refused_before_the_heavy_imports(tmp_path):
+    # said at once (0.2 s), not after numpy, Pinocchio and numba are imported (1-2 s)
+    out = tmp_path / "exists"
+    out.mkdir()
+    code = ("import sys\n"
+            "from scara_pin.app.cli import main\n"
+            f"status = main(['paper', '--out', {str(out)!r}])\n"
+            "heavy = [m for m in ('numpy', 'pinocchio', 'numba', 'matplotlib') "
+            "if m in sys.modules]\n"
+            "print(status, heavy)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.stdout.strip() == "2 []", proc.stdout + proc.stderr
+    assert proc.stderr.strip() == (f"scara-pin: error: output folder '{out}' already exists; "
+                                   "choose another --out or remove it")
+
+
 def test_usage_error_is_one_line(capsys):
     with pytest.raises(SystemExit) as info:
         main(["paper", "--discretization", "sideways"])

@@ -292,6 +292,10 @@ def _paper_sets(args: argparse.Namespace) -> list[str]:
 
 
 def _do_run(name: str, sets: list[str], args: argparse.Namespace) -> int:
+    from scara_pin.io import refuse_existing_folder
+
+    if args.out is not None:  # said at once, not after every import (run_scenario again)
+        refuse_existing_folder(args.out)
     import scara_pin.results  # noqa: F401  (numpy, Pinocchio: the drawers' too)
 
     from .figure_processes import start_drawers

@@ -19,7 +19,7 @@ import numpy as np
 
 from scara_pin.controllers import SuperTwistingLaw, check_sliding_conditions
 from scara_pin.errors import ScaraPinError, ScenarioError
-from scara_pin.io import atomic_write_text, default_mode
+from scara_pin.io import atomic_write_text, default_mode, refuse_existing_folder
 from scara_pin.jit import interpreting
 from scara_pin.plant import Constant, Plant, Sinusoid
 from scara_pin.results import SimResult
@@ -545,10 +545,8 @@ def run_scenario(
     explicit = out is not None
     folder = Path(out) if explicit else _default_folder(scenario.name)
     try:
-        if explicit and folder.exists():
-            raise ScaraPinError(
-                f"output folder '{folder}' already exists; choose another --out or remove it"
-            )
+        if explicit:
+            refuse_existing_folder(folder)
         try:
             folder.parent.mkdir(parents=True, exist_ok=True)
             tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
