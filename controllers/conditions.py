@@ -291,9 +291,10 @@ def _check_tracker(model, law, A, B, trajectory, q0, v0, t0, horizon, samples, r
         lambda: _tracker_profile(model, idx, trajectory, pos, times))
     worst = math.inf
     lam_min_all, lam_max_all = math.inf, 0.0
+    beta_min, need_sum = beta.min(), need.sum()  # once, not at each of the samples
     for low, high in zip(lows, highs, strict=True):
         lam_min_all, lam_max_all = min(lam_min_all, low), max(lam_max_all, high)
-        worst = min(worst, low * beta.min() - high * need.sum())
+        worst = min(worst, low * beta_min - high * need_sum)
     report.checks.append(Check(
         f"paper eigenvalue condition ({names})", bool(worst > 0), float(worst),
         f"lambda((M^-1)_JJ) in [{lam_min_all:.3g}, {lam_max_all:.3g}], min beta="
