@@ -167,3 +167,44 @@ def test_robot_without_contact_says_none(tmp_path, capsys):
     assert line.split()[1] == "n/a"
     assert summary["objectives"]["contact"] == {"holds": True, "lost": []}
     assert summary["objectives"]["force"]["worst"] is None
+
+
+class _Tracking:
+    """A law as the metrics read it: the joints it tracks, nothing else."""
+
+    force_objective = None
+    path_plane = None
+
+    def __init__(self, joints):
+        self.tracked_joints = tuple(joints)
+        self.switching_gains: dict = {}
+
+
+@pytest.mark.parametrize("joints", [("q1", "q2", "q3"), ("q1", "q3"), ("q3", "q1"), ("q2",)])
+def test_tracking_metrics_are_numpys_of_the_errors_to_the_bit(joints):
+    """tracking_rmse and steady_max_abs_error are, bit for bit, numpy's mean and max over
+    the rows of ``q[:, J] - q_des[:, J]`` (the errors as that expression lays them out:
+    the mean of a column-major array sums pairwise, a row-major one row by row), whether
+    the tracked joints J are in a row or not."""
+    from scara_pin.app.metrics import summarize
+
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 20.0, 20001)
+    q_des = np.column_stack([0.1 * np.sin(t + k) for k in range(4)])
+    q = q_des + 1e-3 * rng.standard_normal(q_des.shape)
+    zeros = np.zeros_like(q)
+    logs = np.full((len(t), 9), np.nan)  # q_des as a strided view of a wider log
+    logs[:, 2:6] = q_des
+    result = SimResult(t=t, q=q, v=zeros, tau=zeros, contact_force=np.zeros((len(t), 0)),
+                       friction=zeros, disturbance=zeros, logs={"q_des": logs[:, 2:6]},
+                       joint_names=("q1", "q2", "q3", "d1"))
+    summary = summarize(result, scenario="x", discretization="implicit", control_period=1e-3,
+                        seed=0, wall_time_s=0.0, laws=[_Tracking(joints)], model=None,
+                        bounds_a=np.zeros(4), bounds_b=np.zeros(4), sliding_conditions={})
+    J = sorted(["q1", "q2", "q3", "d1"].index(n) for n in joints)
+    e = q[:, J] - q_des[:, J]
+    assert summary["tracking_rmse"] == np.sqrt(np.mean(e**2, axis=0)).tolist()
+    assert summary["steady_max_abs_error"] == np.max(np.abs(e[10000:]), axis=0).tolist()
+    # and not the other layout's sums (what the check would miss if they agreed)
+    rowwise = np.sqrt(np.mean(np.ascontiguousarray(e) ** 2, axis=0)).tolist()
+    assert len(J) == 1 or rowwise != summary["tracking_rmse"]

@@ -87,7 +87,15 @@ def _tracking_errors(result: SimResult, laws) -> tuple[list[int], np.ndarray | N
     if q_des is None or not tracked:
         return tracked, None
     # joint positions, not configuration entries: a continuous joint's (cos, sin) is an angle
-    return tracked, result.joint_positions()[:, tracked] - q_des[:, tracked]
+    pos = result.joint_positions()
+    cols: slice | list[int] = tracked
+    if tracked == list(range(tracked[0], tracked[-1] + 1)):  # joints in a row: views, not
+        cols = slice(tracked[0], tracked[-1] + 1)  # copies of q and of the strided log
+    # column-major, as q[:, tracked] - q_des[:, tracked] gives it: the reductions over its
+    # rows (the RMSE's mean) then sum in the same order, to the bit
+    e = np.empty((len(pos), len(tracked)), order="F")
+    np.subtract(pos[:, cols], q_des[:, cols], out=e)
+    return tracked, e
 
 
 def _contact_name(c: Any) -> str:
