@@ -389,3 +389,35 @@ def test_other_joint_kinds_are_refused(joint):
     assert reason is not None and "'odd'" in reason and joint.shortname() in reason
     with pytest.raises(ModelError, match="'odd'"):
         cmodel.compile_model(model)
+
+
+def test_the_straight_line_kernel_gives_the_generic_kernels_numbers():
+    """benchmarks/specialised_dynamics: crba_nle_into traced with the SCARA's structure
+    folded in gives its numbers at random states, and reads what a sweep varies (a
+    link's mass and inertia, the placements' translations) at run time."""
+    from benchmarks.specialised_dynamics import specialised_kernel
+
+    base = RobotModel.scara().pin_model
+    cm = cmodel.compile_model(base)
+    kernel, source = specialised_kernel(cm)
+    heavier = pin.Model(base)
+    heavier.inertias[3] = pin.Inertia(0.31, np.array([0.02, 0.01, -0.03]),
+                                      np.diag([1e-3, 2e-3, 3e-3]))
+    heavier.jointPlacements[2].translation = np.array([0.41, 0.0, 0.05])
+    rng = np.random.default_rng(11)
+    for model in (cm, cmodel.compile_model(heavier)):
+        jint, jreal, grav, arm = model.arrays
+        nv = len(arm)
+        M1, M2, n1, n2 = (np.empty((nv, nv)), np.full((nv, nv), np.nan), np.empty(nv),
+                          np.full(nv, np.nan))
+        for _ in range(200):
+            q, v = rng.uniform(-3.0, 3.0, nv), rng.uniform(-2.0, 2.0, nv)
+            cd.crba_nle_into(jint, jreal, grav, arm, q, v, M1, n1, model.workspace())
+            kernel(jreal, arm, q, v, M2, n2)
+            np.testing.assert_array_equal(M2, M1)
+            np.testing.assert_array_equal(n2, n1)
+    # the structure is folded in: no branch, and no axis or placement rotation read
+    assert "if " not in source and "for " not in source
+    folded = [f"jreal[{i}, {k}]" for i in range(cm.njoints) for k in range(12)]
+    assert not [name for name in folded if name in source]
+    assert "jreal[3, 15]" in source  # link 3's mass is read
