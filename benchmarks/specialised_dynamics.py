@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from scara_pin.engines.compiled_model import _R_AXIS, _R_ROT
+from scara_pin.engines.compiled_model import _R_AXIS, _R_ROT, _W_P, _W_R
 from scara_pin.engines.dynamics import crba_nle_into
 from scara_pin.jit import interpreted
 
@@ -193,7 +193,8 @@ def _code(x: Any) -> str:
 
 
 def specialised_source(jint: np.ndarray, jreal: np.ndarray, grav: np.ndarray, nv: int,
-                       ws_shape: tuple[int, int], name: str = "crba_nle_spec") -> str:
+                       ws_shape: tuple[int, int], name: str = "crba_nle_spec",
+                       placements: bool = False) -> str:
     """The source of ``name(jreal, armature, q, v, M, nle)``: ``crba_nle_into`` of this
     robot's structure as straight-line code (module docstring).
 
@@ -208,6 +209,10 @@ def specialised_source(jint: np.ndarray, jreal: np.ndarray, grav: np.ndarray, nv
         Its workspace's shape (``CompiledModel.workspace().shape``).
     name : str, optional
         The function's name.
+    placements : bool, optional
+        Also write the joint placements into a workspace, as the generic kernel leaves
+        them for a controller that reads the plant's (``copy_placements``): the
+        function then takes ``ws`` last.
 
     Returns
     -------
@@ -217,17 +222,21 @@ def specialised_source(jint: np.ndarray, jreal: np.ndarray, grav: np.ndarray, nv
     trace = _Trace()
     known = {(i, k): float(jreal[i, k]) for i in range(jint.shape[0])
              for k in (*range(_R_AXIS, _R_AXIS + 3), *range(_R_ROT, _R_ROT + 9))}
-    M, nle = _Work((nv, nv)), _Work((nv,))
+    M, nle, ws = _Work((nv, nv)), _Work((nv,)), _Work(ws_shape)
     interpreted(crba_nle_into)(
         jint, _Input(trace, "jreal", jreal.shape, known),
         _Input(trace, "grav", grav.shape, {(k,): float(g) for k, g in enumerate(grav)}),
         _Input(trace, "armature", (nv,)), _Input(trace, "q", (nv,)),
-        _Input(trace, "v", (nv,)), M, nle, _Work(ws_shape))
+        _Input(trace, "v", (nv,)), M, nle, ws)
     body = list(trace.lines)
+    if placements:
+        body += [f"ws[{i}, {k}] = {_code(ws.values[(i, k)])}" for i in range(1, jint.shape[0])
+                 for k in (*range(_W_R, _W_R + 9), *range(_W_P, _W_P + 3))]
     body += [f"M[{r}, {c}] = {_code(M.values[(r, c)])}" for r in range(nv) for c in range(nv)]
     body += [f"nle[{i}] = {_code(nle.values[(i,)])}" for i in range(nv)]
+    args = "jreal, armature, q, v, M, nle" + (", ws" if placements else "")
     return ("import numpy as np\n\n\n"
-            f"def {name}(jreal, armature, q, v, M, nle):\n"
+            f"def {name}({args}):\n"
             + "".join(f"    {line}\n" for line in body))
 
 

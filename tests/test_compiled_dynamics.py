@@ -416,6 +416,23 @@ def test_the_straight_line_kernel_gives_the_generic_kernels_numbers():
             kernel(jreal, arm, q, v, M2, n2)
             np.testing.assert_array_equal(M2, M1)
             np.testing.assert_array_equal(n2, n1)
+    # with placements=True it also leaves the joint placements the generic kernel leaves
+    # in its workspace (what a controller with the plant's joints copies)
+    import numba
+
+    from benchmarks.specialised_dynamics import specialised_source
+
+    jint, jreal, grav, arm = cm.arrays
+    namespace: dict = {}
+    exec(specialised_source(jint, jreal, grav, len(arm), cm.workspace().shape,
+                            placements=True), namespace)
+    placed = numba.njit(namespace["crba_nle_spec"])
+    q, v = rng.uniform(-3.0, 3.0, len(arm)), rng.uniform(-2.0, 2.0, len(arm))
+    ws_generic, ws_straight = cm.workspace(), np.full(cm.workspace().shape, np.nan)
+    cd.crba_nle_into(jint, jreal, grav, arm, q, v, M1, n1, ws_generic)
+    placed(jreal, arm, q, v, M2, n2, ws_straight)
+    cols = [*range(cmodel._W_R, cmodel._W_R + 9), *range(cmodel._W_P, cmodel._W_P + 3)]
+    np.testing.assert_array_equal(ws_straight[1:, cols], ws_generic[1:, cols])
     # the structure is folded in: no branch, and no axis or placement rotation read
     assert "if " not in source and "for " not in source
     folded = [f"jreal[{i}, {k}]" for i in range(cm.njoints) for k in range(12)]
