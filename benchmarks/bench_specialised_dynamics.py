@@ -23,37 +23,29 @@ if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks._common import fmt, machine_info, machine_lines, status, table, write_json
+from benchmarks.bench_loop_parts import _timing_loops
 from benchmarks.specialised_dynamics import specialised_kernel
 from scara_pin import RobotModel
 from scara_pin.engines.compiled_model import compile_model
 from scara_pin.engines.dynamics import crba_nle_into
 
 
-def _loops() -> tuple[Any, Any]:
+def _straight_loop(kernel: Any) -> Any:
+    """A compiled loop calling the straight-line ``kernel`` ``n`` times, as
+    :func:`benchmarks.bench_loop_parts._timing_loops`' ``dynamics`` loop calls the generic
+    one (its input nudged each call, so that nothing is hoisted out of the loop)."""
     from numba import njit
 
     @njit
-    def generic(n, jint, jreal, grav, arm, q, v, M, nle, ws):  # pragma: no cover
+    def loop(n, jreal, arm, q, v, M, nle):  # pragma: no cover
         acc = 0.0
         for _ in range(n):
             q[0] += 1e-12
-            crba_nle_into(jint, jreal, grav, arm, q, v, M, nle, ws)
+            kernel(jreal, arm, q, v, M, nle)
             acc += M[0, 0]
         return acc
 
-    def straight(kernel: Any) -> Any:
-        @njit
-        def loop(n, jreal, arm, q, v, M, nle):  # pragma: no cover
-            acc = 0.0
-            for _ in range(n):
-                q[0] += 1e-12
-                kernel(jreal, arm, q, v, M, nle)
-                acc += M[0, 0]
-            return acc
-
-        return loop
-
-    return generic, straight
+    return loop
 
 
 def measure(name: str, pin_model: Any, calls: int, repeats: int, states: int) -> dict:
@@ -75,8 +67,8 @@ def measure(name: str, pin_model: Any, calls: int, repeats: int, states: int) ->
         kernel(jreal, arm, q, v, M2, n2)
         differ += not (np.array_equal(M1, M2) and np.array_equal(n1, n2))
     build_s = time.perf_counter() - t0
-    generic, straight = _loops()
-    loop = straight(kernel)
+    generic = _timing_loops()["dynamics"]
+    loop = _straight_loop(kernel)
     q = rng.uniform(-1.0, 1.0, nv)
     v = rng.uniform(-1.0, 1.0, nv)
     generic(10, jint, jreal, grav, arm, q.copy(), v, M1, n1, ws)
