@@ -4,7 +4,7 @@ Run ``python benchmarks/bench_specialised_dynamics.py`` (about a minute: the Pan
 straight-line kernel takes numba a while).  For the SCARA, the UR5 and the Panda it
 prints the nanoseconds of one call of :func:`scara_pin.engines.dynamics.crba_nle_into`
 and of the same kernel traced into straight-line code with the robot's structure folded
-in (:mod:`benchmarks.specialised_dynamics`), each from a compiled loop (best of several
+in (:mod:`scara_pin.engines.straight_line`), each from a compiled loop (best of several
 repetitions), and on how many of ``--states`` random states the two give different
 numbers (``numpy.array_equal``: a zero's sign is not told apart).
 """
@@ -24,10 +24,10 @@ if __package__ in (None, ""):  # run as a script: make ``benchmarks`` importable
 
 from benchmarks._common import fmt, machine_info, machine_lines, status, table, write_json
 from benchmarks.bench_loop_parts import _timing_loops
-from benchmarks.specialised_dynamics import specialised_kernel
 from scara_pin import RobotModel
 from scara_pin.engines.compiled_model import compile_model
 from scara_pin.engines.dynamics import crba_nle_into
+from scara_pin.engines.straight_line import specialised_kernel
 
 
 def _straight_loop(kernel: Any) -> Any:

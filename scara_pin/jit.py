@@ -22,7 +22,8 @@ import types
 from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
-__all__ = ["current", "inline_jit", "interpreted", "interpreting", "jit", "unowned"]
+__all__ = ["call_address", "current", "inline_jit", "interpreted", "interpreting", "jit",
+           "unowned"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -126,6 +127,67 @@ if _njit is not None:
         if isinstance(a, nb_types.Array):
             return lambda a: _unowned_view(a)
         return lambda a: a
+
+
+def call_address(address: int, arrays: tuple) -> None:
+    """Call the C function at ``address`` with the data pointers of ``arrays``.
+
+    The function is ``void f(double *a0, double *a1, ...)``, one pointer per array (a
+    numba ``cfunc`` of that signature, whose body views each pointer as an array of a
+    shape it knows: :mod:`scara_pin.engines.straight_line`).  Compiled, this is one
+    indirect call, which lets a loop compiled once for every robot call a kernel compiled
+    for one robot's structure: the loop's machine code holds no address, so it is cached
+    on disk like any other, and the address is data (0 is no function).
+
+    Only for an address this process got from such a function, kept alive while it is
+    called, and arrays of the shapes it was compiled for: nothing can check either here.
+
+    Parameters
+    ----------
+    address : int
+        The function's address (``cfunc.address``), not 0.
+    arrays : tuple of numpy.ndarray
+        C-contiguous float64 arrays (a compiled caller's that are not fails to compile).
+    """
+    import ctypes
+
+    import numpy as np
+
+    for i, a in enumerate(arrays):
+        if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous):
+            raise TypeError(f"call_address: arrays[{i}] is not a C-contiguous float64 array")
+    if not address:
+        raise ValueError("call_address: address 0 is no function")
+    fn = ctypes.CFUNCTYPE(None, *(ctypes.c_void_p,) * len(arrays))(address)
+    fn(*(a.ctypes.data for a in arrays))
+
+
+if _njit is not None:
+    from llvmlite import ir as _ir
+
+    @intrinsic
+    def _call_address(typingctx: Any, address: Any, arrays: Any) -> Any:
+        if not (isinstance(address, nb_types.Integer) and isinstance(arrays, nb_types.BaseTuple)
+                and all(isinstance(a, nb_types.Array) and a.dtype == nb_types.float64
+                        and a.layout == "C" for a in arrays)):
+            return None  # numba then reports no matching signature
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            dbl = _ir.PointerType(_ir.DoubleType())
+            ptrs = []
+            for i, ty in enumerate(sig.args[1]):
+                ary = context.make_array(ty)(context, builder,
+                                             value=builder.extract_value(args[1], i))
+                ptrs.append(builder.bitcast(ary.data, dbl))
+            fnty = _ir.FunctionType(_ir.VoidType(), [dbl] * len(ptrs))
+            builder.call(builder.inttoptr(args[0], fnty.as_pointer()), ptrs)
+            return context.get_dummy_value()
+
+        return nb_types.void(address, arrays), codegen
+
+    @overload(call_address, inline="always")
+    def _call_address_compiled(address, arrays):  # type: ignore[no-untyped-def]
+        return lambda address, arrays: _call_address(address, arrays)
 
 
 _INTERPRETED: dict[int, Callable] = {}

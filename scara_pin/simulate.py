@@ -26,6 +26,7 @@ from scara_pin.engines.compiled import (
 from scara_pin.engines.compiled_model import compiled_of
 from scara_pin.engines.reference import log_offsets
 from scara_pin.engines.registry import cache_dir
+from scara_pin.engines.straight_line import dynamics_address, dynamics_cached
 from scara_pin.engines.warm import compile_in_background, loop_indexed, loop_ready
 from scara_pin.errors import (
     ResourceError,
@@ -406,13 +407,13 @@ def _built(module: Any, args: tuple) -> bool:
 
 def _loop_args(plant: Plant, controller: Any, lowered: Any, q: np.ndarray, v: np.ndarray,
                t0: float, t_final: float, dt: float, period: float, ratio: int, n_steps: int,
-               every: int, N: int, lo_far: np.ndarray, hi_far: np.ndarray
-               ) -> tuple[Any, tuple, dict]:
+               every: int, N: int, lo_far: np.ndarray, hi_far: np.ndarray,
+               dynamics: str = "cached") -> tuple[Any, tuple, dict]:
     """The generated loop of a run, its arguments ``(plant, controller, run arrays, q, v,
-    tau)`` and the layout of its logs."""
+    tau)`` and the layout of its logs (``dynamics``: as :func:`plant_arrays`)."""
     model = plant.model
     nq, nv, nc = model.nq, model.nv, plant.n_contacts
-    pa = plant_arrays(plant, t_final)
+    pa = plant_arrays(plant, t_final, dynamics)
     plant_cm = compiled_of(model)
 
     def made() -> tuple[Any, Any, Any]:
@@ -473,7 +474,12 @@ def build_loop(plant: Plant, controller: Any, q0: Any, v0: Any, *, dt: float,
         return reason
     far = np.full(plant.model.nq, np.inf)
     module, args, _ = _loop_args(plant, controller, lowered, q, v, 0.0, dt, dt, period,
-                                 ratio, 1, 1, 2, -far, far)
+                                 ratio, 1, 1, 2, -far, far, dynamics="generic")
+    # the plant's straight-line dynamics, for the runs that follow (seconds, once per
+    # robot structure): built here, before the workers need them (loaded with the loop)
+    cm = compiled_of(plant.model)
+    if load or not dynamics_cached(cm):
+        dynamics_address(cm, build=True, notify=notify)
     if loop_ready(module, args) if load else loop_indexed(module, args):
         return "built"
     if notify is not None:
@@ -501,7 +507,8 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
                                       period, ratio, n_steps, every, N, lo_far, hi_far)
     pa, _, ra, _, _, tau = args
     if not _built(module, args):
-        meanwhile = compile_in_background(module, args) if background else None
+        meanwhile = (compile_in_background(module, args, compiled_of(model)) if background
+                     else None)
         if meanwhile is not None:
             said = ("the compiled loop of this kind of run is not built yet: this run is "
                     f"interpreted (nothing to compile) while {meanwhile}")
@@ -511,6 +518,8 @@ def _simulate_compiled(plant: Plant, controller: Any, q: np.ndarray, v: np.ndarr
         if notify is not None:
             notify("compiling the closed loop of this kind of run (about a minute, once; "
                    f"cached in {cache_dir() / 'loops'})")
+        # with the loop, the plant's straight-line dynamics (seconds, once per structure)
+        pa.dyn[0] = dynamics_address(compiled_of(model), build=True, notify=notify)
     code, k, r = module.run_loop(*args)
     logs = {name: ra.LOG[:, off:off + math.prod(shape)].reshape(
         (N, *shape)) for name, (off, shape) in layout.items()}

@@ -392,10 +392,10 @@ def test_other_joint_kinds_are_refused(joint):
 
 
 def test_the_straight_line_kernel_gives_the_generic_kernels_numbers():
-    """benchmarks/specialised_dynamics: crba_nle_into traced with the SCARA's structure
+    """scara_pin.engines.straight_line: crba_nle_into traced with the SCARA's structure
     folded in gives its numbers at random states, and reads what a sweep varies (a
     link's mass and inertia, the placements' translations) at run time."""
-    from benchmarks.specialised_dynamics import specialised_kernel
+    from scara_pin.engines.straight_line import specialised_kernel
 
     base = RobotModel.scara().pin_model
     cm = cmodel.compile_model(base)
@@ -420,7 +420,7 @@ def test_the_straight_line_kernel_gives_the_generic_kernels_numbers():
     # in its workspace (what a controller with the plant's joints copies)
     import numba
 
-    from benchmarks.specialised_dynamics import specialised_source
+    from scara_pin.engines.straight_line import specialised_source
 
     jint, jreal, grav, arm = cm.arrays
     namespace: dict = {}

@@ -164,7 +164,7 @@ def test_compilation_now_is_told_once(monkeypatch):
     assert len(said) == 1 and said[0].startswith("compiling the closed loop"), said
     monkeypatch.setenv("SCARA_PIN_BACKGROUND_COMPILE", "1")
     monkeypatch.setattr(sim, "compile_in_background",
-                        lambda module, args: "it compiles in the background (test)")
+                        lambda module, args, dynamics=None: "it compiles in the background (test)")
     said.clear()
     r = run(engine="auto", compile="background", notify=said.append)
     assert r.metadata.engine == "interpreted"

@@ -21,6 +21,7 @@ sample's numbers to them (:class:`scara_pin.app.sweep.cache.SampleRunner`).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -277,6 +278,9 @@ def rollout(
                         needed=one * n, limit=total, steps=estimate_run(built).steps)
 
     if n:
+        with contextlib.suppress(ScaraPinError):  # the sample's own error, when it runs
+            # the loop and the plant's straight-line dynamics built once, before the runs
+            main_runner.build_loop(plan[0]["seed"], plan[0]["values"], load=True)
         run(main_runner, plan[0])  # loads the compiled loop once, before the threads
     rest = plan[1:]
     if n_threads == 1 or len(rest) <= 1:

@@ -42,6 +42,7 @@ from scara_pin.engines.frames import compile_frame_point
 from scara_pin.engines.layout import frame_width
 from scara_pin.engines.reference import kernel_error, log_offsets, state_offsets
 from scara_pin.engines.registry import kernel_kinds, loop_module
+from scara_pin.engines.straight_line import dynamics_address
 from scara_pin.engines.task_kinematics import frame_arrays
 from scara_pin.errors import ScaraPinError, ShapeError
 from scara_pin.plant import FrameContact, Plant, UnilateralSpring
@@ -79,7 +80,10 @@ class PlantArrays(NamedTuple):
     """The plant as the compiled loop reads it.
 
     Model arrays (``jint, jreal, grav, armature``, workspace ``ws``) of
-    :class:`~scara_pin.engines.dynamics.CompiledModel`; Coulomb levels ``alpha``, viscous
+    :class:`~scara_pin.engines.dynamics.CompiledModel`; ``dyn``: one entry, the address
+    of the model's straight-line mass matrix and nonlinear effects
+    (:func:`scara_pin.engines.straight_line.dynamics_address`), 0 for the generic
+    kernel; Coulomb levels ``alpha``, viscous
     coefficients, the joints with friction (``active``) and whether any; joint springs
     ``(column, configuration index, velocity index, k, d0)`` rows; frame contacts as
     ``fc_int`` rows ``(column, path offset, path length)``, ``fc_real`` rows ``(point in
@@ -94,6 +98,7 @@ class PlantArrays(NamedTuple):
     grav: np.ndarray
     armature: np.ndarray
     ws: np.ndarray
+    dyn: np.ndarray
     alpha: np.ndarray
     viscous: np.ndarray
     active: np.ndarray
@@ -365,7 +370,7 @@ def support(plant: Plant, controller: Any) -> tuple[str | None, Any]:
     return None, lowered
 
 
-def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:
+def plant_arrays(plant: Plant, t_final: float, dynamics: str = "cached") -> PlantArrays:
     """The plant's arrays for the compiled loop.
 
     Parameters
@@ -373,6 +378,11 @@ def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:
     plant : Plant
     t_final : float
         End of the run (how many noise knots to draw).
+    dynamics : {"cached", "build", "generic"}, optional
+        The model's straight-line dynamics: used when built (in this process or in the
+        cache, loaded), else the generic kernel (the same numbers); ``"build"``: traced
+        and compiled when not cached (seconds, once per robot structure);
+        ``"generic"``: not looked for (arrays for typing the loop's arguments).
 
     Returns
     -------
@@ -398,8 +408,13 @@ def plant_arrays(plant: Plant, t_final: float) -> PlantArrays:
         kind, data = sig.lowered(t_final)
         rows.append((kind, joint, len(pool)))
         pool += data.tolist()
+    if dynamics not in ("cached", "build", "generic"):
+        raise ValueError(f"plant_arrays: dynamics={dynamics!r}; expected 'cached', 'build' "
+                         "or 'generic'")
+    address = 0 if dynamics == "generic" else dynamics_address(pm, build=dynamics == "build")
+    dyn = np.array([address], dtype=np.int64)
     return PlantArrays(
-        *pm.arrays, pm.workspace(), plant.alpha.copy(), plant.viscous.copy(),
+        *pm.arrays, pm.workspace(), dyn, plant.alpha.copy(), plant.viscous.copy(),
         (plant.alpha > 0.0).copy(), bool(np.any(plant.alpha > 0.0)),
         bool(np.any(plant.viscous > 0.0)), springs,
         np.array(fc_int, dtype=np.int64).reshape(-1, 3),

@@ -8,11 +8,12 @@ without editing the package.  Imported as it is (documentation, reading), the tw
 dispatch functions below say that they were not generated.
 
 What the loop does at each plant step: the plant's mass matrix and nonlinear effects
-(compiled CRBA + RNEA); at a control sample, the controller's inputs (its model's mass
-matrix and inverse where a law asks, each law's reference through its reference kernel,
-each law's frame point through the compiled kinematics), each law's kernel, one RNEA,
-the torque held; the row kept; the plant's forces (disturbance signals, joint springs,
-frame contacts: the kernels of :mod:`scara_pin.plant`); the exact friction step
+(compiled CRBA + RNEA, or the same as straight-line code of the plant's structure); at a
+control sample, the controller's inputs (its model's mass matrix and inverse where a law
+asks, each law's reference through its reference kernel, each law's frame point through
+the compiled kinematics), each law's kernel, one RNEA, the torque held; the row kept;
+the plant's forces (disturbance signals, joint springs, frame contacts: the kernels of
+:mod:`scara_pin.plant`); the exact friction step
 (:func:`scara_pin.solvers.setvalued.coulomb_step_ws`); the divergence checks.
 """
 
@@ -31,7 +32,12 @@ from scara_pin.engines.dynamics import (
 )
 from scara_pin.engines.frames import point_kinematics_into
 from scara_pin.engines.task_kinematics import frame_inputs_into
-from scara_pin.jit import inline_jit, jit, unowned  # noqa: F401 - inline_jit: the generated dispatch
+from scara_pin.jit import (  # noqa: F401 - inline_jit: the generated dispatch
+    call_address,
+    inline_jit,
+    jit,
+    unowned,
+)
 from scara_pin.plant.contacts import frame_contact_force, spring_force
 from scara_pin.plant.signals import signal_value
 from scara_pin.solvers.setvalued import coulomb_step_ws
@@ -207,6 +213,7 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     tau[:] = 0.0
     has_log = LOG.shape[1] > 0
     ws_plant = p_ws  # noqa: F841 - read by the sample written in below
+    dyn_address = p_dyn[0]
     row = 0
     # k % ratio == 0 and k % every == 0 as counters (no integer division each step)
     since_sample = 0
@@ -214,8 +221,14 @@ def run_loop(p, c, r, q, v, tau):  # pragma: no cover - compiled
     for k in range(n_steps + 1):
         t = t0 + dt * k
         # the plant's mass matrix and nonlinear effects at (q, v), shared with the
-        # controller when it has the plant's model
-        crba_nle_into(p_jint, p_jreal, p_grav, p_armature, q, v, M_plant, nle_plant, p_ws)
+        # controller when it has the plant's model: the straight-line code of the plant's
+        # structure when it is built (scara_pin.engines.straight_line: the same numbers,
+        # its joint placements left in p_ws as well), else the generic kernel
+        if dyn_address != 0:
+            call_address(dyn_address, (p_jreal, p_armature, q, v, M_plant, nle_plant, p_ws))
+        else:
+            crba_nle_into(p_jint, p_jreal, p_grav, p_armature, q, v, M_plant, nle_plant,
+                          p_ws)
         # the controller factored and inverted M_plant at this step: the plant's too
         shared = False
         sample_now = since_sample == 0

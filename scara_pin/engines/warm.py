@@ -213,7 +213,8 @@ def _remove(path: Path) -> None:
         pass
 
 
-def compile_in_background(module: ModuleType, args: Sequence[Any]) -> str | None:
+def compile_in_background(module: ModuleType, args: Sequence[Any],
+                          dynamics: Any = None) -> str | None:
     """Start a detached process that compiles ``module.run_loop`` for ``args``' types.
 
     Parameters
@@ -223,6 +224,9 @@ def compile_in_background(module: ModuleType, args: Sequence[Any]) -> str | None
     args : sequence
         The arguments of ``run_loop``; the process gets arrays of the same types, one row
         each where that keeps the type.
+    dynamics : CompiledModel, optional
+        The plant's model: its straight-line dynamics are compiled too, first
+        (:func:`scara_pin.engines.straight_line.dynamics_address`).
 
     Returns
     -------
@@ -246,7 +250,7 @@ def compile_in_background(module: ModuleType, args: Sequence[Any]) -> str | None
     log = lock.with_name(f"loop_{recipe.key}.log")
     try:
         tmp = spec.with_name(spec.name + f".{os.getpid()}")
-        tmp.write_bytes(pickle.dumps((recipe, tuple(_pack(a) for a in small))))
+        tmp.write_bytes(pickle.dumps((recipe, tuple(_pack(a) for a in small), dynamics)))
         os.replace(tmp, spec)
         with open(log, "wb") as out:
             proc = subprocess.Popen(
@@ -278,8 +282,12 @@ def compile_spec(spec: Path) -> None:
     ----------
     spec : pathlib.Path
     """
-    recipe, packed = pickle.loads(spec.read_bytes())
+    recipe, packed, dynamics = pickle.loads(spec.read_bytes())
     args = tuple(_unpack(a) for a in packed)
+    if dynamics is not None:  # seconds; the loop's minute after
+        from scara_pin.engines.straight_line import dynamics_address
+
+        dynamics_address(dynamics, build=True)
     laws = [_import_kernel(*name) for name in recipe.laws]
     refs = [_import_kernel(*name) for name in recipe.references]
     module = loop_module(laws, refs, recipe.fields)
