@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from scara_pin.app.cli import main
@@ -310,6 +310,9 @@ def _edit_urdf(xml: bytes, edits) -> bytes:
                                 urdf_values | st.sampled_from(["link1", "nope", "base_link",
                                                                "prismatic", "fixed"])),
                       min_size=1, max_size=3))
+# found by this test on 2026-12-25: urdfdom reads a fixed joint's <limit> too
+@example(edits=[(0, "limit.lower", "inf"), (0, "type", "fixed")])
+@example(edits=[(2, "limit.upper", "x"), (2, "type", "continuous")])
 def test_a_mutated_urdf_joint_loads_or_is_one_named_error(capfd, edits):
     """Whatever a joint's axis, limits, links, type or mimic become: a model whose mass
     matrix is positive definite and limits ordered, or the project's error -- and never

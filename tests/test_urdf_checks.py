@@ -92,7 +92,7 @@ def test_a_good_two_joint_urdf_loads():
     (two_joints(joint("j2", "l1", "l2").replace(' effort="10"', "")),
      URDFError, ["joint 'j2' has a <limit> without effort"]),
     (two_joints(joint("j2", "l1", "l2").replace(' velocity="1"', ' velocity="-1"')),
-     URDFError, ["joint 'j2' has <limit velocity='-1'>", "a number >= 0"]),
+     URDFError, ["joint 'j2' has <limit velocity='-1'>", "a finite number >= 0"]),
     (two_joints(joint("j2", "l1", "l2").replace('<origin xyz="0.2 0 0"/>',
                                                 '<origin xyz="0.2 0"/>')),
      URDFError, ["joint 'j2' has <origin xyz='0.2 0'>", "three finite numbers"]),

@@ -17,8 +17,10 @@ expected:
   ``robot.mimic``) makes it an independent joint on purpose, as the Panda examples do
   with the gripper's second finger; or remove the ``<mimic>`` element, or make the joint
   ``type="fixed"``;
-* a movable joint's ``<limit lower upper>`` has ``lower <= upper`` (finite numbers), and
-  its ``<axis xyz>`` is three finite numbers, not all zero;
+* a joint's ``<limit>``, whatever the joint's type (urdfdom reads it on a fixed joint
+  too), holds finite numbers, its effort and velocity ``>= 0``; a revolute or prismatic
+  joint has one, with ``lower <= upper``;
+* a movable joint's ``<axis xyz>`` is three finite numbers, not all zero;
 * every movable joint moves some inertia along or about its axis (at the neutral
   configuration or half-way between the limits): otherwise M(q) is singular.
 """
@@ -49,6 +51,30 @@ def _numbers(text: str | None, what: str, joint: str, where: str) -> list[float]
         raise URDFError(f"URDF {where}: joint '{joint}' {what} is {text!r}; expected "
                         "numbers") from None
     return values
+
+
+def _check_limit(limit: etree._Element, kind: str, name: str, source: str) -> None:
+    """A joint's ``<limit>``: effort and velocity numbers >= 0, lower and upper finite
+    numbers (urdfdom refuses anything else, on stderr), ordered on a revolute or
+    prismatic joint."""
+    for attr in ("effort", "velocity"):
+        text = limit.get(attr)
+        if text is None:
+            raise URDFError(f"URDF {source}: joint '{name}' has a <limit> without "
+                            f"{attr}; expected {attr}=\"...\" (a number >= 0)")
+        value = _numbers(text, f"limit {attr}", name, source)
+        if len(value) != 1 or not 0.0 <= value[0] < math.inf:
+            raise URDFError(f"URDF {source}: joint '{name}' has <limit {attr}="
+                            f"{text!r}>; expected a finite number >= 0")
+    lo = _numbers(limit.get("lower", "0"), "limit lower", name, source)
+    hi = _numbers(limit.get("upper", "0"), "limit upper", name, source)
+    if len(lo) != 1 or len(hi) != 1 or not all(map(math.isfinite, lo + hi)):
+        raise URDFError(f"URDF {source}: joint '{name}' has <limit lower="
+                        f"{limit.get('lower')!r} upper={limit.get('upper')!r}>; "
+                        "expected two finite numbers")
+    if kind in ("revolute", "prismatic") and lo[0] > hi[0]:
+        raise URDFError(f"URDF {source}: joint '{name}' has <limit lower="
+                        f"\"{lo[0]:g}\" upper=\"{hi[0]:g}\">; expected lower <= upper")
 
 
 def check_urdf_tree(xml: str | bytes, source: str = "text", *,
@@ -134,33 +160,15 @@ def check_urdf_tree(xml: str | bytes, source: str = "text", *,
                 "(<mimic>), which is not modelled: pass mimic=\"independent\" (scenario: "
                 "robot.mimic = \"independent\") to make it an independent joint, remove "
                 "the <mimic> element, or make the joint type=\"fixed\"")
-        if kind not in MOVABLE[:3]:
-            continue
         limit = el.find("limit")
-        if limit is None and kind != "continuous":
+        if limit is None and kind in ("revolute", "prismatic"):
             raise URDFError(f"URDF {source}: joint '{name}' is {kind} but has no <limit "
                             "lower upper effort velocity>; expected one (a revolute joint "
                             "without limits is type=\"continuous\")")
-        for attr in ("effort", "velocity"):
-            text = None if limit is None else limit.get(attr)
-            if limit is not None and text is None:
-                raise URDFError(f"URDF {source}: joint '{name}' has a <limit> without "
-                                f"{attr}; expected {attr}=\"...\" (a number >= 0)")
-            if text is not None:
-                value = _numbers(text, f"limit {attr}", name, source)
-                if len(value) != 1 or not value[0] >= 0.0:
-                    raise URDFError(f"URDF {source}: joint '{name}' has <limit {attr}="
-                                    f"{text!r}>; expected a number >= 0")
-        if limit is not None and kind != "continuous":
-            lo = _numbers(limit.get("lower", "0"), "limit lower", name, source)
-            hi = _numbers(limit.get("upper", "0"), "limit upper", name, source)
-            if len(lo) != 1 or len(hi) != 1 or not all(map(math.isfinite, lo + hi)):
-                raise URDFError(f"URDF {source}: joint '{name}' has <limit lower="
-                                f"{limit.get('lower')!r} upper={limit.get('upper')!r}>; "
-                                "expected two finite numbers")
-            if lo[0] > hi[0]:
-                raise URDFError(f"URDF {source}: joint '{name}' has <limit lower="
-                                f"\"{lo[0]:g}\" upper=\"{hi[0]:g}\">; expected lower <= upper")
+        if limit is not None:  # urdfdom reads a <limit> whatever the joint's type
+            _check_limit(limit, kind, name, source)
+        if kind not in MOVABLE[:3]:
+            continue
         axis = el.find("axis")
         if axis is not None:
             xyz = _numbers(axis.get("xyz", "1 0 0"), "axis xyz", name, source)
