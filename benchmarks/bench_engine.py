@@ -45,7 +45,6 @@ from benchmarks._common import (
     machine_info,
     machine_lines,
     no_gc,
-    python_scaling,
     status,
     table,
     write_json,
@@ -187,7 +186,7 @@ def approach(n: int = 2000) -> dict[str, Any]:
 
 def sweep(samples: int = 1000, scaling_samples: int = 100) -> dict[str, Any]:
     """The 1000-sample sweep on 2 workers (start-up included) and the worker scaling."""
-    from benchmarks.bench_sweep import throughput
+    from benchmarks.bench_sweep import scaling_rounds
 
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-c", "import sys; from scara_pin.app.cli import main; "
@@ -198,13 +197,12 @@ def sweep(samples: int = 1000, scaling_samples: int = 100) -> dict[str, Any]:
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
         wall = time.perf_counter() - t0
-    one = throughput(1, scaling_samples, 20.0)
-    two = throughput(2, scaling_samples, 20.0)
-    scaling = two["runs_per_s"] / one["runs_per_s"]
-    py = python_scaling()
+    sc = scaling_rounds(scaling_samples, 20.0, rounds=1)
+    one, two = sc["cases"]
     return {"samples": samples, "wall_s": wall, "scaling_samples": scaling_samples,
             "runs_per_s_1": one["runs_per_s"], "runs_per_s_2": two["runs_per_s"],
-            "scaling": scaling, "python_scaling": py, "scaling_fraction": scaling / py}
+            "scaling": sc["scaling_2_vs_1"], "python_scaling": sc["python_scaling"],
+            "scaling_fraction": sc["scaling_fraction"]}
 
 
 def run(quick: bool = False) -> dict[str, Any]:

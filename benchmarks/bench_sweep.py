@@ -12,7 +12,8 @@ link-3 mass) reduced to its summary, as ``scara-pin sweep`` does.  Measured in o
 * **workers**: a warmed local process pool of 1 and then 2 workers (workers import
   Pinocchio and load the compiled kernels once before the clock starts): runs per second,
   the scaling between them, and the same machine's scaling of a pure-Python load in 1
-  and 2 processes (target: the sweep's at least 0.9 of the machine's); the whole call,
+  and 2 processes (target: the sweep's at least 0.9 of the machine's), in ``--rounds``
+  alternated rounds (:func:`scaling_rounds`: the median of the rounds' ratios); the whole call,
   and the rows alone (to the last row written, before the table, figure and report,
   about a second in this process whatever the workers: with 40 samples it weighs on the
   whole call's scaling);
@@ -117,6 +118,64 @@ def throughput(workers: int, samples: int, duration: float) -> dict[str, Any]:
             "rows_wall_s": rows_wall, "ok": ok, "rows": rows}
 
 
+def scaling_rounds(samples: int, duration: float, rounds: int = 3) -> dict[str, Any]:
+    """The sweep's 1 -> 2 worker scaling against the machine's, in alternated rounds.
+
+    Each round times the sweep on 1 and then 2 workers (:func:`throughput`) and then the
+    machine's own two processes (:func:`benchmarks._common.python_scaling`), so that a
+    round's ratio compares figures of the same minutes: on a host whose speed drifts, a
+    yardstick timed once after the sweeps measured more than two processors can give
+    (2.09 and 2.23 on 2026-12-25).  The figures are the medians of the rounds' ratios.
+
+    Parameters
+    ----------
+    samples : int
+        Samples of each sweep.
+    duration : float
+        Seconds each sample simulates.
+    rounds : int, optional
+        Rounds (at least 1).
+
+    Returns
+    -------
+    dict
+        ``cases`` (every round's 1- and 2-worker timings, ``round`` in each); the
+        medians of the rounds' ``scaling_2_vs_1``, ``rows_scaling_2_vs_1``,
+        ``python_scaling``, ``scaling_fraction`` and ``rows_scaling_fraction``, and each
+        round's value under the same name with ``_all``; ``identical_1_vs_2_workers``
+        (every round's rows the same).
+    """
+    import statistics
+
+    from benchmarks._common import python_scaling
+
+    if rounds < 1:
+        raise ValueError(f"rounds={rounds!r}; expected at least 1")
+    out: dict[str, Any] = {"rounds": rounds, "cases": []}
+    per: dict[str, list[float]] = {k: [] for k in (
+        "scaling_2_vs_1", "rows_scaling_2_vs_1", "python_scaling", "scaling_fraction",
+        "rows_scaling_fraction")}
+    first_rows, identical = None, True
+    for r in range(rounds):
+        one, two = (throughput(w, samples, duration) for w in (1, 2))
+        for case in (one, two):
+            rows = case.pop("rows")
+            first_rows = rows if first_rows is None else first_rows
+            identical = identical and rows == first_rows
+            out["cases"].append({**case, "round": r})
+        py = python_scaling()
+        per["scaling_2_vs_1"].append(two["runs_per_s"] / one["runs_per_s"])
+        per["rows_scaling_2_vs_1"].append(one["rows_wall_s"] / two["rows_wall_s"])
+        per["python_scaling"].append(py)
+        per["scaling_fraction"].append(per["scaling_2_vs_1"][-1] / py)
+        per["rows_scaling_fraction"].append(per["rows_scaling_2_vs_1"][-1] / py)
+    for name, values in per.items():
+        out[f"{name}_all"] = values
+        out[name] = statistics.median(values)
+    out["identical_1_vs_2_workers"] = identical
+    return out
+
+
 def batch(threads: int, samples: int, duration: float) -> dict[str, Any]:
     """Time :func:`scara_pin.app.batch.rollout` of the sweep's samples on ``threads``."""
     from scara_pin.app.batch import rollout
@@ -194,10 +253,8 @@ def cli_sweep(samples: int, duration: float) -> dict[str, Any]:
 
 
 def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200,
-        cli_samples: int = 1000, loop_samples: int = 40) -> dict[str, Any]:
+        cli_samples: int = 1000, loop_samples: int = 40, rounds: int = 3) -> dict[str, Any]:
     """Every figure of the module docstring, in one run."""
-    from benchmarks._common import python_scaling
-
     out: dict[str, Any] = {"machine": machine_info(), "cases": [], "batch": []}
     status(f"sweep: set-up of {setup_samples} one-step samples, full route vs worker")
     before = median_wall(IMPORTS, 5)["median_s"]
@@ -206,17 +263,9 @@ def run(samples: int = 40, duration: float = 20.0, setup_samples: int = 200,
     out["setup"]["import_s"] = 0.5 * (before + median_wall(IMPORTS, 5)["median_s"])
     out["setup"]["worker_ms_reference"] = (out["setup"]["worker_ms"] * REFERENCE_IMPORT_S
                                            / out["setup"]["import_s"])
-    for w in (1, 2):
-        status(f"sweep: {samples} runs of {duration:g} s on {w} worker(s)")
-        out["cases"].append(throughput(w, samples, duration))
-    one, two = out["cases"]
-    out["identical_1_vs_2_workers"] = one.pop("rows") == two.pop("rows")
-    out["scaling_2_vs_1"] = two["runs_per_s"] / one["runs_per_s"]
-    out["rows_scaling_2_vs_1"] = one["rows_wall_s"] / two["rows_wall_s"]
-    status("sweep: a pure-Python load on 1 and 2 processes")
-    out["python_scaling"] = python_scaling()
-    out["scaling_fraction"] = out["scaling_2_vs_1"] / out["python_scaling"]
-    out["rows_scaling_fraction"] = out["rows_scaling_2_vs_1"] / out["python_scaling"]
+    status(f"sweep: {rounds} rounds of {samples} runs of {duration:g} s on 1 and 2 "
+           "workers, and of a pure-Python load on 1 and 2 processes")
+    out.update(scaling_rounds(samples, duration, rounds))
     for t in (1, 2):
         status(f"batch: {samples} runs of {duration:g} s on {t} thread(s)")
         out["batch"].append(batch(t, samples, duration))
@@ -245,15 +294,21 @@ def summary_lines(res: dict[str, Any]) -> list[str]:
         ["rows identical", str(su["identical_rows"]), ""],
     ], title=f"SWEEP SET-UP ({su['samples']} one-step samples of the paper scenario; "
              "on the scale of the machine of the target: import 0.66 s)")
-    rows = [[f"{c['workers']} worker(s)", f"{c['samples']} x {c['duration_s']:g} s",
-             fmt(c["wall_s"]), fmt(c["runs_per_s"]), ""] for c in res["cases"]]
-    s, py, frac = res["scaling_2_vs_1"], res["python_scaling"], res["scaling_fraction"]
-    rows.append(["scaling 2 vs 1", "", "", fmt(s), ""])
-    rows.append(["pure Python 2 vs 1", "", "", fmt(py), ""])
-    rows.append(["sweep / machine", "", "", fmt(frac),
+    rows = [[f"{c['workers']} worker(s), round {c.get('round', 0) + 1}",
+             f"{c['samples']} x {c['duration_s']:g} s", fmt(c["wall_s"]),
+             fmt(c["runs_per_s"]), ""] for c in res["cases"]]
+
+    def spread(key: str) -> str:  # the median, and the rounds' range when there are several
+        every = res.get(f"{key}_all", [])
+        return fmt(res[key]) + (f" ({fmt(min(every))}-{fmt(max(every))})"
+                                if len(every) > 1 else "")
+
+    frac, rfrac = res["scaling_fraction"], res["rows_scaling_fraction"]
+    rows.append(["scaling 2 vs 1, median", "", "", spread("scaling_2_vs_1"), ""])
+    rows.append(["pure Python 2 vs 1, median", "", "", spread("python_scaling"), ""])
+    rows.append(["sweep / machine, median", "", "", spread("scaling_fraction"),
                  f">= {TARGET_FRACTION}  {'ok' if frac >= TARGET_FRACTION else 'MISS'}"])
-    rfrac = res["rows_scaling_fraction"]
-    rows.append(["  the rows alone", "", "", fmt(rfrac),
+    rows.append(["  the rows alone", "", "", spread("rows_scaling_fraction"),
                  f">= {TARGET_FRACTION}  {'ok' if rfrac >= TARGET_FRACTION else 'MISS'}"])
     rows += [[f"rollout, {b['threads']} thread(s)", f"{b['samples']} x "
               f"{res['cases'][0]['duration_s']:g} s", fmt(b["wall_s"]), fmt(b["runs_per_s"]),
@@ -282,10 +337,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--cli-samples", type=int, default=1000,
                         help="samples of the timed scara-pin sweep command (0: skip it)")
     parser.add_argument("--loop-samples", type=int, default=40)
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="alternated rounds of the worker-scaling measurement")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
     res = run(args.samples, args.duration, args.setup_samples, args.cli_samples,
-              args.loop_samples)
+              args.loop_samples, args.rounds)
     print("\n".join(machine_lines(res["machine"])))
     print("\n".join(summary_lines(res)))
     print(f"written: {write_json('sweep.json', res, args.out)}")
