@@ -139,3 +139,13 @@ def test_the_closed_loop_gives_the_generic_kernels_run_bit_for_bit(monkeypatch, 
         assert a.shape == g.shape and a.tobytes() == g.tobytes(), name
     for name, arr in fast.logs.items():
         assert arr.tobytes() == generic.logs[name].tobytes(), name
+
+
+def test_plant_arrays_names_an_unknown_dynamics_choice():
+    compiled = importlib.import_module("scara_pin.engines.compiled")
+    scenario, path = load_scenario("paper", ["duration=0.01"])
+    b = build(scenario, path.parent)
+    with pytest.raises(ValueError, match=r"dynamics='fast'; expected 'cached', 'build' or "
+                                         r"'generic'"):
+        compiled.plant_arrays(b.plant, 1.0, "fast")
+    assert compiled.plant_arrays(b.plant, 1.0, "generic").dyn.tolist() == [0]

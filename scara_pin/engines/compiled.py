@@ -388,6 +388,9 @@ def plant_arrays(plant: Plant, t_final: float, dynamics: str = "cached") -> Plan
     -------
     PlantArrays
     """
+    if dynamics not in ("cached", "build", "generic"):
+        raise ValueError(f"plant_arrays: dynamics={dynamics!r}; expected 'cached', 'build' "
+                         "or 'generic'")
     pm = compiled_of(plant.model)
     nv = plant.model.nv
     pin_model = plant.model.pin_model
@@ -408,9 +411,6 @@ def plant_arrays(plant: Plant, t_final: float, dynamics: str = "cached") -> Plan
         kind, data = sig.lowered(t_final)
         rows.append((kind, joint, len(pool)))
         pool += data.tolist()
-    if dynamics not in ("cached", "build", "generic"):
-        raise ValueError(f"plant_arrays: dynamics={dynamics!r}; expected 'cached', 'build' "
-                         "or 'generic'")
     address = 0 if dynamics == "generic" else dynamics_address(pm, build=dynamics == "build")
     dyn = np.array([address], dtype=np.int64)
     return PlantArrays(
